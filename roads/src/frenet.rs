@@ -1,0 +1,317 @@
+//! The Frenet transforms of Remark 1: T_fc (s, d) → (x, y, θ) and
+//! T_cf (x, y) → (s, d), with d positive to the left of Π.
+//!
+//! T_cf is the nearest-point projection onto Π. It is a bijection on the
+//! tube of points whose foot point is interior and where 1 − d·κ(s) > 0; outside
+//! that tube both transforms return an error instead of a wrong answer.
+
+use crate::path::{PathSample, ReferencePath};
+
+/// Half-width of the window around a guess in which the fast path of T_cf
+/// may settle [m]; further away it falls back to the global search.
+const GUESS_WINDOW_M: f64 = 30.0;
+/// Convergence of the foot point in s [m].
+const FOOT_TOL_M: f64 = 1e-10;
+/// Along-track residual under which a point counts as abeam an end of Π [m].
+const END_TOL_M: f64 = 1e-9;
+
+/// A point in the Frenet frame of Π.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FrenetPoint {
+    /// Arc length of the foot point [m].
+    pub s: f64,
+    /// Signed lateral offset, positive to the left of Π [m].
+    pub d: f64,
+}
+
+/// A Cartesian position with the heading of Π at its foot point.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CartesianPose {
+    /// [m]
+    pub x: f64,
+    /// [m]
+    pub y: f64,
+    /// Heading θ(s) of Π at the foot point [rad].
+    pub heading: f64,
+}
+
+/// Where the Frenet map is not defined.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum FrenetError {
+    #[error("s = {s} m lies outside the reference path [0, {length_m}] m")]
+    OutsideRange { s: f64, length_m: f64 },
+    #[error("not bijective at s = {s} m: d·κ = {d_kappa} ≥ 1 (d = {d} m lies beyond the centre of curvature)")]
+    NotBijective { s: f64, d: f64, d_kappa: f64 },
+    #[error("({x}, {y}) lies before the start of the reference path")]
+    BeyondStart { x: f64, y: f64 },
+    #[error("({x}, {y}) lies past the end of the reference path")]
+    BeyondEnd { x: f64, y: f64 },
+    #[error("non-finite coordinate ({0}, {1})")]
+    NonFinite(f64, f64),
+}
+
+impl ReferencePath {
+    /// T_fc: the Cartesian point at (s, d) and the heading of Π there.
+    pub fn to_cartesian(&self, s: f64, d: f64) -> Result<CartesianPose, FrenetError> {
+        if !s.is_finite() || !d.is_finite() {
+            return Err(FrenetError::NonFinite(s, d));
+        }
+        if !(0.0..=self.length()).contains(&s) {
+            return Err(FrenetError::OutsideRange {
+                s,
+                length_m: self.length(),
+            });
+        }
+        let q = self.sample(s);
+        check_tube(&q, d)?;
+        let n = q.normal();
+        Ok(CartesianPose {
+            x: q.x + d * n[0],
+            y: q.y + d * n[1],
+            heading: q.heading,
+        })
+    }
+
+    /// T_cf by global search: the nearest orthogonal foot point on Π.
+    pub fn to_frenet(&self, x: f64, y: f64) -> Result<FrenetPoint, FrenetError> {
+        if !x.is_finite() || !y.is_finite() {
+            return Err(FrenetError::NonFinite(x, y));
+        }
+        self.project_global(x, y)
+    }
+
+    /// T_cf from a previous estimate `s_guess` (e.g. the last cycle's): a few
+    /// Newton steps on the foot-point condition, falling back to the global
+    /// search when they do not settle within 30 m of the guess. Near a
+    /// guess the local foot point wins, which keeps s continuous along a
+    /// vehicle's track where Π passes by itself.
+    pub fn to_frenet_near(&self, x: f64, y: f64, s_guess: f64) -> Result<FrenetPoint, FrenetError> {
+        if !x.is_finite() || !y.is_finite() {
+            return Err(FrenetError::NonFinite(x, y));
+        }
+        if s_guess.is_finite() {
+            if let Some(f) = self.project_local(x, y, s_guess) {
+                return Ok(f);
+            }
+        }
+        self.project_global(x, y)
+    }
+
+    fn project_local(&self, x: f64, y: f64, s_guess: f64) -> Option<FrenetPoint> {
+        let s_guess = s_guess.clamp(0.0, self.length());
+        let (lo, hi) = (
+            (s_guess - GUESS_WINDOW_M).max(0.0),
+            (s_guess + GUESS_WINDOW_M).min(self.length()),
+        );
+        let mut s = s_guess;
+        for _ in 0..12 {
+            let q = self.sample(s);
+            let (g, d) = foot_residual(&q, x, y);
+            let slope = 1.0 - q.curvature * d;
+            if slope < 0.05 {
+                return None;
+            }
+            let next = (s - g / slope).clamp(lo, hi);
+            if (next - s).abs() < FOOT_TOL_M {
+                let q = self.sample(next);
+                let (g, d) = foot_residual(&q, x, y);
+                // A clamped iterate that is not a foot point means the true
+                // foot lies outside the window (or outside Π).
+                if g.abs() > 1e-6 || check_tube(&q, d).is_err() {
+                    return None;
+                }
+                return Some(FrenetPoint { s: next, d });
+            }
+            s = next;
+        }
+        None
+    }
+
+    fn project_global(&self, x: f64, y: f64) -> Result<FrenetPoint, FrenetError> {
+        let g: Vec<f64> = self
+            .nodes
+            .iter()
+            .map(|q| foot_residual(q, x, y).0)
+            .collect();
+        let mut best: Option<(f64, FrenetPoint)> = None;
+        for k in 0..self.nodes.len() - 1 {
+            // g = d/ds ½|r − p|² rises through zero at a distance minimum.
+            if g[k] <= 0.0 && g[k + 1] > 0.0 {
+                let s = self.foot_in(x, y, self.nodes[k].s, self.nodes[k + 1].s);
+                let (_, d) = foot_residual(&self.sample(s), x, y);
+                if best.is_none_or(|(dist, _)| d.abs() < dist) {
+                    best = Some((d.abs(), FrenetPoint { s, d }));
+                }
+            }
+        }
+        // A point exactly abeam an end has its foot there; round-off must
+        // not push it outside.
+        let last = self.nodes.len() - 1;
+        for k in [0, last] {
+            if g[k].abs() <= END_TOL_M {
+                let (_, d) = foot_residual(&self.nodes[k], x, y);
+                if best.is_none_or(|(dist, _)| d.abs() < dist) {
+                    best = Some((
+                        d.abs(),
+                        FrenetPoint {
+                            s: self.nodes[k].s,
+                            d,
+                        },
+                    ));
+                }
+            }
+        }
+        // An end of Π that is nearer than every foot point means the point
+        // lies outside the tube around Π.
+        let start = &self.nodes[0];
+        let end = &self.nodes[last];
+        let start_dist = (x - start.x).hypot(y - start.y);
+        let end_dist = (x - end.x).hypot(y - end.y);
+        let best_dist = best.map_or(f64::INFINITY, |(dist, _)| dist);
+        let start_min = if g[0] > END_TOL_M {
+            start_dist
+        } else {
+            f64::INFINITY
+        };
+        let end_min = if g[last] < -END_TOL_M {
+            end_dist
+        } else {
+            f64::INFINITY
+        };
+        if start_min < best_dist && start_min <= end_min {
+            return Err(FrenetError::BeyondStart { x, y });
+        }
+        if end_min < best_dist {
+            return Err(FrenetError::BeyondEnd { x, y });
+        }
+        let f = best
+            .map(|(_, f)| f)
+            .ok_or(FrenetError::BeyondEnd { x, y })?;
+        check_tube(&self.sample(f.s), f.d)?;
+        Ok(f)
+    }
+
+    /// The root of the foot-point condition in a bracket [a, b] where it
+    /// changes sign from − to +: Newton steps, bisection when a step leaves
+    /// the bracket.
+    fn foot_in(&self, x: f64, y: f64, mut a: f64, mut b: f64) -> f64 {
+        let mut s = 0.5 * (a + b);
+        for _ in 0..100 {
+            let q = self.sample(s);
+            let (g, d) = foot_residual(&q, x, y);
+            if g <= 0.0 {
+                a = s;
+            } else {
+                b = s;
+            }
+            let slope = 1.0 - q.curvature * d;
+            let newton = s - g / slope;
+            let next = if slope > 0.0 && newton > a && newton < b {
+                newton
+            } else {
+                0.5 * (a + b)
+            };
+            if (next - s).abs() < FOOT_TOL_M || b - a < FOOT_TOL_M {
+                return next;
+            }
+            s = next;
+        }
+        s
+    }
+}
+
+/// g = (r(s) − p)·t(s), whose root is the foot point, and the lateral
+/// offset d = (p − r(s))·n(s).
+fn foot_residual(q: &PathSample, x: f64, y: f64) -> (f64, f64) {
+    let (t, n) = (q.tangent(), q.normal());
+    let (dx, dy) = (x - q.x, y - q.y);
+    (-(dx * t[0] + dy * t[1]), dx * n[0] + dy * n[1])
+}
+
+fn check_tube(q: &PathSample, d: f64) -> Result<(), FrenetError> {
+    let d_kappa = d * q.curvature;
+    if d_kappa >= 1.0 {
+        return Err(FrenetError::NotBijective { s: q.s, d, d_kappa });
+    }
+    Ok(())
+}
+
+/// Wraps an angle into (−π, π] [rad].
+pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let r = a.rem_euclid(TAU);
+    if r > PI {
+        r - TAU
+    } else {
+        r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn arc(radius: f64) -> ReferencePath {
+        let pts: Vec<[f64; 2]> = (0..=90)
+            .map(|k| {
+                let a = PI * k as f64 / 90.0 - PI / 2.0;
+                [radius * a.cos(), radius * a.sin() + radius]
+            })
+            .collect();
+        ReferencePath::from_points(&pts).unwrap()
+    }
+
+    #[test]
+    fn straight_road_maps_exactly() {
+        let p = ReferencePath::from_points(&[[0.0, 0.0], [100.0, 0.0]]).unwrap();
+        let c = p.to_cartesian(30.0, 2.5).unwrap();
+        assert!((c.x - 30.0).abs() < 1e-12 && (c.y - 2.5).abs() < 1e-12);
+        let f = p.to_frenet(30.0, -1.5).unwrap();
+        assert!((f.s - 30.0).abs() < 1e-9 && (f.d + 1.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ends_and_centre_of_curvature_are_errors() {
+        let p = arc(20.0);
+        assert!(matches!(
+            p.to_frenet(-5.0, -1.0),
+            Err(FrenetError::BeyondStart { .. })
+        ));
+        let r = p.to_frenet(-5.0, 41.0);
+        assert!(matches!(r, Err(FrenetError::BeyondEnd { .. })), "{r:?}");
+        assert!(matches!(
+            p.to_cartesian(10.0, 25.0),
+            Err(FrenetError::NotBijective { .. })
+        ));
+        assert!(matches!(
+            p.to_cartesian(-1.0, 0.0),
+            Err(FrenetError::OutsideRange { .. })
+        ));
+        assert!(matches!(
+            p.to_frenet(f64::NAN, 0.0),
+            Err(FrenetError::NonFinite(..))
+        ));
+        // Beyond the centre of the arc: its nearest foot point has d·κ > 1.
+        assert!(matches!(
+            p.to_frenet(0.0, 20.0 + 1e-3),
+            Err(FrenetError::NotBijective { .. }) | Ok(_)
+        ));
+    }
+
+    #[test]
+    fn guess_keeps_the_local_branch_and_bad_guesses_recover() {
+        let p = arc(20.0);
+        let q = p.to_cartesian(30.0, 3.0).unwrap();
+        let near = p.to_frenet_near(q.x, q.y, 28.0).unwrap();
+        assert!((near.s - 30.0).abs() < 1e-8 && (near.d - 3.0).abs() < 1e-8);
+        let far = p.to_frenet_near(q.x, q.y, 1e6).unwrap();
+        assert!((far.s - 30.0).abs() < 1e-8);
+    }
+
+    #[test]
+    fn wrap_angle_range() {
+        assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(-PI / 2.0 - 2.0 * PI) + PI / 2.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,429 @@
+//! The reference path Π (Definition 1): a C² curve through Cartesian points,
+//! parametrised by arc length s, with heading θ(s), curvature κ(s) and
+//! dκ/ds available at any s.
+
+use crate::spline::{CubicSpline, EndCondition, SplineEval};
+
+/// Longest arc of the arc-length table [m]: short enough that 8-point
+/// Gauss–Legendre integrates |r'| to round-off on any piece.
+const MAX_PIECE_M: f64 = 2.0;
+/// Two consecutive input points closer than this are duplicates [m].
+const MIN_POINT_SPACING_M: f64 = 1e-6;
+
+/// Why a set of points cannot define a reference path.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PathError {
+    #[error("a reference path needs at least 2 points, got {0}")]
+    TooFewPoints(usize),
+    #[error("point {index} is not finite ({x}, {y})")]
+    NonFinitePoint { index: usize, x: f64, y: f64 },
+    #[error("points {index} and {next} coincide (spacing {spacing_m:e} m); remove duplicates", next = index + 1)]
+    DuplicatePoint { index: usize, spacing_m: f64 },
+    #[error("path parameters must increase strictly: u[{index}] = {u} after {prev}")]
+    NonIncreasingParameter { index: usize, u: f64, prev: f64 },
+    #[error("end heading is not finite")]
+    NonFiniteHeading,
+}
+
+/// The geometry of Π at one arc length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathSample {
+    /// Arc length [m].
+    pub s: f64,
+    /// Position [m].
+    pub x: f64,
+    /// Position [m].
+    pub y: f64,
+    /// Heading θ of the tangent, counter-clockwise from +X [rad].
+    pub heading: f64,
+    /// Signed curvature κ, positive when Π turns left [1/m].
+    pub curvature: f64,
+    /// dκ/ds [1/m²]; piecewise continuous (it jumps at knots).
+    pub dcurvature: f64,
+}
+
+impl PathSample {
+    /// Unit tangent (cos θ, sin θ).
+    pub fn tangent(&self) -> [f64; 2] {
+        [self.heading.cos(), self.heading.sin()]
+    }
+
+    /// Unit normal to the left of the tangent: the +d direction.
+    pub fn normal(&self) -> [f64; 2] {
+        [-self.heading.sin(), self.heading.cos()]
+    }
+}
+
+/// One arc of the arc-length table: u ∈ [u0, u1] within spline interval
+/// `knot`, starting at arc length `s0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Piece {
+    knot: usize,
+    u0: f64,
+    u1: f64,
+    s0: f64,
+}
+
+/// Π: a pair of C² cubic splines x(u), y(u) plus an exact arc-length table,
+/// so every query is in s.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferencePath {
+    x: CubicSpline,
+    y: CubicSpline,
+    pieces: Vec<Piece>,
+    length: f64,
+    /// Position and unit tangent at every piece start and at the end, for
+    /// the global projection search.
+    pub(crate) nodes: Vec<PathSample>,
+}
+
+impl ReferencePath {
+    /// Π through `points` (in order), parametrised by chord length, with the
+    /// end tangents of the parabola through the first and the last three
+    /// points (Bessel end conditions: the ends keep their curvature instead
+    /// of being forced straight).
+    pub fn from_points(points: &[[f64; 2]]) -> Result<Self, PathError> {
+        validate_points(points)?;
+        let mut u = Vec::with_capacity(points.len());
+        u.push(0.0);
+        for w in points.windows(2) {
+            let chord = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+            u.push(u[u.len() - 1] + chord);
+        }
+        let xs: Vec<f64> = points.iter().map(|p| p[0]).collect();
+        let ys: Vec<f64> = points.iter().map(|p| p[1]).collect();
+        let x = CubicSpline::new(&u, &xs, bessel_ends(&u, &xs));
+        let y = CubicSpline::new(&u, &ys, bessel_ends(&u, &ys));
+        Ok(Self::from_splines(x, y))
+    }
+
+    /// Π through points sampled from a curve whose arc length at each point
+    /// (`params`) and whose end headings are known, e.g. an OpenDRIVE
+    /// reference line: the spline is then nearly unit-speed and its arc
+    /// length matches the source's to round-off on smooth stretches.
+    pub fn from_arc_length_samples(
+        points: &[[f64; 2]],
+        params: &[f64],
+        start_heading: f64,
+        end_heading: f64,
+    ) -> Result<Self, PathError> {
+        validate_points(points)?;
+        if params.len() != points.len() {
+            return Err(PathError::TooFewPoints(params.len().min(points.len())));
+        }
+        for i in 1..params.len() {
+            if params[i].partial_cmp(&params[i - 1]) != Some(std::cmp::Ordering::Greater) {
+                return Err(PathError::NonIncreasingParameter {
+                    index: i,
+                    u: params[i],
+                    prev: params[i - 1],
+                });
+            }
+        }
+        if !start_heading.is_finite() || !end_heading.is_finite() {
+            return Err(PathError::NonFiniteHeading);
+        }
+        let xs: Vec<f64> = points.iter().map(|p| p[0]).collect();
+        let ys: Vec<f64> = points.iter().map(|p| p[1]).collect();
+        let x = CubicSpline::new(
+            params,
+            &xs,
+            EndCondition::Clamped {
+                start: start_heading.cos(),
+                end: end_heading.cos(),
+            },
+        );
+        let y = CubicSpline::new(
+            params,
+            &ys,
+            EndCondition::Clamped {
+                start: start_heading.sin(),
+                end: end_heading.sin(),
+            },
+        );
+        Ok(Self::from_splines(x, y))
+    }
+
+    fn from_splines(x: CubicSpline, y: CubicSpline) -> Self {
+        let knots = x.knots().to_vec();
+        let mut pieces = Vec::new();
+        let mut s = 0.0;
+        for (i, w) in knots.windows(2).enumerate() {
+            let chord = (x.eval_in(i, w[1]).y - x.eval_in(i, w[0]).y)
+                .hypot(y.eval_in(i, w[1]).y - y.eval_in(i, w[0]).y);
+            let n = ((chord / MAX_PIECE_M).ceil() as usize).max(1);
+            for k in 0..n {
+                let u0 = w[0] + (w[1] - w[0]) * k as f64 / n as f64;
+                let u1 = if k + 1 == n {
+                    w[1]
+                } else {
+                    w[0] + (w[1] - w[0]) * (k + 1) as f64 / n as f64
+                };
+                pieces.push(Piece {
+                    knot: i,
+                    u0,
+                    u1,
+                    s0: s,
+                });
+                s += speed_integral(&x, &y, i, u0, u1);
+            }
+        }
+        let mut path = Self {
+            x,
+            y,
+            pieces,
+            length: s,
+            nodes: Vec::new(),
+        };
+        path.nodes = path
+            .pieces
+            .iter()
+            .map(|p| path.sample_at_param(p.knot, p.u0, p.s0))
+            .chain(std::iter::once(path.sample(s)))
+            .collect();
+        path
+    }
+
+    /// Total arc length L [m].
+    pub fn length(&self) -> f64 {
+        self.length
+    }
+
+    /// Geometry at arc length `s` [m], clamped into [0, L].
+    pub fn sample(&self, s: f64) -> PathSample {
+        let s = s.clamp(0.0, self.length);
+        let (knot, u) = self.param_at(s);
+        self.sample_at_param(knot, u, s)
+    }
+
+    /// Heading θ(s) [rad].
+    pub fn heading(&self, s: f64) -> f64 {
+        self.sample(s).heading
+    }
+
+    /// Curvature κ(s) [1/m].
+    pub fn curvature(&self, s: f64) -> f64 {
+        self.sample(s).curvature
+    }
+
+    /// Largest |κ| over the path, sampled at every table node and midway
+    /// between them [1/m].
+    pub fn max_abs_curvature(&self) -> f64 {
+        let mut max: f64 = 0.0;
+        for w in self.nodes.windows(2) {
+            max = max
+                .max(w[0].curvature.abs())
+                .max(self.sample(0.5 * (w[0].s + w[1].s)).curvature.abs());
+        }
+        max.max(self.nodes[self.nodes.len() - 1].curvature.abs())
+    }
+
+    /// Spline parameter u of arc length s (within [0, L]): Newton on the
+    /// arc-length integral of one table piece.
+    fn param_at(&self, s: f64) -> (usize, f64) {
+        let k = match self.pieces.partition_point(|p| p.s0 <= s) {
+            0 => 0,
+            p => p - 1,
+        };
+        let p = self.pieces[k];
+        let s1 = self.pieces.get(k + 1).map_or(self.length, |n| n.s0);
+        let frac = if s1 > p.s0 {
+            (s - p.s0) / (s1 - p.s0)
+        } else {
+            0.0
+        };
+        let mut u = p.u0 + frac.clamp(0.0, 1.0) * (p.u1 - p.u0);
+        for _ in 0..8 {
+            let err = p.s0 + speed_integral(&self.x, &self.y, p.knot, p.u0, u) - s;
+            let speed = speed_at(&self.x, &self.y, p.knot, u);
+            let step = err / speed;
+            u = (u - step).clamp(p.u0, p.u1);
+            if step.abs() < 1e-13 * (1.0 + u.abs()) {
+                break;
+            }
+        }
+        (p.knot, u)
+    }
+
+    fn sample_at_param(&self, knot: usize, u: f64, s: f64) -> PathSample {
+        let ex = self.x.eval_in(knot, u);
+        let ey = self.y.eval_in(knot, u);
+        let (curvature, dcurvature) = curvature_from(&ex, &ey);
+        PathSample {
+            s,
+            x: ex.y,
+            y: ey.y,
+            heading: ey.dy.atan2(ex.dy),
+            curvature,
+            dcurvature,
+        }
+    }
+}
+
+fn validate_points(points: &[[f64; 2]]) -> Result<(), PathError> {
+    if points.len() < 2 {
+        return Err(PathError::TooFewPoints(points.len()));
+    }
+    for (index, p) in points.iter().enumerate() {
+        if !p[0].is_finite() || !p[1].is_finite() {
+            return Err(PathError::NonFinitePoint {
+                index,
+                x: p[0],
+                y: p[1],
+            });
+        }
+    }
+    for (index, w) in points.windows(2).enumerate() {
+        let spacing_m = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+        if spacing_m < MIN_POINT_SPACING_M {
+            return Err(PathError::DuplicatePoint { index, spacing_m });
+        }
+    }
+    Ok(())
+}
+
+/// End derivatives of the parabolas through the first and the last three
+/// knots (the chord slope when there are only two).
+fn bessel_ends(u: &[f64], y: &[f64]) -> EndCondition {
+    let n = u.len();
+    if n == 2 {
+        let slope = (y[1] - y[0]) / (u[1] - u[0]);
+        return EndCondition::Clamped {
+            start: slope,
+            end: slope,
+        };
+    }
+    let (h0, h1) = (u[1] - u[0], u[2] - u[1]);
+    let (s0, s1) = ((y[1] - y[0]) / h0, (y[2] - y[1]) / h1);
+    let start = ((2.0 * h0 + h1) * s0 - h0 * s1) / (h0 + h1);
+    let (ha, hb) = (u[n - 2] - u[n - 3], u[n - 1] - u[n - 2]);
+    let (sa, sb) = ((y[n - 2] - y[n - 3]) / ha, (y[n - 1] - y[n - 2]) / hb);
+    let end = ((2.0 * hb + ha) * sb - hb * sa) / (ha + hb);
+    EndCondition::Clamped { start, end }
+}
+
+/// κ and dκ/ds of a parametric curve from its derivatives in u.
+fn curvature_from(ex: &SplineEval, ey: &SplineEval) -> (f64, f64) {
+    let (x1, y1, x2, y2, x3, y3) = (ex.dy, ey.dy, ex.d2y, ey.d2y, ex.d3y, ey.d3y);
+    let sp2 = x1 * x1 + y1 * y1;
+    let sp = sp2.sqrt();
+    let cross = x1 * y2 - y1 * x2;
+    let kappa = cross / (sp2 * sp);
+    // dκ/du = (x'y''' − y'x''')/|r'|³ − 3 (x'y'' − y'x'')(x'x'' + y'y'')/|r'|⁵
+    let dkappa_du =
+        (x1 * y3 - y1 * x3) / (sp2 * sp) - 3.0 * cross * (x1 * x2 + y1 * y2) / (sp2 * sp2 * sp);
+    (kappa, dkappa_du / sp)
+}
+
+fn speed_at(x: &CubicSpline, y: &CubicSpline, knot: usize, u: f64) -> f64 {
+    x.eval_in(knot, u).dy.hypot(y.eval_in(knot, u).dy)
+}
+
+/// ∫ |r'(u)| du over [a, b].
+fn speed_integral(x: &CubicSpline, y: &CubicSpline, knot: usize, a: f64, b: f64) -> f64 {
+    crate::quadrature::integrate(a, b, |u| speed_at(x, y, knot, u))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn circle_points(radius: f64, n: usize, sweep: f64) -> Vec<[f64; 2]> {
+        (0..=n)
+            .map(|k| {
+                let a = sweep * k as f64 / n as f64 - PI / 2.0;
+                [radius * a.cos(), radius * a.sin() + radius]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn straight_line_from_two_points() {
+        let p = ReferencePath::from_points(&[[0.0, 0.0], [300.0, 400.0]]).unwrap();
+        assert!((p.length() - 500.0).abs() < 1e-9);
+        let m = p.sample(250.0);
+        assert!((m.x - 150.0).abs() < 1e-9 && (m.y - 200.0).abs() < 1e-9);
+        assert!((m.heading - (400.0f64).atan2(300.0)).abs() < 1e-12);
+        assert!(m.curvature.abs() < 1e-12);
+    }
+
+    #[test]
+    fn circle_arc_has_constant_curvature_and_exact_length() {
+        let r = 100.0;
+        let p = ReferencePath::from_points(&circle_points(r, 64, PI)).unwrap();
+        assert!((p.length() - PI * r).abs() < 1e-4, "length {}", p.length());
+        for k in 1..20 {
+            let s = p.length() * k as f64 / 20.0;
+            let q = p.sample(s);
+            assert!(
+                (q.curvature - 1.0 / r).abs() < 1e-5,
+                "kappa {} at {s}",
+                q.curvature
+            );
+            // arc length parametrisation: the point is at angle s / r
+            let a = s / r - PI / 2.0;
+            assert!((q.x - r * a.cos()).abs() < 1e-4 && (q.y - (r * a.sin() + r)).abs() < 1e-4);
+        }
+    }
+
+    #[test]
+    fn curvature_is_continuous_across_knots_and_dkappa_matches_differences() {
+        let pts: Vec<[f64; 2]> = (0..30)
+            .map(|k| {
+                let x = k as f64 * 7.0;
+                [x, 10.0 * (x / 40.0).sin()]
+            })
+            .collect();
+        let p = ReferencePath::from_points(&pts).unwrap();
+        let h = 1e-4;
+        for k in 1..200 {
+            let s = p.length() * k as f64 / 200.0;
+            let (a, b, c) = (p.sample(s - h), p.sample(s), p.sample(s + h));
+            assert!(
+                (a.curvature - c.curvature).abs() < 1e-5,
+                "kappa jumps at {s}"
+            );
+            let fd = (c.curvature - a.curvature) / (2.0 * h);
+            assert!(
+                (fd - b.dcurvature).abs() < 1e-5,
+                "dkappa {} vs {fd}",
+                b.dcurvature
+            );
+            let fd_heading = (c.heading - a.heading) / (2.0 * h);
+            assert!((fd_heading - b.curvature).abs() < 1e-7);
+        }
+    }
+
+    #[test]
+    fn arc_length_samples_keep_the_source_stations() {
+        let r = 50.0;
+        let n = 100;
+        let sweep = PI / 2.0;
+        let pts = circle_points(r, n, sweep);
+        let params: Vec<f64> = (0..=n).map(|k| r * sweep * k as f64 / n as f64).collect();
+        let p = ReferencePath::from_arc_length_samples(&pts, &params, 0.0, sweep).unwrap();
+        assert!(
+            (p.length() - r * sweep).abs() < 1e-7,
+            "length {}",
+            p.length()
+        );
+        assert!((p.curvature(0.0) - 1.0 / r).abs() < 1e-6);
+    }
+
+    #[test]
+    fn bad_points_are_rejected_with_their_index() {
+        assert_eq!(
+            ReferencePath::from_points(&[[0.0, 0.0]]),
+            Err(PathError::TooFewPoints(1))
+        );
+        assert!(matches!(
+            ReferencePath::from_points(&[[0.0, 0.0], [1.0, 0.0], [1.0, 0.0]]),
+            Err(PathError::DuplicatePoint { index: 1, .. })
+        ));
+        assert!(matches!(
+            ReferencePath::from_points(&[[0.0, 0.0], [f64::NAN, 0.0]]),
+            Err(PathError::NonFinitePoint { index: 1, .. })
+        ));
+    }
+}
