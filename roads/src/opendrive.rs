@@ -16,7 +16,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use crate::lanes::{Direction, Lane, LaneKind, LaneLayout, LaneSection, SpeedLimit};
-use crate::plan_view::{fit_plan_view, GeometryKind, PlanGeometry};
+use crate::plan_view::{fit_plan_view, PlanGeometry};
 use crate::profile::{CubicPiece, Profile};
 use crate::road::{path_error, Road, RoadError, TrafficRule};
 
@@ -85,7 +85,7 @@ pub fn load_road_str(
         .and_then(serde_json::from_value)
         .map_err(|e| invalid(format!("unexpected xodr record layout: {e}")))?;
 
-    let plan_view: Vec<PlanGeometry> = raw.geoms.iter().map(RawGeom::to_plan).collect();
+    let plan_view = raw.geoms;
     if plan_view.is_empty() {
         return Err(invalid("no usable <planView> geometry".into()));
     }
@@ -264,62 +264,11 @@ fn speed_stretches(
 #[derive(Deserialize)]
 struct RawRoad {
     rule: String,
-    geoms: Vec<RawGeom>,
+    geoms: Vec<PlanGeometry>,
     elevations: Vec<RawCubic>,
     superelevations: Vec<RawCubic>,
     lane_offsets: Vec<RawCubic>,
     sections: Vec<RawSection>,
-}
-
-#[derive(Deserialize)]
-struct RawGeom {
-    s: f64,
-    x: f64,
-    y: f64,
-    hdg: f64,
-    length: f64,
-    shape: RawShape,
-}
-
-#[derive(Deserialize)]
-enum RawShape {
-    Line,
-    Arc {
-        curvature: f64,
-    },
-    Spiral {
-        curv_start: f64,
-        curv_end: f64,
-    },
-    ParamPoly3 {
-        u: [f64; 4],
-        v: [f64; 4],
-        p_max: f64,
-    },
-}
-
-impl RawGeom {
-    fn to_plan(&self) -> PlanGeometry {
-        PlanGeometry {
-            s: self.s,
-            x: self.x,
-            y: self.y,
-            hdg: self.hdg,
-            length: self.length,
-            kind: match self.shape {
-                RawShape::Line => GeometryKind::Line,
-                RawShape::Arc { curvature } => GeometryKind::Arc { curvature },
-                RawShape::Spiral {
-                    curv_start,
-                    curv_end,
-                } => GeometryKind::Spiral {
-                    curv_start,
-                    curv_end,
-                },
-                RawShape::ParamPoly3 { u, v, p_max } => GeometryKind::ParamPoly3 { u, v, p_max },
-            },
-        }
-    }
 }
 
 /// `a + b·ds + c·ds² + d·ds³` from `start` (section-relative for lane

@@ -16,21 +16,21 @@ pub const SAMPLE_SPACING_M: f64 = 1.0;
 /// The shape of one plan-view record.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
+// The aliases read xodr's serde form of the same records (opendrive.rs).
 pub enum GeometryKind {
+    #[serde(alias = "Line")]
     Line,
     /// Constant curvature [1/m], positive to the left.
-    Arc {
-        curvature: f64,
-    },
+    #[serde(alias = "Arc")]
+    Arc { curvature: f64 },
     /// Clothoid: curvature linear in ds from `curv_start` to `curv_end`
     /// [1/m].
-    Spiral {
-        curv_start: f64,
-        curv_end: f64,
-    },
+    #[serde(alias = "Spiral")]
+    Spiral { curv_start: f64, curv_end: f64 },
     /// u(p), v(p) cubic in p ∈ [0, p_max] in the record's local frame
     /// (coefficients a, b, c, d); p runs linearly with ds. OpenDRIVE's
     /// `poly3` is the case u = p.
+    #[serde(alias = "ParamPoly3")]
     ParamPoly3 {
         u: [f64; 4],
         v: [f64; 4],
@@ -51,6 +51,7 @@ pub struct PlanGeometry {
     pub hdg: f64,
     /// [m]
     pub length: f64,
+    #[serde(alias = "shape")]
     pub kind: GeometryKind,
 }
 
