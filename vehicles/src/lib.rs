@@ -1,5 +1,13 @@
 //! tvapf vehicles: vehicle descriptions from URDF, the prediction models of
-//! the planners (Eqs. (11)–(12) and (18)–(19)), and the Rapier physics plant.
-//!
-//! Empty until its issue lands; the crate exists so that the workspace
-//! layout shows the data flow roads → vehicles → planner → sim.
+//! the planners (Eqs. (11)–(12) and (18)–(19)), and the Rapier physics
+//! plant that stands in for the paper's Vehicle Dynamics Blockset.
+
+pub mod models;
+pub mod spec;
+pub mod urdf;
+
+pub use spec::{Footprint, KinematicLimits, Resistance, SuspensionSpec, VehicleSpec, WheelSpec};
+pub use urdf::{load_urdf, parse_urdf, SpecError};
+
+/// Standard gravity [m/s²].
+pub const GRAVITY_MPS2: f64 = 9.81;
