@@ -372,8 +372,8 @@ impl Extension {
             max_brake_force_n: attr("brakes", "max_force", 15000.0, pos)?,
             tyre_friction: attr("tyres", "friction", 0.9, pos)?,
             suspension: SuspensionSpec {
-                rest_length_m: attr("suspension", "rest_length", 0.3, pos)?,
-                travel_m: attr("suspension", "travel", 0.15, pos)?,
+                rest_length_m: attr("suspension", "rest_length", 0.35, pos)?,
+                travel_m: attr("suspension", "travel", 0.2, pos)?,
                 frequency_hz: attr("suspension", "frequency", 1.4, pos)?,
                 damping_ratio: attr("suspension", "damping_ratio", 0.5, pos)?,
             },

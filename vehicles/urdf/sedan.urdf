@@ -156,6 +156,6 @@
     <!-- tyre-road friction coefficient (friction circle) -->
     <tyres friction="0.9"/>
     <!-- rest length and travel [m], heave natural frequency [Hz], damping ratio -->
-    <suspension rest_length="0.30" travel="0.15" frequency="1.4" damping_ratio="0.5"/>
+    <suspension rest_length="0.35" travel="0.20" frequency="1.4" damping_ratio="0.5"/>
   </tvapf>
 </robot>

@@ -152,6 +152,6 @@
     <resistance rolling_coefficient="0.014" drag_coefficient="0.36" frontal_area="4.0" air_density="1.225"/>
     <brakes max_force="24000"/>
     <tyres friction="0.85"/>
-    <suspension rest_length="0.32" travel="0.16" frequency="1.3" damping_ratio="0.5"/>
+    <suspension rest_length="0.38" travel="0.22" frequency="1.3" damping_ratio="0.5"/>
   </tvapf>
 </robot>
