@@ -296,3 +296,43 @@ fn stays_on_e6mini_with_its_elevation() {
     let lane = road.cross_section(0.0).lane(-3).unwrap().centre();
     stays_on_surface(&road, lane, 20.0, 12.5, 50.0);
 }
+
+#[test]
+fn oncoming_actor_keeps_its_lane_and_speed() {
+    let road = Road::paper();
+    let mut plant = Plant::new(&road, PlantConfig::default()).unwrap();
+    let spec = vehicle("van.urdf");
+    let pose = plant
+        .ground_pose(&spec, 900.0, 2.0, std::f64::consts::PI)
+        .unwrap();
+    let id = plant.add_vehicle(spec.clone(), pose, 6.0).unwrap();
+    let mut driver = LaneKeepingDriver::new(2.0, Travel::Backward);
+    let dt = plant.config().dt_s;
+    let mut worst_d: f64 = 0.0;
+    for k in 0..3000 {
+        let state = plant.state(id);
+        let cmd = driver.command(&road, &spec, &state, 8.0, dt);
+        assert!(cmd.accel_mps2 <= spec.limits.accel_max_mps2 + 1e-12);
+        plant.set_command(id, cmd);
+        plant.step();
+        if k > 100 {
+            worst_d = worst_d.max((plant.state(id).y - 2.0).abs());
+        }
+    }
+    let end = plant.state(id);
+    eprintln!(
+        "oncoming: lane error {worst_d:.3} m, speed {:.3} m/s, x {:.1}",
+        end.speed_mps, end.x
+    );
+    assert!(worst_d < 0.1, "left its lane centre by {worst_d} m");
+    assert!((end.speed_mps - 8.0).abs() < 0.1, "speed {}", end.speed_mps);
+    assert!(end.x < 900.0 - 30.0 * 6.0, "drove towards -s");
+    // The footprint follows the chassis: centred ahead of the rear axle.
+    let (fp, half) = plant.footprint(id);
+    assert_eq!(half, [2.65, 1.0, 1.0]);
+    let ahead = fp.translation.vector.x - end.x;
+    assert!(
+        (ahead + 1.65).abs() < 0.05,
+        "footprint centre {ahead} m from the rear axle"
+    );
+}
