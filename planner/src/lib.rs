@@ -1,6 +1,11 @@
-//! tvapf planner: static APFs and the TVAPF (Eqs. (1)–(10)), the Local
-//! Trajectory Planner (Eqs. (13)–(17)), resampling, and the NMPC motion
-//! controller (Eqs. (20)–(22)). Knows nothing of Rapier.
-//!
-//! Empty until its issues land; the crate exists so that the workspace
-//! layout shows the data flow roads → vehicles → planner → sim.
+//! tvapf planner: the APF block (static fields, Eqs. 1–5; the TVAPF,
+//! Eqs. 6–10), the Local Trajectory Planner (Eqs. 11–17), resampling, and
+//! the NMPC motion controller (Eqs. 18–22). Knows nothing of Rapier.
+
+pub mod apf;
+pub mod config;
+pub mod reachable;
+pub mod safe_stop;
+pub mod tvapf;
+
+pub use config::PlannerConfig;

@@ -1,0 +1,73 @@
+//! The Safe-Stop terminal set (Section 4.2, Eqs. 16–17).
+
+use crate::config::PlannerConfig;
+
+/// Eq. (16): stopping distance from speed ν of the braking manoeuvre with
+/// reaction time τ, jerk build-up to |α_min| at j_max, then constant
+/// deceleration α_min; with its derivative in ν [m, s].
+pub fn stopping_distance(v_mps: f64, config: &PlannerConfig) -> (f64, f64) {
+    let a = config.stop_decel_mps2.abs();
+    let k = config.stop_reaction_s + a / config.stop_jerk_mps3;
+    let v = v_mps.max(0.0);
+    (v * (k + v / (2.0 * a)), k + v / a)
+}
+
+/// The terminal set of Eq. (17) for one instance: the ego ends in the lane
+/// centred at `d_centre`, nearly aligned with Π, at most at ν_ter, and able
+/// to stop before `s_limit` (the worst-case rear of the nearest actor ahead
+/// in that lane, minus the clearances: the DESIGN.md §6 reading of
+/// s_t = s_o − δs − D, with D(ν_N) left in the constraint).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct TerminalSet {
+    pub d_centre: f64,
+    pub d_tol: f64,
+    pub psi_tol: f64,
+    pub v_max: f64,
+    /// s_N + D(ν_N) ≤ s_limit [m].
+    pub s_limit: f64,
+}
+
+impl TerminalSet {
+    /// Largest violation of the set by (s, d, ψ, ν) [m-equivalent].
+    pub fn violation(&self, x: &[f64; 4], config: &PlannerConfig) -> f64 {
+        let [s, d, psi, v] = *x;
+        let (dist, _) = stopping_distance(v, config);
+        [
+            (d - self.d_centre).abs() - self.d_tol,
+            psi.abs() - self.psi_tol,
+            v - self.v_max,
+            -v,
+            s + dist - self.s_limit,
+        ]
+        .into_iter()
+        .fold(0.0, f64::max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stopping_distance_by_hand() {
+        let c = PlannerConfig::default();
+        // τ = 0.5, j = 10, a = 4: 12·(0.5 + 0.4 + 1.5) = 28.8 m.
+        let (d, dd) = stopping_distance(12.0, &c);
+        assert!((d - 28.8).abs() < 1e-12);
+        assert!((dd - (0.9 + 3.0)).abs() < 1e-12);
+        assert_eq!(stopping_distance(0.0, &c).0, 0.0);
+        let t = TerminalSet {
+            d_centre: -2.0,
+            d_tol: 0.3,
+            psi_tol: 0.05,
+            v_max: 12.5,
+            s_limit: 500.0,
+        };
+        assert_eq!(t.violation(&[400.0, -2.1, 0.01, 10.0], &c), 0.0);
+        assert!(
+            (t.violation(&[480.0, -2.0, 0.0, 10.0], &c) - (480.0 + 10.0 * 0.9 + 12.5 - 500.0))
+                .abs()
+                < 1e-9
+        );
+    }
+}
