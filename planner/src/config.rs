@@ -196,7 +196,7 @@ impl PlannerConfig {
                 self.stop_decel_mps2
             ));
         }
-        if self.c < 2 || self.c % 2 != 0 {
+        if self.c < 2 || !self.c.is_multiple_of(2) {
             return Err(format!("c must be an even integer ≥ 2, got {}", self.c));
         }
         if self.epsilon_o >= 1.0 {

@@ -29,8 +29,7 @@ fn simulate(
     };
     let (mut s, mut v) = (s0, v0);
     let mut out = vec![s0];
-    for j in 0..STEPS {
-        let (a1, a2, split) = accels[j];
+    for (j, &(a1, a2, split)) in accels.iter().enumerate().take(STEPS) {
         for k in 0..SUB {
             let a = if (k as f64) < split * SUB as f64 {
                 a1
