@@ -170,6 +170,10 @@ pub fn speed_cost(v: f64, omega: f64, v_ref: f64, a_lat_max: f64) -> ((f64, f64)
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Comfort {
     pub w_lateral: f64,
+    /// On (ω / ω_max)²: keeps the heading still where v·ω vanishes (at
+    /// low speed).
+    pub w_yaw_rate: f64,
+    pub yaw_rate_max: f64,
     pub w_accel: f64,
     pub w_jerk: f64,
     pub w_yaw_accel: f64,
@@ -184,6 +188,7 @@ impl Comfort {
     /// speed v.
     pub fn value(&self, v: f64, alpha: f64, omega: f64, prev_alpha: f64, prev_omega: f64) -> f64 {
         self.w_lateral * (v * omega / self.a_lat_max).powi(2)
+            + self.w_yaw_rate * (omega / self.yaw_rate_max).powi(2)
             + self.w_accel * (alpha / self.a_max).powi(2)
             + self.w_jerk * ((alpha - prev_alpha) / self.jerk_step).powi(2)
             + self.w_yaw_accel * ((omega - prev_omega) / self.yaw_accel_step).powi(2)

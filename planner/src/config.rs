@@ -37,9 +37,10 @@ pub struct PlannerConfig {
     /// v²|κ| of the road in the reference speed.
     pub lateral_accel_max_mps2: f64,
     /// Weights inside W_c: on (lateral acceleration / a_l,max)², on
-    /// (α / a_max)² and on the rates (Δα / (j_max T_s))², (Δω / (ω̇_max
+    /// (ω / ω_max)², on (α / a_max)² and on the rates (Δα / (j_max T_s))², (Δω / (ω̇_max
     /// T_s))².
     pub comfort_lateral: f64,
+    pub comfort_yaw_rate: f64,
     pub comfort_accel: f64,
     pub comfort_jerk: f64,
     pub comfort_yaw_accel: f64,
@@ -106,6 +107,7 @@ impl Default for PlannerConfig {
             keep_right_steepness_per_m: 1.0,
             lateral_accel_max_mps2: 1.0,
             comfort_lateral: 1.0,
+            comfort_yaw_rate: 0.05,
             comfort_accel: 0.2,
             comfort_jerk: 0.5,
             comfort_yaw_accel: 0.5,
@@ -125,7 +127,7 @@ impl Default for PlannerConfig {
             v2x_speed_sigma_mps: 0.3,
             v2x_sigma_growth_mps_per_s: 0.05,
             sqp_max_iter: 25,
-            sqp_step_tol: 1e-3,
+            sqp_step_tol: 5e-3,
             feasibility_tol: 1e-3,
             slack_penalty: 1e4,
             threads: 2,
@@ -176,6 +178,7 @@ impl PlannerConfig {
                 self.v2x_sigma_growth_mps_per_s,
             ),
             ("comfort_lateral", self.comfort_lateral),
+            ("comfort_yaw_rate", self.comfort_yaw_rate),
             ("comfort_accel", self.comfort_accel),
             ("comfort_jerk", self.comfort_jerk),
             ("comfort_yaw_accel", self.comfort_yaw_accel),

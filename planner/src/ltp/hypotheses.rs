@@ -1,0 +1,176 @@
+//! Structured initial guesses for the SQP (DESIGN.md §6: one local solve
+//! does not decide). Each is a rollout of a simple driving policy through
+//! the model, so it is dynamically consistent and within the input and
+//! rate bounds; the optimisation then decides which one wins.
+
+use roads::Direction;
+
+use super::problem::{Input, Problem, State, Trajectory};
+use crate::safe_stop::stopping_distance;
+
+/// Where an initial guess came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Hypothesis {
+    /// The previous plan, shifted to this instance's time.
+    PreviousPlan,
+    /// Stay in the ego's lane behind the worst-case rear of the lead.
+    KeepLane,
+    /// Change to the next lane on the left, pass the lead's worst-case
+    /// front, come back.
+    Overtake,
+}
+
+/// The lateral target and the car-following rule a policy applies.
+#[derive(Debug, Clone, Copy)]
+enum Lateral {
+    Home,
+    PassThenHome { lead: usize, d_pass: f64 },
+}
+
+/// One step of the guide policy at step j: lane keeping towards `d_target`
+/// and IDM-style speed keeping behind `leader_rear` (if any), clamped to the
+/// input and rate bounds.
+fn policy(
+    pb: &Problem,
+    j: usize,
+    x: &State,
+    prev: &Input,
+    d_target: f64,
+    leader: Option<(f64, f64)>,
+) -> Input {
+    let c = pb.config;
+    let l = &pb.limits;
+    let r = pb.step_road(j, x[0]);
+    let v = x[3].max(0.0);
+    // IDM towards v_ref, with the worst-case leader's rear as the obstacle.
+    let mut accel = l.accel_max_mps2 * (1.0 - (v / r.v_ref.max(0.1)).powi(4));
+    if let Some((rear, v_lead)) = leader {
+        let gap = (rear - x[0]).max(0.1);
+        let wanted = 2.0
+            + stopping_distance(v, c).0
+            + v * (v - v_lead).max(0.0) / (2.0 * 0.9f64.sqrt() * 0.9);
+        accel -= l.accel_max_mps2 * (wanted / gap).powi(2);
+    }
+    let dt = c.dt_s;
+    let accel = accel.clamp(l.accel_min_mps2, l.accel_max_mps2).clamp(
+        prev[0] + l.jerk_min_mps3 * dt,
+        prev[0] + l.jerk_max_mps3 * dt,
+    );
+    // Lane keeping: a lateral speed towards the target, turned into a
+    // heading and a yaw rate.
+    let lat_speed = (0.4 * (d_target - x[1])).clamp(-0.8, 0.8);
+    let psi_target = (lat_speed / v.max(1.0)).clamp(-0.25, 0.25);
+    let omega = ((psi_target - x[2]) / 1.5)
+        .clamp(-l.yaw_rate_max_rps, l.yaw_rate_max_rps)
+        .clamp(
+            prev[1] - c.yaw_accel_max_rps2 * dt,
+            prev[1] + c.yaw_accel_max_rps2 * dt,
+        );
+    [accel, omega]
+}
+
+/// The worst-case rear (zone rear) and speed at step j of the nearest
+/// same-direction actor ahead of `s` in the lane around `d_lane`.
+fn leader_at(pb: &Problem, j: usize, s: f64, d_lane: f64) -> Option<(f64, f64)> {
+    let dt = pb.config.dt_s;
+    pb.tvapf
+        .actors
+        .iter()
+        .filter(|a| a.direction == Direction::Same)
+        .map(|a| (a, &a.zones[j.min(a.zones.len() - 1)]))
+        .filter(|(_, z)| (z.d_o - d_lane).abs() < z.half_d && z.s_c + z.half_s > s)
+        .map(|(a, z)| {
+            let k = (j + 1).min(a.reach.s_min.len() - 1);
+            let v = if k > j {
+                (a.reach.s_min[k] - a.reach.s_min[j]) / dt
+            } else {
+                0.0
+            };
+            (z.s_c - z.half_s, v)
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
+/// Rolls out a policy from `x0`; `fixed` inputs (a shifted previous plan)
+/// take precedence where given.
+fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: &[Input]) -> Trajectory {
+    let n = pb.steps();
+    let dt = pb.config.dt_s;
+    let mut lam = Vec::with_capacity(n);
+    let mut x = pb.x0;
+    let mut prev = pb.u_prev;
+    let mut passed = false;
+    let model = vehicles::models::FrenetPointMass;
+    for j in 0..n {
+        let r = pb.step_road(j, x[0]);
+        let u = if let Some(u) = fixed.get(j) {
+            *u
+        } else {
+            let (d_target, leader) = match lateral {
+                Lateral::Home => (r.d_home, leader_at(pb, j, x[0], r.d_home)),
+                Lateral::PassThenHome { lead, d_pass } => {
+                    let z = &pb.tvapf.actors[lead].zones[j];
+                    if x[0] > z.s_c + z.half_s + 2.0 {
+                        passed = true;
+                    }
+                    if passed {
+                        (r.d_home, leader_at(pb, j, x[0], r.d_home))
+                    } else {
+                        (d_pass, None)
+                    }
+                }
+            };
+            policy(pb, j, &x, &prev, d_target, leader)
+        };
+        let next = vehicles::models::ContinuousModel::step(&model, &x.into(), &u.into(), dt);
+        x = [next[0], next[1], next[2], next[3].max(0.0)];
+        lam.push(u);
+        prev = u;
+    }
+    Trajectory::rollout(pb.x0, lam, dt)
+}
+
+/// The hypotheses worth solving for this instance.
+pub fn initial_guesses(pb: &Problem, previous: Option<&[Input]>) -> Vec<(Hypothesis, Trajectory)> {
+    let mut out = Vec::new();
+    if let Some(prev) = previous {
+        out.push((
+            Hypothesis::PreviousPlan,
+            rollout_policy(pb, Lateral::Home, prev),
+        ));
+    }
+    out.push((Hypothesis::KeepLane, rollout_policy(pb, Lateral::Home, &[])));
+    // Overtake the nearest same-direction actor ahead in the ego's lane,
+    // through the next lane to its left.
+    let r0 = pb.step_road(0, pb.x0[0]);
+    let cs = pb.road.cross_section(pb.x0[0]);
+    let home = cs.lane_at(r0.d_home);
+    let pass_lane = home.and_then(|h| {
+        cs.driving_lanes()
+            .find(|l| (l.d_right - h.d_left).abs() < 1e-6)
+    });
+    let lead = pb
+        .tvapf
+        .actors
+        .iter()
+        .enumerate()
+        .filter(|(_, a)| a.direction == Direction::Same)
+        .filter(|(_, a)| (a.zones[0].d_o - r0.d_home).abs() < 0.5 * home.map_or(4.0, |h| h.width()))
+        .filter(|(_, a)| a.reach.centre(0) > pb.x0[0])
+        .min_by(|a, b| a.1.reach.centre(0).total_cmp(&b.1.reach.centre(0)));
+    if let (Some((lead, _)), Some(pass)) = (lead, pass_lane) {
+        out.push((
+            Hypothesis::Overtake,
+            rollout_policy(
+                pb,
+                Lateral::PassThenHome {
+                    lead,
+                    d_pass: pass.centre(),
+                },
+                &[],
+            ),
+        ));
+    }
+    out
+}

@@ -1,0 +1,500 @@
+//! The Local Trajectory Planner (Section 4): one FHOCP (Eqs. 13–15, with
+//! the Safe-Stop terminal set of Eqs. 16–17) per instance, solved by SQP
+//! over Clarabel from several structured hypotheses on parallel threads;
+//! the cheapest feasible plan wins, and the decision (keep lane, follow,
+//! overtake, return, stop) is read off the plan it produced.
+//!
+//! When no hypothesis is feasible the planner returns the verified
+//! fallback of Section 4's recursive-feasibility argument: the rest of the
+//! last feasible plan continued by the Safe-Stop braking manoeuvre.
+
+pub mod hypotheses;
+pub mod problem;
+pub mod qp;
+pub mod sqp;
+
+use std::time::Instant;
+
+use roads::{Direction, Road};
+use serde::Serialize;
+use vehicles::KinematicLimits;
+
+use crate::apf::{lane_centring_k_l, Comfort, StaticField};
+use crate::config::PlannerConfig;
+use crate::tvapf::{Actor, EgoShape, Tvapf};
+pub use hypotheses::Hypothesis;
+pub use problem::{Input, Problem, State, Trajectory};
+pub use sqp::SolveStatus;
+
+/// The decision a plan expresses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Maneuver {
+    KeepLane,
+    /// Stay in lane, slowed by an actor ahead (an overtake delayed).
+    Follow,
+    Overtake,
+    /// Back from another lane into the ego's own.
+    Return,
+    Stop,
+}
+
+/// The status of an instance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanStatus {
+    Converged,
+    FeasibleNotConverged,
+    /// No hypothesis was feasible and no fallback could be built.
+    Infeasible,
+    /// No hypothesis was feasible: the previous plan continued by the
+    /// Safe-Stop braking manoeuvre (or an emergency stop on the first
+    /// instance).
+    Fallback,
+}
+
+/// One hypothesis's solve.
+#[derive(Debug, Clone, Serialize)]
+pub struct HypothesisReport {
+    pub hypothesis: Hypothesis,
+    pub status: SolveStatus,
+    pub cost: f64,
+    pub max_violation: f64,
+    pub iterations: usize,
+    pub qp_iterations: u32,
+    pub time_s: f64,
+}
+
+/// The ego as the planner sees it at an instance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EgoInput {
+    /// ξ = [s, d, ψ, ν].
+    pub state: State,
+    /// The input λ applied before this instance.
+    pub last_input: Input,
+    pub shape: EgoShape,
+    pub limits: KinematicLimits,
+}
+
+/// The LTP's output Ξ*, stamped with its instance's absolute time.
+#[derive(Debug, Clone, Serialize)]
+pub struct Plan {
+    /// Absolute time of ξ_0 [s].
+    pub t0_s: f64,
+    pub dt_s: f64,
+    /// Ξ*: N steps from a solve; a fallback runs until its standstill.
+    #[serde(skip)]
+    pub trajectory: Trajectory,
+    pub status: PlanStatus,
+    pub maneuver: Maneuver,
+    pub winner: Option<Hypothesis>,
+    pub cost: f64,
+    pub max_violation: f64,
+    /// SQP iterations of the winner.
+    pub iterations: usize,
+    /// Wall time of the whole instance [s].
+    pub time_s: f64,
+    pub hypotheses: Vec<HypothesisReport>,
+    /// For a fallback: whether it keeps out of every TVAPF zone and on the
+    /// road over this instance's horizon.
+    pub fallback_verified: Option<bool>,
+}
+
+/// Why an instance could not even be posed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    #[error("config: {0}")]
+    Config(String),
+    #[error("ego state is not finite: {0:?}")]
+    NonFiniteEgo(State),
+    #[error("actor \"{0}\" has a non-finite state")]
+    NonFiniteActor(String),
+    #[error("the ego at s = {s:.1} m lies outside the road [0, {length:.1}] m")]
+    EgoOffRoad { s: f64, length: f64 },
+}
+
+/// The planner, with the memory of its last feasible plan.
+pub struct Ltp {
+    pub config: PlannerConfig,
+    last_feasible: Option<Plan>,
+}
+
+impl Ltp {
+    pub fn new(config: PlannerConfig) -> Result<Self, PlanError> {
+        config.validate().map_err(PlanError::Config)?;
+        Ok(Self {
+            config,
+            last_feasible: None,
+        })
+    }
+
+    pub fn last_feasible(&self) -> Option<&Plan> {
+        self.last_feasible.as_ref()
+    }
+
+    /// Builds the FHOCP of one instance.
+    pub fn problem<'a>(
+        &'a self,
+        road: &'a Road,
+        ego: &EgoInput,
+        actors: &[Actor],
+    ) -> Result<Problem<'a>, PlanError> {
+        let c = &self.config;
+        if !ego
+            .state
+            .iter()
+            .chain(&ego.last_input)
+            .all(|v| v.is_finite())
+        {
+            return Err(PlanError::NonFiniteEgo(ego.state));
+        }
+        if !(0.0..=road.length()).contains(&ego.state[0]) {
+            return Err(PlanError::EgoOffRoad {
+                s: ego.state[0],
+                length: road.length(),
+            });
+        }
+        for a in actors {
+            if ![a.s, a.d, a.speed_mps, a.length_m, a.width_m]
+                .iter()
+                .all(|v| v.is_finite())
+            {
+                return Err(PlanError::NonFiniteActor(a.id.clone()));
+            }
+        }
+        let lane_width = |a: &Actor| {
+            road.cross_section(a.s.clamp(0.0, road.length()))
+                .lane_at(a.d)
+                .map_or(4.0, |l| l.width())
+        };
+        let tvapf = Tvapf::new(actors, &ego.shape, c, lane_width);
+        let cs = road.cross_section(ego.state[0]);
+        let home = cs
+            .rightmost_lane(Direction::Same, |_| true)
+            .copied()
+            .ok_or(PlanError::EgoOffRoad {
+                s: ego.state[0],
+                length: road.length(),
+            })?;
+        let edges = cs.edges_near(home.centre()).unwrap_or(roads::RoadEdges {
+            d_right: home.d_right,
+            d_left: home.d_left,
+        });
+        let k_l = c
+            .k_l
+            .or_else(|| {
+                lane_centring_k_l(c.k_b, c.eta, c.keep_right_steepness_per_m, &edges, &home)
+            })
+            .unwrap_or(0.0);
+        let l = ego.limits;
+        Ok(Problem {
+            road,
+            config: c,
+            limits: l,
+            ego: ego.shape,
+            x0: ego.state,
+            u_prev: ego.last_input,
+            tvapf,
+            field: StaticField {
+                k_b: c.k_b,
+                k_l,
+                eta: c.eta,
+                beta_per_m: c.keep_right_steepness_per_m,
+                half_lane_m: 0.5 * home.width(),
+            },
+            comfort: Comfort {
+                w_lateral: c.comfort_lateral,
+                w_yaw_rate: c.comfort_yaw_rate,
+                yaw_rate_max: l.yaw_rate_max_rps,
+                w_accel: c.comfort_accel,
+                w_jerk: c.comfort_jerk,
+                w_yaw_accel: c.comfort_yaw_accel,
+                a_lat_max: c.lateral_accel_max_mps2,
+                a_max: l.accel_max_mps2,
+                jerk_step: l.jerk_max_mps3 * c.dt_s,
+                yaw_accel_step: c.yaw_accel_max_rps2 * c.dt_s,
+            },
+        })
+    }
+
+    /// Plans one instance at absolute time `time_s`.
+    pub fn plan(
+        &mut self,
+        road: &Road,
+        ego: &EgoInput,
+        actors: &[Actor],
+        time_s: f64,
+    ) -> Result<Plan, PlanError> {
+        let start = Instant::now();
+        let pb = self.problem(road, ego, actors)?;
+        let c = &self.config;
+        let previous = self.last_feasible.as_ref().map(|p| {
+            let k = ((time_s - p.t0_s) / c.dt_s).round().max(0.0) as usize;
+            p.trajectory.lam.get(k..).unwrap_or(&[]).to_vec()
+        });
+        let guesses = hypotheses::initial_guesses(&pb, previous.as_deref());
+        let results = solve_all(&pb, guesses, c.threads);
+        let reports: Vec<HypothesisReport> = results
+            .iter()
+            .map(|(h, r)| HypothesisReport {
+                hypothesis: *h,
+                status: r.status,
+                cost: r.cost,
+                max_violation: r.max_violation,
+                iterations: r.iterations,
+                qp_iterations: r.qp_iterations,
+                time_s: r.time_s,
+            })
+            .collect();
+        let best = results
+            .iter()
+            .filter(|(_, r)| r.status != SolveStatus::Infeasible)
+            .min_by(|a, b| a.1.cost.total_cmp(&b.1.cost));
+        let plan = match best {
+            Some((h, r)) => Plan {
+                t0_s: time_s,
+                dt_s: c.dt_s,
+                maneuver: label(&pb, &r.trajectory),
+                trajectory: r.trajectory.clone(),
+                status: if r.status == SolveStatus::Converged {
+                    PlanStatus::Converged
+                } else {
+                    PlanStatus::FeasibleNotConverged
+                },
+                winner: Some(*h),
+                cost: r.cost,
+                max_violation: r.max_violation,
+                iterations: r.iterations,
+                time_s: 0.0,
+                hypotheses: reports,
+                fallback_verified: None,
+            },
+            None => self.fallback(&pb, time_s, reports),
+        };
+        let mut plan = plan;
+        plan.time_s = start.elapsed().as_secs_f64();
+        if matches!(
+            plan.status,
+            PlanStatus::Converged | PlanStatus::FeasibleNotConverged
+        ) {
+            self.last_feasible = Some(plan.clone());
+        }
+        Ok(plan)
+    }
+
+    /// The recursive-feasibility fallback: the rest of the last feasible
+    /// plan continued by the Safe-Stop braking manoeuvre of Eq. (16) to a
+    /// standstill (the argument of Section 4). That argument does not cover
+    /// actors seen for the first time, so the continuation is checked
+    /// against this instance's TVAPF and road bounds; when it fails, an
+    /// immediate Safe-Stop from the current state is used instead. The
+    /// plan says which, and whether it passed the check.
+    fn fallback(&self, pb: &Problem, time_s: f64, reports: Vec<HypothesisReport>) -> Plan {
+        let c = &self.config;
+        let mut candidates = Vec::new();
+        if let Some(p) = &self.last_feasible {
+            let k = ((time_s - p.t0_s) / c.dt_s).round().max(0.0) as usize;
+            if k < p.trajectory.lam.len() {
+                let prefix = Trajectory {
+                    xi: p.trajectory.xi[k..].to_vec(),
+                    lam: p.trajectory.lam[k..].to_vec(),
+                };
+                candidates.push(safe_stop_after(pb, prefix));
+            }
+        }
+        candidates.push(safe_stop_after(
+            pb,
+            Trajectory {
+                xi: vec![pb.x0],
+                lam: Vec::new(),
+            },
+        ));
+        let checked: Vec<(Trajectory, f64)> = candidates
+            .into_iter()
+            .map(|t| {
+                let worst = safety_violation(pb, &t);
+                (t, worst)
+            })
+            .collect();
+        let pick = checked
+            .iter()
+            .position(|(_, w)| *w <= c.feasibility_tol)
+            .unwrap_or(checked.len() - 1);
+        let (trajectory, worst) = checked.into_iter().nth(pick).expect("a candidate");
+        let n = c.steps;
+        let head = Trajectory {
+            xi: trajectory.xi[..=n].to_vec(),
+            lam: trajectory.lam[..n].to_vec(),
+        };
+        Plan {
+            t0_s: time_s,
+            dt_s: c.dt_s,
+            maneuver: Maneuver::Stop,
+            cost: pb.cost(&head, &pb.road_data(&head)),
+            trajectory,
+            status: PlanStatus::Fallback,
+            winner: None,
+            max_violation: worst,
+            iterations: 0,
+            time_s: 0.0,
+            hypotheses: reports,
+            fallback_verified: Some(worst <= c.feasibility_tol),
+        }
+    }
+}
+
+/// Extends `prefix` by the Safe-Stop braking manoeuvre (jerk-limited to the
+/// Safe-Stop deceleration, heading back along the lane) until standstill,
+/// and pads it to at least the horizon.
+fn safe_stop_after(pb: &Problem, mut t: Trajectory) -> Trajectory {
+    let c = pb.config;
+    let model = vehicles::models::FrenetPointMass;
+    let mut x = *t.xi.last().expect("a start state");
+    let mut accel = t.lam.last().map_or(pb.u_prev[0], |u| u[0]).min(0.0);
+    while t.lam.len() < c.steps || x[3] > 1e-9 {
+        let v = x[3];
+        accel = (accel - c.stop_jerk_mps3 * c.dt_s).max(c.stop_decel_mps2);
+        // Never brake through a standstill within the step.
+        let a = if v + accel * c.dt_s < 0.0 {
+            -v / c.dt_s
+        } else {
+            accel
+        };
+        let omega = (-x[2] / 2.0).clamp(-pb.limits.yaw_rate_max_rps, pb.limits.yaw_rate_max_rps);
+        let u = [a, omega];
+        let nx = vehicles::models::ContinuousModel::step(&model, &x.into(), &u.into(), c.dt_s);
+        x = [nx[0], nx[1], nx[2], nx[3].max(0.0)];
+        t.lam.push(u);
+        t.xi.push(x);
+        if t.lam.len() > 10 * c.steps {
+            break;
+        }
+    }
+    t
+}
+
+/// Largest violation of the TVAPF and road bounds over the horizon.
+fn safety_violation(pb: &Problem, t: &Trajectory) -> f64 {
+    let mut worst: f64 = 0.0;
+    for j in 1..=pb.steps().min(t.xi.len() - 1) {
+        let p = t.xi[j];
+        worst = worst.max(pb.tvapf.violation(j, p[0], p[1]));
+        let r = pb.step_road(j, p[0]);
+        worst = worst.max(p[1] - r.d_max).max(r.d_min - p[1]);
+    }
+    worst
+}
+
+/// Solves every hypothesis, on up to `threads` threads.
+fn solve_all(
+    pb: &Problem,
+    guesses: Vec<(Hypothesis, Trajectory)>,
+    threads: usize,
+) -> Vec<(Hypothesis, sqp::SolveResult)> {
+    let actors = pb.tvapf.actors.len();
+    let n = pb.steps();
+    let threads = threads.clamp(1, guesses.len().max(1));
+    if threads == 1 {
+        let mut qp = qp::QpModel::new(n, actors);
+        return guesses
+            .into_iter()
+            .map(|(h, g)| (h, sqp::solve(pb, g, &mut qp)))
+            .collect();
+    }
+    let mut buckets: Vec<Vec<(usize, Hypothesis, Trajectory)>> =
+        (0..threads).map(|_| Vec::new()).collect();
+    for (k, (h, g)) in guesses.into_iter().enumerate() {
+        buckets[k % threads].push((k, h, g));
+    }
+    let mut out: Vec<(usize, Hypothesis, sqp::SolveResult)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = buckets
+            .into_iter()
+            .map(|bucket| {
+                scope.spawn(move || {
+                    let mut qp = qp::QpModel::new(n, actors);
+                    bucket
+                        .into_iter()
+                        .map(|(k, h, g)| (k, h, sqp::solve(pb, g, &mut qp)))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("solver thread"))
+            .collect()
+    });
+    out.sort_by_key(|(k, _, _)| *k);
+    out.into_iter().map(|(_, h, r)| (h, r)).collect()
+}
+
+/// Reads the decision off a plan.
+pub fn label(pb: &Problem, t: &Trajectory) -> Maneuver {
+    let n = pb.steps();
+    let r0 = pb.step_road(0, pb.x0[0]);
+    let cs = pb.road.cross_section(pb.x0[0]);
+    let half_lane = cs.lane_at(r0.d_home).map_or(2.0, |l| 0.5 * l.width());
+    let out_of_home =
+        |j: usize| (t.xi[j][1] - pb.step_road(j, t.xi[j][0]).d_home).abs() > half_lane;
+    let left_home = (1..=n).any(out_of_home);
+    if t.xi[n][3] < 0.5 && pb.x0[3] > 0.5 {
+        return Maneuver::Stop;
+    }
+    let passes = pb.tvapf.actors.iter().any(|a| {
+        a.direction == Direction::Same
+            && a.reach.centre(0) > pb.x0[0]
+            && (1..=n).any(|j| t.xi[j][0] > a.reach.centre(j) && out_of_home(j))
+    });
+    if left_home && passes {
+        return Maneuver::Overtake;
+    }
+    if out_of_home(0) && !out_of_home(n) {
+        return Maneuver::Return;
+    }
+    let slowed = (1..=n).any(|j| {
+        let r = pb.step_road(j, t.xi[j][0]);
+        t.xi[j][3] < r.v_ref - 0.5
+    });
+    let lead_ahead = pb.tvapf.actors.iter().any(|a| {
+        a.direction == Direction::Same
+            && a.reach.centre(0) > pb.x0[0]
+            && (a.zones[0].d_o - r0.d_home).abs() < half_lane
+    });
+    if slowed && lead_ahead {
+        Maneuver::Follow
+    } else {
+        Maneuver::KeepLane
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fallback_continues_the_last_feasible_plan_to_a_stop() {
+        let road = Road::paper();
+        let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
+        let ego = |s: f64| EgoInput {
+            state: [s, -2.0, 0.0, 12.0],
+            last_input: [0.0, 0.0],
+            shape: EgoShape::default(),
+            limits: KinematicLimits::paper(),
+        };
+        let first = ltp.plan(&road, &ego(100.0), &[], 0.0).unwrap();
+        assert_eq!(first.status, PlanStatus::Converged);
+        let pb = ltp.problem(&road, &ego(106.0), &[]).unwrap();
+        let plan = ltp.fallback(&pb, 0.5, Vec::new());
+        assert_eq!(plan.status, PlanStatus::Fallback);
+        assert_eq!(plan.fallback_verified, Some(true));
+        // The old plan from t = 0.5 s on, then braking to a standstill
+        // after its horizon.
+        assert_eq!(plan.trajectory.xi[0], first.trajectory.xi[1]);
+        assert_eq!(plan.trajectory.lam[..69], first.trajectory.lam[1..]);
+        let last = plan.trajectory.xi.last().unwrap();
+        assert!(last[3] < 1e-9 && plan.trajectory.xi.len() > 71);
+        for u in &plan.trajectory.lam[69..] {
+            assert!(u[0] >= ltp.config.stop_decel_mps2 - 1e-12 && u[0] <= 0.0);
+        }
+    }
+}

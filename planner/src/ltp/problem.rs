@@ -1,0 +1,237 @@
+//! The FHOCP of Eqs. (13)–(15) for one LTP instance: its data, its cost and
+//! its constraints evaluated on a trajectory. The SQP (`sqp.rs`) builds its
+//! QP models from the derivatives computed here.
+
+use roads::{Direction, LaneKind, Road};
+use vehicles::models::{ContinuousModel, FrenetPointMass};
+use vehicles::KinematicLimits;
+
+use crate::apf::{self, Comfort, StaticField};
+use crate::config::PlannerConfig;
+use crate::safe_stop::{stopping_distance, TerminalSet};
+use crate::tvapf::{EgoShape, Tvapf};
+
+/// ξ = [s, d, ψ, ν] (Eq. 11).
+pub type State = [f64; 4];
+/// λ = [α, ω].
+pub type Input = [f64; 2];
+
+/// A trajectory over the horizon: states ξ_0..ξ_N and inputs λ_0..λ_{N−1}.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    pub xi: Vec<State>,
+    pub lam: Vec<Input>,
+}
+
+impl Trajectory {
+    /// Integrates `lam` from `x0` with the discretised model (Eq. 12), so the
+    /// result is dynamically consistent.
+    pub fn rollout(x0: State, lam: Vec<Input>, dt: f64) -> Self {
+        let m = FrenetPointMass;
+        let mut xi = Vec::with_capacity(lam.len() + 1);
+        xi.push(x0);
+        for u in &lam {
+            let x = *xi.last().unwrap();
+            let n = m.step(&x.into(), &(*u).into(), dt);
+            xi.push([n[0], n[1], n[2], n[3]]);
+        }
+        Self { xi, lam }
+    }
+}
+
+/// Road quantities at one step, evaluated at the iterate's s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepRoad {
+    /// Carriageway edges [m].
+    pub edges: roads::RoadEdges,
+    /// Left boundary of the rightmost free lane (the keep-right field's h_c
+    /// reference) [m].
+    pub d_keep: f64,
+    /// Centre of the ego's own (rightmost same-direction) lane [m].
+    pub d_home: f64,
+    /// Effective reference speed (Eq. 1 without its yaw term) [m/s].
+    pub v_ref: f64,
+    /// Hard lateral bounds on the ego's reference point [m].
+    pub d_min: f64,
+    pub d_max: f64,
+}
+
+/// The road data of every step and the terminal set, evaluated at one
+/// iterate. The SQP freezes them while it tries a step, so its merit
+/// function does not jump when a lane's "free" status flips between the
+/// iterate and a trial point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoadData {
+    pub steps: Vec<StepRoad>,
+    pub terminal: TerminalSet,
+}
+
+/// Everything one instance needs, fixed while it is solved.
+pub struct Problem<'a> {
+    pub road: &'a Road,
+    pub config: &'a PlannerConfig,
+    pub limits: KinematicLimits,
+    pub ego: EgoShape,
+    pub x0: State,
+    /// The input applied before this instance (for the rate bounds).
+    pub u_prev: Input,
+    pub tvapf: Tvapf,
+    pub field: StaticField,
+    pub comfort: Comfort,
+}
+
+impl<'a> Problem<'a> {
+    pub fn steps(&self) -> usize {
+        self.config.steps
+    }
+
+    /// Road data at arc length `s` for step `j` (the free-lane test uses
+    /// the TVAPF zones at that step).
+    pub fn step_road(&self, j: usize, s: f64) -> StepRoad {
+        let s = s.clamp(0.0, self.road.length());
+        let cs = self.road.cross_section(s);
+        let home = cs
+            .rightmost_lane(Direction::Same, |_| true)
+            .or_else(|| cs.driving_lanes().next())
+            .copied();
+        let Some(home) = home else {
+            // Off every driving lane (beyond the road's end): keep the data
+            // of the road's last section.
+            return self.step_road(j, self.road.length() * 0.999);
+        };
+        let edges = cs.edges_near(home.centre()).unwrap_or(roads::RoadEdges {
+            d_right: home.d_right,
+            d_left: home.d_left,
+        });
+        let blocked = |lane: &roads::LaneSpan| {
+            self.tvapf.actors.iter().any(|a| {
+                let z = &a.zones[j.min(a.zones.len() - 1)];
+                (s - z.s_c).abs() < z.half_s && (lane.centre() - z.d_o).abs() < z.half_d
+            })
+        };
+        let keep = cs
+            .driving_lanes()
+            .filter(|l| l.d_right >= edges.d_right - 1e-9 && l.d_left <= edges.d_left + 1e-9)
+            .filter(|l| l.kind == LaneKind::Driving)
+            .find(|l| !blocked(l))
+            .map_or(home.d_left, |l| l.d_left);
+        let half_w = 0.5 * self.ego.width_m + self.config.road_edge_margin_m;
+        StepRoad {
+            edges,
+            d_keep: keep,
+            d_home: home.centre(),
+            v_ref: apf::reference_speed(
+                self.config.desired_speed_mps,
+                home.speed_limit_mps.min(self.limits.speed_max_mps),
+                self.road.path.curvature(s),
+                self.config.lateral_accel_max_mps2,
+            ),
+            d_min: edges.d_right + half_w,
+            d_max: edges.d_left - half_w,
+        }
+    }
+
+    /// The terminal set of Eq. (17) seen from the iterate's final state.
+    pub fn terminal_set(&self, x_n: &State) -> TerminalSet {
+        let n = self.steps();
+        let r = self.step_road(n, x_n[0]);
+        let lane_half = 2.0;
+        let mut s_limit = self.road.length() - self.ego.front_m;
+        for a in &self.tvapf.actors {
+            if a.direction != Direction::Same {
+                continue;
+            }
+            let z = &a.zones[n];
+            if (z.d_o - r.d_home).abs() < lane_half && x_n[0] < z.s_c {
+                // The worst-case rear of the actor, minus both clearances.
+                let rear = z.s_c - z.half_s;
+                s_limit = s_limit.min(rear);
+            }
+        }
+        TerminalSet {
+            d_centre: r.d_home,
+            d_tol: self.config.terminal_d_tol_m,
+            psi_tol: self.config.terminal_psi_tol_rad,
+            v_max: self.config.terminal_speed_max_mps,
+            s_limit,
+        }
+    }
+
+    /// Road data along a trajectory.
+    pub fn road_data(&self, t: &Trajectory) -> RoadData {
+        RoadData {
+            steps: (0..=self.steps())
+                .map(|j| self.step_road(j, t.xi[j][0]))
+                .collect(),
+            terminal: self.terminal_set(&t.xi[self.steps()]),
+        }
+    }
+
+    /// The cost J of Eq. (13) on a trajectory, with road data `rd`.
+    pub fn cost(&self, t: &Trajectory, rd: &RoadData) -> f64 {
+        let c = self.config;
+        let n = self.steps();
+        let mut j_total = 0.0;
+        for j in 0..=n {
+            let x = t.xi[j];
+            let r = rd.steps[j];
+            let omega = if j < n { t.lam[j][1] } else { 0.0 };
+            let ((r1, _), (r2, _, _)) =
+                apf::speed_cost(x[3], omega, r.v_ref, c.lateral_accel_max_mps2);
+            j_total += c.k_v * (r1 * r1 + r2 * r2);
+            j_total += self.field.at(x[1], &r.edges, r.d_keep).value;
+            j_total += c.k_o * self.tvapf.total(j, x[0], x[1]);
+            if j < n {
+                let prev = if j == 0 { self.u_prev } else { t.lam[j - 1] };
+                j_total += c.k_c
+                    * self
+                        .comfort
+                        .value(x[3], t.lam[j][0], t.lam[j][1], prev[0], prev[1]);
+            }
+        }
+        j_total
+    }
+
+    /// The largest violation of any constraint of Eq. (15) on a trajectory
+    /// (metres for positions and the TVAPF's normalised distance, SI units
+    /// otherwise), and the L1 sum used by the merit function.
+    pub fn violation(&self, t: &Trajectory, rd: &RoadData) -> (f64, f64) {
+        let c = self.config;
+        let l = &self.limits;
+        let n = self.steps();
+        let (mut max, mut sum) = (0.0f64, 0.0);
+        let mut add = |v: f64| {
+            let v = v.max(0.0);
+            max = max.max(v);
+            sum += v;
+        };
+        for j in 0..n {
+            let u = t.lam[j];
+            let prev = if j == 0 { self.u_prev } else { t.lam[j - 1] };
+            add(u[0] - l.accel_max_mps2);
+            add(l.accel_min_mps2 - u[0]);
+            add(u[1].abs() - l.yaw_rate_max_rps);
+            add((u[0] - prev[0]) - l.jerk_max_mps3 * c.dt_s);
+            add(l.jerk_min_mps3 * c.dt_s - (u[0] - prev[0]));
+            add((u[1] - prev[1]).abs() - c.yaw_accel_max_rps2 * c.dt_s);
+        }
+        for j in 1..=n {
+            let x = t.xi[j];
+            let r = rd.steps[j];
+            add(x[3] - l.speed_max_mps);
+            add(-x[3]);
+            add(x[1] - r.d_max);
+            add(r.d_min - x[1]);
+            for a in &self.tvapf.actors {
+                add(self.tvapf.norm_threshold - a.zones[j].norm(x[0], x[1], self.tvapf.c).value);
+            }
+        }
+        add(rd.terminal.violation(&t.xi[n], c));
+        (max, sum)
+    }
+}
+
+/// Stopping distance and slope, re-exported for the QP builder.
+pub fn stop_distance(v: f64, config: &PlannerConfig) -> (f64, f64) {
+    stopping_distance(v, config)
+}

@@ -1,0 +1,116 @@
+//! Sequential quadratic programming for the FHOCP: QP models from
+//! `qp.rs`, each step accepted on the nonlinear problem. Iterates are
+//! always rollouts of their inputs through the model (Eq. 12), so every
+//! iterate is dynamically consistent and its constraint violation is
+//! measured on the true trajectory, not on the QP's linearisation.
+
+use std::time::Instant;
+
+use super::problem::{Problem, Trajectory};
+use super::qp::{QpModel, QpOutcome};
+
+/// How one SQP solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolveStatus {
+    /// Step below tolerance and every constraint satisfied.
+    Converged,
+    /// Every constraint satisfied, but the iteration limit came first.
+    FeasibleNotConverged,
+    /// A constraint is still violated.
+    Infeasible,
+}
+
+/// The result of one SQP solve.
+#[derive(Debug, Clone)]
+pub struct SolveResult {
+    pub trajectory: Trajectory,
+    pub status: SolveStatus,
+    pub cost: f64,
+    pub max_violation: f64,
+    pub iterations: usize,
+    pub qp_iterations: u32,
+    pub time_s: f64,
+}
+
+/// Solves the FHOCP from the initial inputs of `init` (re-rolled out).
+pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
+    let start = Instant::now();
+    let c = pb.config;
+    let dt = c.dt_s;
+    let mut t = Trajectory::rollout(pb.x0, init.lam, dt);
+    let merit = |t: &Trajectory, rd: &super::problem::RoadData| {
+        let (max, sum) = pb.violation(t, rd);
+        (pb.cost(t, rd) + c.slack_penalty * sum, max)
+    };
+    let mut rd = pb.road_data(&t);
+    let (mut phi, mut viol) = merit(&t, &rd);
+    let mut mu = 1e-3;
+    let mut iterations = 0;
+    let mut qp_iterations = 0;
+    let mut converged = false;
+    while iterations < c.sqp_max_iter {
+        iterations += 1;
+        let step = match qp.solve(pb, &t, &rd, mu) {
+            QpOutcome::Step(s) => s,
+            QpOutcome::Failed(_) => {
+                mu *= 10.0;
+                if mu > 1e4 {
+                    break;
+                }
+                continue;
+            }
+        };
+        qp_iterations += qp.last_iterations;
+        let norm = qp.step_norm(&step);
+        // Backtracking on the merit function along the input step.
+        let mut alpha = 1.0;
+        let mut accepted = None;
+        for _ in 0..6 {
+            let cand = Trajectory::rollout(pb.x0, qp.inputs_after(&t, &step, alpha), dt);
+            let (p, v) = merit(&cand, &rd);
+            if p < phi - 1e-9 * phi.abs().max(1.0) {
+                accepted = Some((cand, p, v));
+                break;
+            }
+            alpha *= 0.5;
+        }
+        match accepted {
+            Some((cand, p, _)) => {
+                let gain = phi - p;
+                t = cand;
+                rd = pb.road_data(&t);
+                (phi, viol) = merit(&t, &rd);
+                mu = (mu / 3.0).max(1e-6);
+                if alpha * norm < c.sqp_step_tol || gain < 1e-6 * phi.abs().max(1.0) {
+                    converged = true;
+                    break;
+                }
+            }
+            None => {
+                if norm < c.sqp_step_tol {
+                    converged = true;
+                    break;
+                }
+                mu *= 10.0;
+                if mu > 1e4 {
+                    break;
+                }
+            }
+        }
+    }
+    let feasible = viol <= c.feasibility_tol;
+    SolveResult {
+        cost: pb.cost(&t, &rd),
+        status: match (feasible, converged) {
+            (true, true) => SolveStatus::Converged,
+            (true, false) => SolveStatus::FeasibleNotConverged,
+            _ => SolveStatus::Infeasible,
+        },
+        max_violation: viol,
+        trajectory: t,
+        iterations,
+        qp_iterations,
+        time_s: start.elapsed().as_secs_f64(),
+    }
+}

@@ -1,0 +1,189 @@
+//! The LTP decides by optimising: the paper's Fig. 3 highway pair and its
+//! two-way road with oncoming traffic, plus the verified fallback.
+
+use planner::ltp::{EgoInput, Ltp, Maneuver, Plan, PlanStatus};
+use planner::reachable::{ActorLimits, Direction};
+use planner::tvapf::{Actor, EgoShape, Tvapf};
+use planner::PlannerConfig;
+use roads::{LaneLayout, LaneSpec, Road};
+use vehicles::KinematicLimits;
+
+fn actor(id: &str, s: f64, d: f64, v: f64, direction: Direction) -> Actor {
+    Actor {
+        id: id.into(),
+        s,
+        d,
+        speed_mps: v,
+        accel_mps2: 0.0,
+        direction,
+        length_m: 4.5,
+        width_m: 1.8,
+        limits: ActorLimits::default(),
+        intent: None,
+    }
+}
+
+fn ego(s: f64, d: f64, v: f64) -> EgoInput {
+    EgoInput {
+        state: [s, d, 0.0, v],
+        last_input: [0.0, 0.0],
+        shape: EgoShape::default(),
+        limits: KinematicLimits::paper(),
+    }
+}
+
+/// Two lanes, both along +s (lane −2 on the right, centre d = −6; lane −1
+/// on the left, centre −2).
+fn highway() -> Road {
+    Road::through_points("highway", &[[0.0, 0.0], [2000.0, 0.0]], |l| {
+        LaneLayout::uniform(
+            l,
+            &[],
+            &[
+                LaneSpec::driving(Direction::Same, 4.0, 12.5),
+                LaneSpec::driving(Direction::Same, 4.0, 12.5),
+            ],
+        )
+    })
+    .unwrap()
+}
+
+/// The plan's footprint rectangles never touch any actor's TVAPF zone.
+fn outside_every_zone(plan: &Plan, road: &Road, actors: &[Actor]) {
+    let config = PlannerConfig::default();
+    let t = Tvapf::new(actors, &EgoShape::default(), &config, |a| {
+        road.cross_section(a.s)
+            .lane_at(a.d)
+            .map_or(4.0, |l| l.width())
+    });
+    for (j, x) in plan.trajectory.xi.iter().enumerate() {
+        assert!(
+            t.violation(j, x[0], x[1]) < 1e-6,
+            "step {j}: inside a zone at {x:?}"
+        );
+        for a in &t.actors {
+            assert!(
+                !a.zones[j].contains(x[0], x[1]),
+                "step {j}: in {}'s rectangle",
+                a.id
+            );
+        }
+    }
+}
+
+fn report(name: &str, plan: &Plan) {
+    eprintln!(
+        "{name}: {:?} {:?} via {:?}, cost {:.1}, violation {:.1e}, {:.1} ms",
+        plan.status,
+        plan.maneuver,
+        plan.winner,
+        plan.cost,
+        plan.max_violation,
+        plan.time_s * 1e3
+    );
+}
+
+#[test]
+fn fig3_overtakes_when_b_is_far_behind() {
+    let road = highway();
+    let actors = [
+        actor("A", 160.0, -6.0, 6.0, Direction::Same),
+        actor("B", -200.0, -2.0, 12.5, Direction::Same),
+    ];
+    let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
+    let plan = ltp
+        .plan(&road, &ego(100.0, -6.0, 12.0), &actors, 0.0)
+        .unwrap();
+    report("fig3 far", &plan);
+    assert_eq!(plan.status, PlanStatus::Converged);
+    assert_eq!(plan.maneuver, Maneuver::Overtake);
+    outside_every_zone(&plan, &road, &actors);
+    // Back in the right lane by the end (terminal set).
+    let last = plan.trajectory.xi.last().unwrap();
+    assert!((last[1] + 6.0).abs() < 0.31, "ends at d = {}", last[1]);
+}
+
+#[test]
+fn fig3_keeps_lane_when_b_is_close() {
+    let road = highway();
+    let actors = [
+        actor("A", 160.0, -6.0, 6.0, Direction::Same),
+        actor("B", 95.0, -2.0, 12.5, Direction::Same),
+    ];
+    let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
+    let plan = ltp
+        .plan(&road, &ego(100.0, -6.0, 12.0), &actors, 0.0)
+        .unwrap();
+    report("fig3 close", &plan);
+    assert!(matches!(
+        plan.status,
+        PlanStatus::Converged | PlanStatus::FeasibleNotConverged
+    ));
+    assert_eq!(plan.maneuver, Maneuver::Follow);
+    outside_every_zone(&plan, &road, &actors);
+    for x in &plan.trajectory.xi {
+        assert!((x[1] + 6.0).abs() < 1.0, "left the right lane: {x:?}");
+    }
+}
+
+#[test]
+fn two_way_road_waits_for_the_oncoming_car_then_overtakes() {
+    let road = Road::paper();
+    let lead = actor("L1", 160.0, -2.0, 3.0, Direction::Same);
+    let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
+    // O1 oncoming within overtaking sight distance.
+    let near = [
+        lead.clone(),
+        actor("O1", 400.0, 2.0, 8.0, Direction::Opposite),
+    ];
+    let plan = ltp
+        .plan(&road, &ego(100.0, -2.0, 8.33), &near, 0.0)
+        .unwrap();
+    report("oncoming near", &plan);
+    assert_eq!(plan.maneuver, Maneuver::Follow);
+    outside_every_zone(&plan, &road, &near);
+    for x in &plan.trajectory.xi {
+        assert!(x[1] < -0.5, "moved into the oncoming lane: {x:?}");
+    }
+    // Once O1 has passed the ego, the overtake is on.
+    let passed = [lead, actor("O1", 60.0, 2.0, 8.0, Direction::Opposite)];
+    let plan = ltp
+        .plan(&road, &ego(100.0, -2.0, 8.33), &passed, 5.0)
+        .unwrap();
+    report("oncoming passed", &plan);
+    assert_eq!(plan.maneuver, Maneuver::Overtake);
+    outside_every_zone(&plan, &road, &passed);
+}
+
+#[test]
+fn no_feasible_plan_gives_the_safe_stop_fallback() {
+    let road = Road::paper();
+    let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
+    // A feasible first instance: an empty road.
+    let first = ltp.plan(&road, &ego(100.0, -2.0, 12.0), &[], 0.0).unwrap();
+    assert_eq!(first.status, PlanStatus::Converged);
+    // Then a stopped car appears 10 m ahead with oncoming traffic beside:
+    // nothing can avoid its zone.
+    let blocked = [
+        actor("S", 125.0, -2.0, 0.0, Direction::Same),
+        actor("O", 140.0, 2.0, 10.0, Direction::Opposite),
+    ];
+    let plan = ltp
+        .plan(&road, &ego(106.0, -2.0, 12.0), &blocked, 0.5)
+        .unwrap();
+    report("blocked", &plan);
+    assert_eq!(plan.status, PlanStatus::Fallback);
+    assert_eq!(plan.maneuver, Maneuver::Stop);
+    assert!(plan.fallback_verified.is_some());
+    let last = plan.trajectory.xi.last().unwrap();
+    assert!(
+        last[3] < 1e-6,
+        "the fallback ends stopped, at {} m/s",
+        last[3]
+    );
+    // The previous plan's continuation runs into the newly seen car, so
+    // the fallback is the immediate Safe-Stop from the current state, and
+    // the check says it cannot avoid the zone either.
+    assert_eq!(plan.trajectory.xi[0], [106.0, -2.0, 0.0, 12.0]);
+    assert_eq!(plan.fallback_verified, Some(false));
+}
