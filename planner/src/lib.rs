@@ -4,6 +4,7 @@
 
 pub mod apf;
 pub mod config;
+pub mod instance;
 pub mod ltp;
 pub mod reachable;
 pub mod safe_stop;

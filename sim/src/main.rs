@@ -34,6 +34,13 @@ enum Command {
         #[arg(long, value_name = "NAME")]
         builtin: Option<String>,
     },
+    /// Solve one planning instance (a JSON file, see the README) and print
+    /// the plan as JSON: status, maneuver, winning hypothesis, cost, timing
+    /// and the trajectory.
+    Plan {
+        /// The instance file.
+        instance: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -62,6 +69,36 @@ fn main() -> ExitCode {
                 }
                 Err(e) => {
                     eprintln!("tvapf road: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+        Command::Plan { instance } => {
+            let loaded = match planner::instance::Instance::load(&instance) {
+                Ok(l) => l,
+                Err(e) => {
+                    eprintln!("tvapf plan: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let mut ltp = match planner::ltp::Ltp::new(loaded.config) {
+                Ok(l) => l,
+                Err(e) => {
+                    eprintln!("tvapf plan: {}: {e}", instance.display());
+                    return ExitCode::from(2);
+                }
+            };
+            match ltp.plan(&loaded.road, &loaded.ego, &loaded.actors, loaded.time_s) {
+                Ok(plan) => {
+                    let out = planner::instance::PlanOutput::new(&plan);
+                    println!(
+                        "{}",
+                        serde_json::to_string_pretty(&out).expect("plan serialises")
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("tvapf plan: {}: {e}", instance.display());
                     ExitCode::from(2)
                 }
             }

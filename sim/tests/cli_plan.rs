@@ -1,0 +1,108 @@
+//! `tvapf plan` end to end on the shipped instances, and on bad ones.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn tvapf(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tvapf"))
+        .args(args)
+        .output()
+        .expect("tvapf runs")
+}
+
+fn instance(name: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../examples/instances")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+fn plan(name: &str) -> serde_json::Value {
+    let out = tvapf(&["plan", &instance(name)]);
+    assert!(
+        out.status.success(),
+        "{name}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+#[test]
+fn shipped_instances_plan_with_the_expected_decisions() {
+    for (name, maneuver) in [
+        ("paper_free_road.json", "keep_lane"),
+        ("paper_lead_only.json", "overtake"),
+        ("paper_lead_and_oncoming.json", "follow"),
+        ("paper_mid_overtake.json", "return"),
+        ("fig3_overtake.json", "overtake"),
+        ("v2x_lead.json", "overtake"),
+    ] {
+        let v = plan(name);
+        assert_eq!(v["maneuver"], maneuver, "{name}");
+        assert!(
+            ["converged", "feasible_not_converged"].contains(&v["status"].as_str().unwrap()),
+            "{name}: {}",
+            v["status"]
+        );
+        assert!(v["max_violation"].as_f64().unwrap() < 1e-3, "{name}");
+        let rows = v["trajectory"].as_array().unwrap();
+        assert_eq!(rows.len(), 71, "{name}");
+        assert_eq!(rows[0].as_array().unwrap().len(), 7);
+        for h in v["hypotheses"].as_array().unwrap() {
+            assert!(h["time_s"].as_f64().unwrap() > 0.0);
+        }
+        assert!(v["time_s"].as_f64().unwrap() > 0.0);
+    }
+}
+
+#[test]
+fn bad_instances_exit_2_naming_the_file_and_field() {
+    let dir = std::env::temp_dir().join(format!("tvapf-plan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let sedan = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../vehicles/urdf/sedan.urdf");
+    let good = std::fs::read_to_string(instance("paper_lead_only.json"))
+        .unwrap()
+        .replace("../../vehicles/urdf/sedan.urdf", sedan.to_str().unwrap());
+    let cases = [
+        (
+            "unknown.json",
+            good.replacen("\"actors\"", "\"actorz\"", 1),
+            "actorz",
+        ),
+        (
+            "off_road.json",
+            good.replacen(
+                "\"d\": -2.0,\n      \"speed_mps\"",
+                "\"d\": 40.0,\n      \"speed_mps\"",
+                1,
+            ),
+            "actors[0]",
+        ),
+        (
+            "config.json",
+            good.replacen("\"actors\"", "\"config\": {\"c\": 3},\n  \"actors\"", 1),
+            "config",
+        ),
+        (
+            "truncated.json",
+            good[..good.len() / 2].to_string(),
+            "truncated.json",
+        ),
+        (
+            "urdf.json",
+            good.replacen("sedan.urdf", "missing.urdf", 1),
+            "ego.urdf",
+        ),
+    ];
+    for (file, text, needle) in cases {
+        let path = dir.join(file);
+        std::fs::write(&path, text).unwrap();
+        let out = tvapf(&["plan", path.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{file}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(file) && err.contains(needle), "{file}: {err}");
+        assert!(out.stdout.is_empty());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
