@@ -391,11 +391,12 @@ fn solve_all(
     guesses: Vec<(Hypothesis, Trajectory)>,
     threads: usize,
 ) -> Vec<(Hypothesis, sqp::SolveResult)> {
+    let pairs = qp::relevant_pairs(pb);
     let actors = pb.tvapf.actors.len();
     let n = pb.steps();
     let threads = threads.clamp(1, guesses.len().max(1));
     if threads == 1 {
-        let mut qp = qp::QpModel::new(n, actors);
+        let mut qp = qp::QpModel::new(n, actors, pairs);
         return guesses
             .into_iter()
             .map(|(h, g)| (h, sqp::solve(pb, g, &mut qp)))
@@ -410,8 +411,9 @@ fn solve_all(
         let handles: Vec<_> = buckets
             .into_iter()
             .map(|bucket| {
+                let pairs = pairs.clone();
                 scope.spawn(move || {
-                    let mut qp = qp::QpModel::new(n, actors);
+                    let mut qp = qp::QpModel::new(n, actors, pairs);
                     bucket
                         .into_iter()
                         .map(|(k, h, g)| (k, h, sqp::solve(pb, g, &mut qp)))

@@ -67,6 +67,37 @@ struct Layout {
     actors: usize,
 }
 
+/// The (actor, step) pairs whose TVAPF constraint can become active: those
+/// where the actor's zone (with the superellipse's reach beyond its
+/// rectangle) overlaps the interval of arc lengths the ego can reach at
+/// that step under its speed and acceleration limits. The others hold for
+/// every admissible ego trajectory, so the QP leaves them out (the
+/// nonlinear check still covers every pair).
+pub fn relevant_pairs(pb: &Problem) -> Vec<(usize, usize)> {
+    let c = pb.config;
+    let l = &pb.limits;
+    let n = c.steps;
+    let (mut lo, mut hi) = (pb.x0[0], pb.x0[0]);
+    let (mut v_lo, mut v_hi) = (pb.x0[3], pb.x0[3]);
+    let reach = 2f64.powf(1.0 / pb.tvapf.c as f64);
+    let mut pairs = Vec::new();
+    for j in 1..=n {
+        let v_lo_next = (v_lo + l.accel_min_mps2 * c.dt_s).max(0.0);
+        let v_hi_next = (v_hi + l.accel_max_mps2 * c.dt_s).min(l.speed_max_mps.max(v_hi));
+        lo += 0.5 * (v_lo + v_lo_next) * c.dt_s;
+        hi += 0.5 * (v_hi + v_hi_next) * c.dt_s;
+        (v_lo, v_hi) = (v_lo_next, v_hi_next);
+        for (i, a) in pb.tvapf.actors.iter().enumerate() {
+            let z = &a.zones[j];
+            let half = z.half_s * reach + 1.0;
+            if z.s_c + half >= lo - 1.0 && z.s_c - half <= hi + 1.0 {
+                pairs.push((i, j));
+            }
+        }
+    }
+    pairs
+}
+
 impl Layout {
     fn u(&self, j: usize, k: usize) -> usize {
         6 * j + k
@@ -75,11 +106,13 @@ impl Layout {
     fn x(&self, j: usize, k: usize) -> usize {
         6 * (j - 1) + 2 + k
     }
-    fn slack(&self, i: usize, j: usize) -> usize {
-        6 * self.n + i * self.n + (j - 1)
+    /// One elastic slack per actor, shared by its steps (an ℓ∞ relaxation:
+    /// fewer variables and rows than one per step).
+    fn slack(&self, i: usize) -> usize {
+        6 * self.n + i
     }
     fn slack_lateral(&self) -> usize {
-        6 * self.n + self.actors * self.n
+        6 * self.n + self.actors
     }
     fn slack_stop(&self) -> usize {
         self.slack_lateral() + 1
@@ -99,6 +132,7 @@ impl Layout {
 /// The QP of one instance, reused across SQP iterations.
 pub struct QpModel {
     layout: Layout,
+    pairs: Vec<(usize, usize)>,
     p: FixedPattern,
     a: FixedPattern,
     q: Vec<f64>,
@@ -117,7 +151,12 @@ pub enum QpOutcome {
 }
 
 impl QpModel {
-    pub fn new(n: usize, actors: usize) -> Self {
+    /// The model of `pb`, with its relevant TVAPF pairs.
+    pub fn for_problem(pb: &Problem) -> Self {
+        Self::new(pb.steps(), pb.tvapf.actors.len(), relevant_pairs(pb))
+    }
+
+    pub fn new(n: usize, actors: usize, pairs: Vec<(usize, usize)>) -> Self {
         let l = Layout { n, actors };
         // P: upper triangle.
         let mut pe = Vec::new();
@@ -183,14 +222,15 @@ impl QpModel {
                 row += 2;
             }
         }
+        for &(i, j) in &pairs {
+            ae.push((row, l.x(j, 0)));
+            ae.push((row, l.x(j, 1)));
+            ae.push((row, l.slack(i)));
+            row += 1;
+        }
         for i in 0..actors {
-            for j in 1..=n {
-                ae.push((row, l.x(j, 0)));
-                ae.push((row, l.x(j, 1)));
-                ae.push((row, l.slack(i, j)));
-                ae.push((row + 1, l.slack(i, j)));
-                row += 2;
-            }
+            ae.push((row, l.slack(i)));
+            row += 1;
         }
         // Terminal set.
         ae.push((row, l.x(n, 1)));
@@ -224,6 +264,7 @@ impl QpModel {
             .expect("valid QP settings");
         Self {
             layout: l,
+            pairs,
             p,
             a,
             q: vec![0.0; nv],
@@ -524,20 +565,22 @@ impl QpModel {
             }
         }
         let rho = pb.tvapf.norm_threshold;
-        for af in &pb.tvapf.actors {
-            for j in 1..=n {
-                let x = t.xi[j];
-                let h = af.zones[j].norm(x[0], x[1], pb.tvapf.c);
-                // h̄ + ∇h·Δ + σ ≥ ρ
-                a[k] = -h.ds * sc(l.x(j, 0));
-                a[k + 1] = -h.dd * sc(l.x(j, 1));
-                a[k + 2] = -1.0;
-                a[k + 3] = -1.0;
-                k += 4;
-                b[row] = (h.value - rho).min(1e3);
-                b[row + 1] = 0.0;
-                row += 2;
-            }
+        for &(i, j) in &self.pairs {
+            let x = t.xi[j];
+            let h = pb.tvapf.actors[i].zones[j].norm(x[0], x[1], pb.tvapf.c);
+            // h̄ + ∇h·Δ + σ_i ≥ ρ
+            a[k] = -h.ds * sc(l.x(j, 0));
+            a[k + 1] = -h.dd * sc(l.x(j, 1));
+            a[k + 2] = -1.0;
+            k += 3;
+            b[row] = (h.value - rho).min(1e3);
+            row += 1;
+        }
+        for _ in 0..l.actors {
+            a[k] = -1.0;
+            k += 1;
+            b[row] = 0.0;
+            row += 1;
         }
         let xn = t.xi[n];
         let term = rd.terminal;
