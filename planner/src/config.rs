@@ -55,8 +55,10 @@ pub struct PlannerConfig {
     /// ε_o of the hard constraint O(j) ≤ ε_o, Eq. (15).
     pub epsilon_o: f64,
 
-    /// Yaw-rate-rate bound on ω (the paper gives none; DESIGN.md §6)
-    /// [rad/s²].
+    /// Scale of ω's rate in the comfort term, and the rate the hypotheses'
+    /// guide policy keeps to (the paper gives no bound; DESIGN.md §6; it is
+    /// a cost, not a constraint, since the NMPC's steering-rate limit
+    /// allows far more) [rad/s²].
     pub yaw_accel_max_rps2: f64,
     /// Margin between the ego's side and the road edge kept as a hard
     /// bound on d [m].

@@ -213,7 +213,6 @@ impl<'a> Problem<'a> {
             add(u[1].abs() - l.yaw_rate_max_rps);
             add((u[0] - prev[0]) - l.jerk_max_mps3 * c.dt_s);
             add(l.jerk_min_mps3 * c.dt_s - (u[0] - prev[0]));
-            add((u[1] - prev[1]).abs() - c.yaw_accel_max_rps2 * c.dt_s);
         }
         for j in 1..=n {
             let x = t.xi[j];

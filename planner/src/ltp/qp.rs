@@ -1,7 +1,8 @@
 //! The QP subproblem of the SQP in the step Δ = z − z̄ around an iterate z̄:
 //! a convex model of the cost (Gauss–Newton for the least-squares terms,
 //! clipped second derivatives for the fields, a proximal term μ‖Δ‖²),
-//! the linearised dynamics (Eq. 12), the input, rate and state bounds, the
+//! the linearised dynamics (Eq. 12), the input bounds, the jerk bound, the
+//! speed and road bounds, the
 //! TVAPF constraints linearised as tangent planes of the convex
 //! superellipse norm (a safe inner approximation: a step that satisfies
 //! them keeps W_o ≤ ε_o exactly), and the Safe-Stop terminal set; the
@@ -205,15 +206,14 @@ impl QpModel {
                 ae.push((row + 1, l.u(j, k)));
                 row += 2;
             }
-            for k in 0..2 {
-                for sign_row in 0..2 {
-                    ae.push((row + sign_row, l.u(j, k)));
-                    if j >= 1 {
-                        ae.push((row + sign_row, l.u(j - 1, k)));
-                    }
+            // Jerk bound on α (Table 1); ω's rate is a comfort cost only.
+            for sign_row in 0..2 {
+                ae.push((row + sign_row, l.u(j, 0)));
+                if j >= 1 {
+                    ae.push((row + sign_row, l.u(j - 1, 0)));
                 }
-                row += 2;
             }
+            row += 2;
         }
         for j in 1..=n {
             for k in [3usize, 1] {
@@ -256,8 +256,8 @@ impl QpModel {
             .presolve_enable(false)
             .equilibrate_enable(false)
             .iterative_refinement_enable(false)
-            .tol_gap_abs(1e-6)
-            .tol_gap_rel(1e-6)
+            .tol_gap_abs(1e-5)
+            .tol_gap_rel(1e-5)
             .tol_feas(1e-6)
             .max_iter(60)
             .build()
@@ -530,27 +530,22 @@ impl QpModel {
                 b[row + 1] = u[kk] - lo[kk];
                 row += 2;
             }
-            let rate = [
-                (lim.jerk_min_mps3 * dt, lim.jerk_max_mps3 * dt),
-                (-c.yaw_accel_max_rps2 * dt, c.yaw_accel_max_rps2 * dt),
-            ];
-            for kk in 0..2 {
-                let diff = u[kk] - prev[kk];
-                for (sgn, rr) in [(1.0, 0usize), (-1.0, 1)] {
-                    a[k] = sgn * sc(l.u(j, kk));
+            let (rate_lo, rate_hi) = (lim.jerk_min_mps3 * dt, lim.jerk_max_mps3 * dt);
+            let diff = u[0] - prev[0];
+            for (sgn, rr) in [(1.0, 0usize), (-1.0, 1)] {
+                a[k] = sgn * sc(l.u(j, 0));
+                k += 1;
+                if j >= 1 {
+                    a[k] = -sgn * sc(l.u(j - 1, 0));
                     k += 1;
-                    if j >= 1 {
-                        a[k] = -sgn * sc(l.u(j - 1, kk));
-                        k += 1;
-                    }
-                    b[row + rr] = if sgn > 0.0 {
-                        rate[kk].1 - diff
-                    } else {
-                        diff - rate[kk].0
-                    };
                 }
-                row += 2;
+                b[row + rr] = if sgn > 0.0 {
+                    rate_hi - diff
+                } else {
+                    diff - rate_lo
+                };
             }
+            row += 2;
         }
         for j in 1..=n {
             let x = t.xi[j];

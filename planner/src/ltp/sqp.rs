@@ -33,6 +33,9 @@ pub struct SolveResult {
     pub time_s: f64,
 }
 
+/// Iterations during which the road data follow the iterate.
+const FOLLOW_ROAD_DATA_ITERATIONS: usize = 3;
+
 /// Solves the FHOCP from the initial inputs of `init` (re-rolled out).
 pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     let start = Instant::now();
@@ -44,11 +47,12 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
         (pb.cost(t, rd) + c.slack_penalty * sum, max)
     };
     let mut rd = pb.road_data(&t);
-    let (mut phi, mut viol) = merit(&t, &rd);
+    let mut phi = merit(&t, &rd).0;
     let mut mu = 1e-3;
     let mut iterations = 0;
     let mut qp_iterations = 0;
     let mut converged = false;
+    let mut relaxed_streak = 0;
     while iterations < c.sqp_max_iter {
         iterations += 1;
         let step = match qp.solve(pb, &t, &rd, mu) {
@@ -63,6 +67,16 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
         };
         qp_iterations += qp.last_iterations;
         let norm = qp.step_norm(&step);
+        // A hypothesis whose QPs keep needing their slacks cannot be made
+        // feasible from where it is: stop early and report it infeasible.
+        if qp.slack_sum(&step) > c.feasibility_tol {
+            relaxed_streak += 1;
+            if relaxed_streak >= 4 {
+                break;
+            }
+        } else {
+            relaxed_streak = 0;
+        }
         // Backtracking on the merit function along the input step.
         let mut alpha = 1.0;
         let mut accepted = None;
@@ -79,10 +93,16 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
             Some((cand, p, _)) => {
                 let gain = phi - p;
                 t = cand;
-                rd = pb.road_data(&t);
-                (phi, viol) = merit(&t, &rd);
+                // The discrete choices in the road data (which lane is free,
+                // which actor bounds the terminal set) follow the iterate for
+                // the first iterations, then stay put so the problem the SQP
+                // converges on is smooth; the final check uses fresh data.
+                if iterations <= FOLLOW_ROAD_DATA_ITERATIONS {
+                    rd = pb.road_data(&t);
+                }
+                phi = merit(&t, &rd).0;
                 mu = (mu / 3.0).max(1e-6);
-                if alpha * norm < c.sqp_step_tol || gain < 1e-6 * phi.abs().max(1.0) {
+                if alpha * norm < c.sqp_step_tol || gain < 1e-5 * phi.abs().max(1.0) {
                     converged = true;
                     break;
                 }
@@ -99,6 +119,8 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
             }
         }
     }
+    let rd = pb.road_data(&t);
+    let (_, viol) = merit(&t, &rd);
     let feasible = viol <= c.feasibility_tol;
     SolveResult {
         cost: pb.cost(&t, &rd),
