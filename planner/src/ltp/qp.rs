@@ -26,6 +26,26 @@ use crate::apf;
 /// (DESIGN.md §6: roughly halves the interior-point iterations).
 const SCALE: [f64; 6] = [1.0, 0.05, 100.0, 1.0, 0.1, 10.0];
 
+/// Structurally non-zero entries of the state block of the cost Hessian:
+/// (s,s), (s,d), (d,d) from the TVAPF term, (ψ,ψ) from the proximal term,
+/// (ν,ν) from the speed terms.
+const HXX_ENTRIES: [(usize, usize); 5] = [(0, 0), (0, 1), (1, 1), (2, 2), (3, 3)];
+
+/// Structurally non-zero entries of the point-mass model's discrete
+/// Jacobians (Eq. 12): s⁺ and d⁺ depend on their own coordinate, ψ, ν
+/// and both inputs; ψ⁺ on ψ and ω; ν⁺ on ν and α.
+const A_ENTRIES: [(usize, usize); 8] = [
+    (0, 0),
+    (0, 2),
+    (0, 3),
+    (1, 1),
+    (1, 2),
+    (1, 3),
+    (2, 2),
+    (3, 3),
+];
+const B_ENTRIES: [(usize, usize); 6] = [(0, 0), (0, 1), (1, 0), (1, 1), (2, 1), (3, 0)];
+
 /// A sparse matrix whose pattern is fixed and whose values are written in
 /// the order the pattern was declared.
 struct FixedPattern {
@@ -163,17 +183,15 @@ impl QpModel {
         let mut pe = Vec::new();
         for j in 0..n {
             let (a, w) = (l.u(j, 0), l.u(j, 1));
-            pe.extend([(a, a), (a, w), (w, w)]);
+            pe.extend([(a, a), (w, w)]);
             if j >= 1 {
                 pe.push((l.u(j - 1, 0), a));
                 pe.push((l.u(j - 1, 1), w));
             }
         }
         for j in 1..=n {
-            for r in 0..4 {
-                for c in r..4 {
-                    pe.push((l.x(j, r), l.x(j, c)));
-                }
+            for (r, c) in HXX_ENTRIES {
+                pe.push((l.x(j, r), l.x(j, c)));
             }
             if j < n {
                 pe.push((l.x(j, 3), l.u(j, 1)));
@@ -188,14 +206,14 @@ impl QpModel {
         for j in 0..n {
             for r in 0..4 {
                 ae.push((row + r, l.x(j + 1, r)));
-                if j >= 1 {
-                    for c in 0..4 {
-                        ae.push((row + r, l.x(j, c)));
-                    }
+            }
+            if j >= 1 {
+                for (r, c) in A_ENTRIES {
+                    ae.push((row + r, l.x(j, c)));
                 }
-                for c in 0..2 {
-                    ae.push((row + r, l.u(j, c)));
-                }
+            }
+            for (r, c) in B_ENTRIES {
+                ae.push((row + r, l.u(j, c)));
             }
             row += 4;
         }
@@ -256,9 +274,9 @@ impl QpModel {
             .presolve_enable(false)
             .equilibrate_enable(false)
             .iterative_refinement_enable(false)
-            .tol_gap_abs(1e-5)
-            .tol_gap_rel(1e-5)
-            .tol_feas(1e-6)
+            .tol_gap_abs(1e-4)
+            .tol_gap_rel(1e-4)
+            .tol_feas(1e-5)
             .max_iter(60)
             .build()
             .expect("valid QP settings");
@@ -459,9 +477,8 @@ impl QpModel {
         for j in 0..n {
             let (ia, iw) = (l.u(j, 0), l.u(j, 1));
             p[k] = huu[j][0][0] * sc(ia) * sc(ia) + mu;
-            p[k + 1] = huu[j][0][1] * sc(ia) * sc(iw);
-            p[k + 2] = huu[j][1][1] * sc(iw) * sc(iw) + mu;
-            k += 3;
+            p[k + 1] = huu[j][1][1] * sc(iw) * sc(iw) + mu;
+            k += 2;
             if j >= 1 {
                 p[k] = hcross[j][0] * sc(l.u(j - 1, 0)) * sc(ia);
                 p[k + 1] = hcross[j][1] * sc(l.u(j - 1, 1)) * sc(iw);
@@ -471,16 +488,16 @@ impl QpModel {
             q[iw] = gu[j][1] * sc(iw);
         }
         for j in 1..=n {
+            for (r, cc) in HXX_ENTRIES {
+                let h = if r == cc {
+                    hxx[j][r][r]
+                } else {
+                    hxx[j][r][cc] + hxx[j][cc][r]
+                };
+                p[k] = h * sc(l.x(j, r)) * sc(l.x(j, cc)) + if r == cc { mu } else { 0.0 };
+                k += 1;
+            }
             for r in 0..4 {
-                for cc in r..4 {
-                    let h = if r == cc {
-                        hxx[j][r][r]
-                    } else {
-                        hxx[j][r][cc] + hxx[j][cc][r]
-                    };
-                    p[k] = h * sc(l.x(j, r)) * sc(l.x(j, cc)) + if r == cc { mu } else { 0.0 };
-                    k += 1;
-                }
                 q[l.x(j, r)] = gx[j][r] * sc(l.x(j, r));
             }
             if j < n {
@@ -500,18 +517,18 @@ impl QpModel {
             for r in 0..4 {
                 a[k] = sc(l.x(j + 1, r));
                 k += 1;
-                if j >= 1 {
-                    for cc in 0..4 {
-                        a[k] = -d.a[(r, cc)] * sc(l.x(j, cc));
-                        k += 1;
-                    }
-                }
-                for cc in 0..2 {
-                    a[k] = -d.b[(r, cc)] * sc(l.u(j, cc));
-                    k += 1;
-                }
                 // Defect of the iterate (zero for a rollout).
                 b[row + r] = d.next[r] - t.xi[j + 1][r];
+            }
+            if j >= 1 {
+                for (r, cc) in A_ENTRIES {
+                    a[k] = -d.a[(r, cc)] * sc(l.x(j, cc));
+                    k += 1;
+                }
+            }
+            for (r, cc) in B_ENTRIES {
+                a[k] = -d.b[(r, cc)] * sc(l.u(j, cc));
+                k += 1;
             }
             row += 4;
         }

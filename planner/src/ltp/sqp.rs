@@ -33,6 +33,11 @@ pub struct SolveResult {
     pub time_s: f64,
 }
 
+/// Smallest weight of the proximal term μ‖Δ‖² (scaled variables): it
+/// damps the Gauss–Newton steps; measured, it barely changes the QPs'
+/// interior-point iterations but shortens the slowest overtake solves.
+const MU_MIN: f64 = 0.1;
+
 /// Iterations during which the road data follow the iterate.
 const FOLLOW_ROAD_DATA_ITERATIONS: usize = 3;
 
@@ -48,7 +53,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     };
     let mut rd = pb.road_data(&t);
     let mut phi = merit(&t, &rd).0;
-    let mut mu = 1e-3;
+    let mut mu = MU_MIN;
     let mut iterations = 0;
     let mut qp_iterations = 0;
     let mut converged = false;
@@ -101,7 +106,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
                     rd = pb.road_data(&t);
                 }
                 phi = merit(&t, &rd).0;
-                mu = (mu / 3.0).max(1e-6);
+                mu = (mu / 3.0).max(MU_MIN);
                 if alpha * norm < c.sqp_step_tol || gain < 1e-5 * phi.abs().max(1.0) {
                     converged = true;
                     break;
