@@ -7,6 +7,7 @@ pub mod config;
 pub mod instance;
 pub mod ltp;
 pub mod reachable;
+pub mod resample;
 pub mod safe_stop;
 pub mod tvapf;
 
