@@ -6,6 +6,7 @@ pub mod apf;
 pub mod config;
 pub mod instance;
 pub mod ltp;
+pub mod nmpc;
 pub mod reachable;
 pub mod resample;
 pub mod safe_stop;

@@ -1,0 +1,92 @@
+//! One NMPC solve (release build): `cargo bench -p planner --bench nmpc`.
+//! Tracks an LTP overtaking plan on the kinematic model and times every
+//! control step; criterion times a step, a closing line gives the median
+//! and maximum over a whole 30 s run.
+
+use std::time::Instant;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::{Vector2, Vector5};
+use planner::ltp::{EgoInput, Ltp};
+use planner::nmpc::{Nmpc, NmpcConfig};
+use planner::reachable::{ActorLimits, Direction};
+use planner::resample::ReferenceTrack;
+use planner::tvapf::{Actor, EgoShape};
+use planner::PlannerConfig;
+use roads::Road;
+use vehicles::models::{ContinuousModel, KinematicSingleTrack};
+use vehicles::KinematicLimits;
+
+const L: f64 = 2.7;
+
+fn setup() -> (Road, ReferenceTrack) {
+    let road = Road::paper();
+    let lead = Actor {
+        id: "L1".into(),
+        s: 160.0,
+        d: -2.0,
+        speed_mps: 3.0,
+        accel_mps2: 0.0,
+        direction: Direction::Same,
+        length_m: 4.5,
+        width_m: 1.8,
+        limits: ActorLimits::default(),
+        intent: None,
+    };
+    let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
+    let ego = EgoInput {
+        state: [100.0, -2.0, 0.0, 12.0],
+        last_input: [0.0, 0.0],
+        shape: EgoShape::default(),
+        limits: KinematicLimits::paper(),
+    };
+    let plan = ltp.plan(&road, &ego, &[lead], 0.0).unwrap();
+    let mut track = ReferenceTrack::new(-4.0);
+    track.push(plan);
+    (road, track)
+}
+
+/// A closed-loop run; returns the time of every NMPC step [s].
+fn run(road: &Road, track: &ReferenceTrack) -> Vec<f64> {
+    let config = NmpcConfig::default();
+    let mut nmpc = Nmpc::new(config.clone(), L, KinematicLimits::paper());
+    let model = KinematicSingleTrack { wheelbase_m: L };
+    let mut chi = track.sample(road, L, 0.0).unwrap().chi;
+    let mut u_prev = [0.0, 0.0];
+    let mut times = Vec::new();
+    for k in 0..150 {
+        let t = k as f64 * config.dt_s;
+        let refs = track
+            .horizon(road, L, t, config.dt_s, config.steps + 1)
+            .unwrap();
+        let start = Instant::now();
+        let out = nmpc.step(chi, &refs, u_prev);
+        times.push(start.elapsed().as_secs_f64());
+        let nx = model.step(&Vector5::from(chi), &Vector2::from(out.input), config.dt_s);
+        chi = [nx[0], nx[1], nx[2], nx[3], nx[4]];
+        u_prev = out.input;
+    }
+    times
+}
+
+fn bench(c: &mut Criterion) {
+    let (road, track) = setup();
+    c.bench_function("nmpc closed-loop run of 150 steps", |b| {
+        b.iter(|| run(&road, &track))
+    });
+    let mut all: Vec<f64> = (0..20)
+        .flat_map(|_| run(&road, &track))
+        .map(|t| t * 1e3)
+        .collect();
+    all.sort_by(f64::total_cmp);
+    println!(
+        "nmpc step, {} steps: median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+        all.len(),
+        all[all.len() / 2],
+        all[all.len() * 99 / 100],
+        all[all.len() - 1]
+    );
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,445 @@
+//! The NMPC motion controller (Section 5, Eqs. 18–22): the kinematic
+//! single-track model (Eq. 19, RK4), N_P = 10 steps of 0.2 s, tracking cost
+//! Σ‖e‖²_Q + ‖u‖²_R, input and input-rate bounds strictly inside the LTP's
+//! and the vehicle's (Assumption 1), and the terminal error constraint
+//! ‖e_N‖² ≤ σ softened by ρσ² — kept exact as a second-order cone.
+//!
+//! Speed is bounded by the vehicle's maximum, steering by its joints, and a
+//! reference governor caps the along-track error the QP sees at 2 m and the
+//! reference speed at the vehicle's maximum, so a reference that runs away
+//! leaves the problem well conditioned.
+//!
+//! Solved by real-time iteration over Clarabel: one QP per control step
+//! (two when the first step from a cold start), linearised along the
+//! previous solution shifted by one step. On failure the shifted remainder
+//! of the last feasible input sequence is applied, and the output says so.
+
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::{Vector2, Vector5};
+use serde::{Deserialize, Serialize};
+use vehicles::models::{ContinuousModel, KinematicSingleTrack};
+use vehicles::KinematicLimits;
+
+use crate::resample::RefSample;
+
+/// Largest along-track error the QP sees [m] (see the reference governor
+/// in `solve_qp`): the terminal penalty ρσ² with σ ≥ ‖e_N‖² is quartic, so
+/// an error the car cannot remove would otherwise multiply the weight of
+/// every other terminal error.
+const ALONG_TRACK_CAP_M: f64 = 2.0;
+
+/// The NMPC's parameters (Table 2 and the weights the paper leaves open).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NmpcConfig {
+    /// T_s,MPC [s].
+    pub dt_s: f64,
+    /// N_P.
+    pub steps: usize,
+    /// Q: weights on the errors of [x, y, θ, v, δ].
+    pub q: [f64; 5],
+    /// R: weights on [a, w_δ].
+    pub r: [f64; 2],
+    /// ρ: penalty on the terminal slack σ.
+    pub rho: f64,
+    /// Weight on the rate of a between steps (smoothness).
+    pub r_rate: f64,
+    /// The NMPC's bounds are this fraction of the vehicle's (Assumption 1:
+    /// strictly inside the LTP's).
+    pub bound_fraction: f64,
+}
+
+impl Default for NmpcConfig {
+    fn default() -> Self {
+        Self {
+            dt_s: 0.2,
+            steps: 10,
+            q: [4.0, 4.0, 40.0, 1.0, 1.0],
+            r: [0.5, 20.0],
+            rho: 1.0,
+            r_rate: 1.0,
+            bound_fraction: 0.95,
+        }
+    }
+}
+
+/// How a control step went.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NmpcStatus {
+    Solved,
+    /// The QP failed: the shifted remainder of the last feasible inputs.
+    Fallback,
+}
+
+/// One control step's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct NmpcOutput {
+    /// u = [a, w_δ] to apply now [m/s², rad/s].
+    pub input: [f64; 2],
+    /// The steering angle at the end of this step, δ₀ + w_δ·T_s [rad]: the
+    /// command for a steering-angle actuator.
+    pub steer_command_rad: f64,
+    pub status: NmpcStatus,
+    pub qp_iterations: u32,
+    pub time_s: f64,
+    /// The current tracking error e = χ − χ_ref (θ wrapped).
+    pub error: [f64; 5],
+    /// Lateral error in the reference's frame [m].
+    pub lateral_error_m: f64,
+    /// Predicted states χ_1..χ_N.
+    #[serde(skip)]
+    pub predicted: Vec<[f64; 5]>,
+}
+
+/// The controller, with its warm start.
+pub struct Nmpc {
+    pub config: NmpcConfig,
+    model: KinematicSingleTrack,
+    limits: KinematicLimits,
+    /// The last solution's inputs (the linearisation of the next step).
+    inputs: Vec<[f64; 2]>,
+    last_feasible: Option<Vec<[f64; 2]>>,
+    qp: Option<(DefaultSolver<f64>, CscMatrix<f64>, CscMatrix<f64>)>,
+    settings: DefaultSettings<f64>,
+}
+
+/// Stage-wise variable order [u₀, χ₁, u₁, χ₂, …, u_{N−1}, χ_N, σ].
+fn iu(j: usize, k: usize) -> usize {
+    7 * j + k
+}
+fn ix(j: usize, k: usize) -> usize {
+    7 * (j - 1) + 2 + k
+}
+
+impl Nmpc {
+    pub fn new(config: NmpcConfig, wheelbase_m: f64, limits: KinematicLimits) -> Self {
+        let n = config.steps;
+        Self {
+            model: KinematicSingleTrack { wheelbase_m },
+            limits,
+            inputs: vec![[0.0, 0.0]; n],
+            last_feasible: None,
+            qp: None,
+            settings: DefaultSettingsBuilder::default()
+                .verbose(false)
+                .presolve_enable(false)
+                .tol_gap_abs(1e-6)
+                .tol_gap_rel(1e-6)
+                .tol_feas(1e-7)
+                .max_iter(50)
+                .build()
+                .expect("valid settings"),
+            config,
+        }
+    }
+
+    /// One control step from the measured state `chi` with the reference
+    /// `refs` (N + 1 samples from now) and the input applied before.
+    pub fn step(&mut self, chi: [f64; 5], refs: &[RefSample], u_prev: [f64; 2]) -> NmpcOutput {
+        let start = Instant::now();
+        let c = self.config.clone();
+        let n = c.steps;
+        assert!(refs.len() > n, "the NMPC needs N + 1 reference samples");
+        let mut qp_iterations = 0;
+        let mut status = NmpcStatus::Solved;
+        let iterations = if self.qp.is_none() { 2 } else { 1 };
+        for _ in 0..iterations {
+            let lin = self.rollout(chi, &self.inputs);
+            match self.solve_qp(chi, &lin, refs, u_prev) {
+                Some((u, its)) => {
+                    qp_iterations += its;
+                    self.inputs = u;
+                }
+                None => {
+                    status = NmpcStatus::Fallback;
+                    break;
+                }
+            }
+        }
+        let applied = if status == NmpcStatus::Solved {
+            self.last_feasible = Some(self.inputs.clone());
+            self.inputs.clone()
+        } else {
+            let fallback = self
+                .last_feasible
+                .clone()
+                .unwrap_or_else(|| vec![[0.0, 0.0]; n]);
+            self.inputs = fallback.clone();
+            fallback
+        };
+        let u0 = self.clamp_input(applied[0], u_prev, &chi);
+        let predicted = self.rollout(chi, &applied)[1..].to_vec();
+        // Warm start: shift by one step.
+        let mut shifted = applied[1..].to_vec();
+        shifted.push(*applied.last().expect("N ≥ 1"));
+        self.inputs = shifted;
+        if let Some(f) = self.last_feasible.as_mut() {
+            if status == NmpcStatus::Fallback && f.len() > 1 {
+                f.remove(0);
+                let last = *f.last().unwrap();
+                f.push(last);
+            }
+        }
+        let r0 = refs[0].chi;
+        let mut e = [0, 1, 2, 3, 4].map(|k| chi[k] - r0[k]);
+        e[2] = roads::wrap_angle(e[2]);
+        let lateral = -(chi[0] - r0[0]) * r0[2].sin() + (chi[1] - r0[1]) * r0[2].cos();
+        NmpcOutput {
+            input: u0,
+            steer_command_rad: chi[4] + u0[1] * c.dt_s,
+            status,
+            qp_iterations,
+            time_s: start.elapsed().as_secs_f64(),
+            error: e,
+            lateral_error_m: lateral,
+            predicted,
+        }
+    }
+
+    fn bounds(&self) -> ([f64; 2], [f64; 2], f64, f64) {
+        let f = self.config.bound_fraction;
+        let l = &self.limits;
+        (
+            [f * l.accel_min_mps2, -f * l.steer_rate_max_rps],
+            [f * l.accel_max_mps2, f * l.steer_rate_max_rps],
+            f * l.jerk_max_mps3 * self.config.dt_s,
+            f * l.steer_max_rad,
+        )
+    }
+
+    /// The applied input always respects the bounds, whatever the QP (or
+    /// the fallback) produced: acceleration, jerk, steering rate, and the
+    /// steering angle and speed it leads to at the end of the step (the
+    /// speed bounds win over the jerk bound when they conflict).
+    fn clamp_input(&self, u: [f64; 2], u_prev: [f64; 2], chi: &[f64; 5]) -> [f64; 2] {
+        let (lo, hi, da, steer_max) = self.bounds();
+        let dt = self.config.dt_s;
+        let w_lo = lo[1].max((-steer_max - chi[4]) / dt).min(0.0);
+        let w_hi = hi[1].min((steer_max - chi[4]) / dt).max(0.0);
+        let a_hi = hi[0].min((self.limits.speed_max_mps - chi[3]) / dt);
+        let a_lo = lo[0].max(-chi[3].max(0.0) / dt);
+        [
+            u[0].clamp(lo[0], hi[0])
+                .clamp(u_prev[0] - da, u_prev[0] + da)
+                .clamp(a_lo.min(a_hi), a_hi.max(a_lo)),
+            u[1].clamp(w_lo, w_hi),
+        ]
+    }
+
+    fn rollout(&self, chi: [f64; 5], u: &[[f64; 2]]) -> Vec<[f64; 5]> {
+        let mut out = Vec::with_capacity(u.len() + 1);
+        out.push(chi);
+        for uk in u {
+            let x = *out.last().unwrap();
+            let nx = self
+                .model
+                .step(&Vector5::from(x), &Vector2::from(*uk), self.config.dt_s);
+            out.push([nx[0], nx[1], nx[2], nx[3], nx[4]]);
+        }
+        out
+    }
+
+    /// The QP at linearisation `lin` (states from the shifted inputs);
+    /// returns the new input sequence.
+    fn solve_qp(
+        &mut self,
+        chi: [f64; 5],
+        lin: &[[f64; 5]],
+        refs: &[RefSample],
+        u_prev: [f64; 2],
+    ) -> Option<(Vec<[f64; 2]>, u32)> {
+        let c = &self.config;
+        let n = c.steps;
+        let dt = c.dt_s;
+        let nv = 7 * n + 1;
+        let sigma = 7 * n;
+        let (lo, hi, da, steer_max) = self.bounds();
+        // Reference headings unwrapped next to the linearisation, and the
+        // along-track error capped (a reference governor): a reference that
+        // runs away faster than the car can follow would otherwise make the
+        // quartic terminal penalty swamp every other term.
+        let reference = |j: usize| {
+            let mut r = refs[j].chi;
+            r[2] = lin[j][2] + roads::wrap_angle(r[2] - lin[j][2]);
+            let (ct, st) = (refs[j].chi[2].cos(), refs[j].chi[2].sin());
+            let along = (lin[j][0] - r[0]) * ct + (lin[j][1] - r[1]) * st;
+            let excess = along - along.clamp(-ALONG_TRACK_CAP_M, ALONG_TRACK_CAP_M);
+            r[0] += excess * ct;
+            r[1] += excess * st;
+            // A speed the car cannot reach is no reference either.
+            r[3] = r[3].clamp(0.0, self.limits.speed_max_mps);
+            r
+        };
+        // P (upper triangle) and q.
+        let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+        let mut q = vec![0.0; nv];
+        for j in 0..n {
+            for k in 0..2 {
+                let diag = 2.0 * c.r[k]
+                    + if k == 0 {
+                        2.0 * c.r_rate * (1.0 + (j + 1 < n) as u8 as f64)
+                    } else {
+                        0.0
+                    };
+                pi.push(iu(j, k));
+                pj.push(iu(j, k));
+                pv.push(diag);
+            }
+            if j + 1 < n {
+                pi.push(iu(j, 0));
+                pj.push(iu(j + 1, 0));
+                pv.push(-2.0 * c.r_rate);
+            }
+            if j == 0 {
+                q[iu(0, 0)] -= 2.0 * c.r_rate * u_prev[0];
+            }
+            // e_j for j = 1..N−1 in the sum (e_0 is fixed by χ_0).
+            if j >= 1 {
+                let r = reference(j);
+                for k in 0..5 {
+                    pi.push(ix(j, k));
+                    pj.push(ix(j, k));
+                    pv.push(2.0 * c.q[k]);
+                    q[ix(j, k)] = -2.0 * c.q[k] * r[k];
+                }
+            }
+        }
+        // χ_N only through the terminal cone; keep its diagonal in P.
+        for k in 0..5 {
+            pi.push(ix(n, k));
+            pj.push(ix(n, k));
+            pv.push(1e-9);
+        }
+        pi.push(sigma);
+        pj.push(sigma);
+        pv.push(2.0 * c.rho);
+        let p = CscMatrix::new_from_triplets(nv, nv, pi, pj, pv);
+
+        let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+        let mut b = Vec::new();
+        let mut row = 0;
+        let mut push = |r: usize, col: usize, v: f64| {
+            ai.push(r);
+            aj.push(col);
+            av.push(v);
+        };
+        // Dynamics: χ_{j+1} − A χ_j − B u_j = g(χ̄, ū) − A χ̄ − B ū.
+        for (j, (xl, ul)) in lin.iter().zip(&self.inputs).enumerate().take(n) {
+            let xb = Vector5::from(*xl);
+            let ub = Vector2::from(*ul);
+            let d = self.model.discretise(&xb, &ub, dt);
+            let rhs = d.next - d.a * xb - d.b * ub;
+            for r in 0..5 {
+                push(row + r, ix(j + 1, r), 1.0);
+                // Dense blocks: the pattern must not depend on values.
+                if j >= 1 {
+                    for k in 0..5 {
+                        push(row + r, ix(j, k), -d.a[(r, k)]);
+                    }
+                }
+                for k in 0..2 {
+                    push(row + r, iu(j, k), -d.b[(r, k)]);
+                }
+                let known = if j == 0 {
+                    (d.a * Vector5::from(chi))[r]
+                } else {
+                    0.0
+                };
+                b.push(rhs[r] + known);
+            }
+            row += 5;
+        }
+        let n_eq = row;
+        for j in 0..n {
+            for k in 0..2 {
+                push(row, iu(j, k), 1.0);
+                b.push(hi[k]);
+                push(row + 1, iu(j, k), -1.0);
+                b.push(-lo[k]);
+                row += 2;
+            }
+            // Jerk bound on a.
+            push(row, iu(j, 0), 1.0);
+            push(row + 1, iu(j, 0), -1.0);
+            if j >= 1 {
+                push(row, iu(j - 1, 0), -1.0);
+                push(row + 1, iu(j - 1, 0), 1.0);
+                b.push(da);
+                b.push(da);
+            } else {
+                b.push(da + u_prev[0]);
+                b.push(da - u_prev[0]);
+            }
+            row += 2;
+            // Steering angle and speed bounds on χ_{j+1}.
+            push(row, ix(j + 1, 4), 1.0);
+            b.push(steer_max);
+            push(row + 1, ix(j + 1, 4), -1.0);
+            b.push(steer_max);
+            push(row + 2, ix(j + 1, 3), -1.0);
+            b.push(0.0);
+            push(row + 3, ix(j + 1, 3), 1.0);
+            b.push(self.limits.speed_max_mps);
+            row += 4;
+        }
+        // σ ≥ 0.
+        push(row, sigma, -1.0);
+        b.push(0.0);
+        row += 1;
+        let n_nonneg = row - n_eq;
+        // Terminal cone: ‖(2 e_N, σ − 1)‖ ≤ σ + 1  ⇔  ‖e_N‖² ≤ σ.
+        let rn = reference(n);
+        push(row, sigma, -1.0);
+        b.push(1.0);
+        push(row + 1, sigma, -1.0);
+        b.push(-1.0);
+        for (k, r) in rn.iter().enumerate() {
+            push(row + 2 + k, ix(n, k), -2.0);
+            b.push(-2.0 * r);
+        }
+        row += 7;
+        let a = CscMatrix::new_from_triplets(row, nv, ai, aj, av);
+        let cones = [
+            SupportedConeT::ZeroConeT(n_eq),
+            SupportedConeT::NonnegativeConeT(n_nonneg),
+            SupportedConeT::SecondOrderConeT(7),
+        ];
+        // Same pattern every step: reuse the symbolic factorisation.
+        let reuse = match self.qp.as_mut() {
+            Some((solver, p0, a0))
+                if p0.colptr == p.colptr
+                    && p0.rowval == p.rowval
+                    && a0.colptr == a.colptr
+                    && a0.rowval == a.rowval =>
+            {
+                solver.update_P(&p).is_ok()
+                    && solver.update_A(&a).is_ok()
+                    && solver.update_q(&q).is_ok()
+                    && solver.update_b(&b).is_ok()
+            }
+            _ => false,
+        };
+        if !reuse {
+            let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, self.settings.clone()).ok()?;
+            self.qp = Some((solver, p, a));
+        }
+        let (solver, _, _) = self.qp.as_mut().expect("solver");
+        solver.solve();
+        match solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                let x = &solver.solution.x;
+                Some((
+                    (0..n).map(|j| [x[iu(j, 0)], x[iu(j, 1)]]).collect(),
+                    solver.info.iterations,
+                ))
+            }
+            _ => None,
+        }
+    }
+}
