@@ -10,6 +10,7 @@ pub mod nmpc;
 pub mod reachable;
 pub mod resample;
 pub mod safe_stop;
+mod sparse;
 pub mod tvapf;
 
 pub use config::PlannerConfig;

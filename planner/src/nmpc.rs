@@ -9,14 +9,19 @@
 //! reference speed at the vehicle's maximum, so a reference that runs away
 //! leaves the problem well conditioned.
 //!
-//! Solved by real-time iteration over Clarabel: one QP per control step
-//! (two when the first step from a cold start), linearised along the
-//! previous solution shifted by one step. On failure the shifted remainder
+//! The error set e ∈ A_e of Eq. (22) is not imposed as a hard constraint:
+//! it would make the controller infeasible exactly when tracking is worst.
+//! The achieved error is reported instead (`NmpcOutput::error`), so the
+//! closed loop's audit can check it against what the LTP's safety argument
+//! assumes (Assumption 1).
+//!
+//! Solved by real-time iteration over Clarabel: one QP per control step,
+//! linearised along the previous solution shifted by one step (at the first
+//! step, along the reference's feedforward). On failure the shifted remainder
 //! of the last feasible input sequence is applied, and the output says so.
 
 use std::time::Instant;
 
-use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
@@ -26,6 +31,7 @@ use vehicles::models::{ContinuousModel, KinematicSingleTrack};
 use vehicles::KinematicLimits;
 
 use crate::resample::RefSample;
+use crate::sparse::FixedPattern;
 
 /// Largest along-track error the QP sees [m] (see the reference governor
 /// in `solve_qp`): the terminal penalty ρσ² with σ ≥ ‖e_N‖² is quartic, so
@@ -105,7 +111,9 @@ pub struct Nmpc {
     /// The last solution's inputs (the linearisation of the next step).
     inputs: Vec<[f64; 2]>,
     last_feasible: Option<Vec<[f64; 2]>>,
-    qp: Option<(DefaultSolver<f64>, CscMatrix<f64>, CscMatrix<f64>)>,
+    /// The solver with the fixed patterns of P and A (built at the first
+    /// step; every later step only writes values).
+    qp: Option<(DefaultSolver<f64>, FixedPattern, FixedPattern)>,
     settings: DefaultSettings<f64>,
 }
 
@@ -148,19 +156,24 @@ impl Nmpc {
         assert!(refs.len() > n, "the NMPC needs N + 1 reference samples");
         let mut qp_iterations = 0;
         let mut status = NmpcStatus::Solved;
-        let iterations = if self.qp.is_none() { 2 } else { 1 };
-        for _ in 0..iterations {
-            let lin = self.rollout(chi, &self.inputs);
-            match self.solve_qp(chi, &lin, refs, u_prev) {
-                Some((u, its)) => {
-                    qp_iterations += its;
-                    self.inputs = u;
-                }
-                None => {
-                    status = NmpcStatus::Fallback;
-                    break;
-                }
+        if self.qp.is_none() {
+            // Cold start: linearise along the reference's own feedforward.
+            self.inputs = (0..n)
+                .map(|j| {
+                    [
+                        refs[j].accel_mps2,
+                        (refs[j + 1].chi[4] - refs[j].chi[4]) / c.dt_s,
+                    ]
+                })
+                .collect();
+        }
+        let lin = self.rollout(chi, &self.inputs);
+        match self.solve_qp(chi, &lin, refs, u_prev) {
+            Some((u, its)) => {
+                qp_iterations = its;
+                self.inputs = u;
             }
+            None => status = NmpcStatus::Fallback,
         }
         let applied = if status == NmpcStatus::Solved {
             self.last_feasible = Some(self.inputs.clone());
@@ -319,7 +332,6 @@ impl Nmpc {
         pi.push(sigma);
         pj.push(sigma);
         pv.push(2.0 * c.rho);
-        let p = CscMatrix::new_from_triplets(nv, nv, pi, pj, pv);
 
         let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
         let mut b = Vec::new();
@@ -404,29 +416,38 @@ impl Nmpc {
             b.push(-2.0 * r);
         }
         row += 7;
-        let a = CscMatrix::new_from_triplets(row, nv, ai, aj, av);
         let cones = [
             SupportedConeT::ZeroConeT(n_eq),
             SupportedConeT::NonnegativeConeT(n_nonneg),
             SupportedConeT::SecondOrderConeT(7),
         ];
-        // Same pattern every step: reuse the symbolic factorisation.
-        let reuse = match self.qp.as_mut() {
-            Some((solver, p0, a0))
-                if p0.colptr == p.colptr
-                    && p0.rowval == p.rowval
-                    && a0.colptr == a.colptr
-                    && a0.rowval == a.rowval =>
-            {
-                solver.update_P(&p).is_ok()
-                    && solver.update_A(&a).is_ok()
+        // The same entries in the same order every step: write the values
+        // into the fixed patterns and keep the symbolic factorisation.
+        let updated = match self.qp.as_mut() {
+            Some((solver, p, a)) => {
+                p.values.copy_from_slice(&pv);
+                a.values.copy_from_slice(&av);
+                p.scatter();
+                a.scatter();
+                solver.update_P(&p.csc).is_ok()
+                    && solver.update_A(&a.csc).is_ok()
                     && solver.update_q(&q).is_ok()
                     && solver.update_b(&b).is_ok()
             }
-            _ => false,
+            None => false,
         };
-        if !reuse {
-            let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, self.settings.clone()).ok()?;
+        if !updated {
+            let entries = |i: &[usize], j: &[usize]| {
+                i.iter().copied().zip(j.iter().copied()).collect::<Vec<_>>()
+            };
+            let mut p = FixedPattern::new(nv, nv, &entries(&pi, &pj));
+            let mut a = FixedPattern::new(row, nv, &entries(&ai, &aj));
+            p.values.copy_from_slice(&pv);
+            a.values.copy_from_slice(&av);
+            p.scatter();
+            a.scatter();
+            let solver =
+                DefaultSolver::new(&p.csc, &q, &a.csc, &b, &cones, self.settings.clone()).ok()?;
             self.qp = Some((solver, p, a));
         }
         let (solver, _, _) = self.qp.as_mut().expect("solver");

@@ -13,7 +13,6 @@
 //! scattered into the CSC arrays, so Clarabel keeps its symbolic
 //! factorisation (`update_P/A/q/b`, presolve off).
 
-use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
@@ -21,6 +20,7 @@ use vehicles::models::{ContinuousModel, FrenetPointMass};
 
 use super::problem::{stop_distance, Problem, RoadData, Trajectory};
 use crate::apf;
+use crate::sparse::FixedPattern;
 
 /// Variable scales: α [m/s²], ω [rad/s], s [m], d [m], ψ [rad], ν [m/s]
 /// (DESIGN.md §6: roughly halves the interior-point iterations).
@@ -45,40 +45,6 @@ const A_ENTRIES: [(usize, usize); 8] = [
     (3, 3),
 ];
 const B_ENTRIES: [(usize, usize); 6] = [(0, 0), (0, 1), (1, 0), (1, 1), (2, 1), (3, 0)];
-
-/// A sparse matrix whose pattern is fixed and whose values are written in
-/// the order the pattern was declared.
-struct FixedPattern {
-    csc: CscMatrix<f64>,
-    /// Declaration order → position in `csc.nzval`.
-    slot: Vec<usize>,
-    values: Vec<f64>,
-}
-
-impl FixedPattern {
-    fn new(m: usize, n: usize, entries: &[(usize, usize)]) -> Self {
-        let k = entries.len();
-        let (rows, cols): (Vec<usize>, Vec<usize>) = entries.iter().copied().unzip();
-        let order: Vec<f64> = (0..k).map(|i| i as f64 + 1.0).collect();
-        let csc = CscMatrix::new_from_triplets(m, n, rows, cols, order);
-        assert_eq!(csc.nzval.len(), k, "duplicate entries in a QP pattern");
-        let mut slot = vec![0; k];
-        for (pos, v) in csc.nzval.iter().enumerate() {
-            slot[*v as usize - 1] = pos;
-        }
-        Self {
-            csc,
-            slot,
-            values: vec![0.0; k],
-        }
-    }
-
-    fn scatter(&mut self) {
-        for (k, v) in self.values.iter().enumerate() {
-            self.csc.nzval[self.slot[k]] = *v;
-        }
-    }
-}
 
 /// Index helpers for the stage-wise variable order
 /// [α₀, ω₀, ξ₁, α₁, ω₁, ξ₂, …, α_{N−1}, ω_{N−1}, ξ_N, slacks].
