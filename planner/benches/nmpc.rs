@@ -9,9 +9,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{Vector2, Vector5};
 use planner::ltp::{EgoInput, Ltp};
 use planner::nmpc::{Nmpc, NmpcConfig};
-use planner::reachable::{ActorLimits, Direction};
+use planner::reachable::Direction;
 use planner::resample::ReferenceTrack;
-use planner::tvapf::{Actor, EgoShape};
+use planner::tvapf::Actor;
 use planner::PlannerConfig;
 use roads::Road;
 use vehicles::models::{ContinuousModel, KinematicSingleTrack};
@@ -21,25 +21,9 @@ const L: f64 = 2.7;
 
 fn setup() -> (Road, ReferenceTrack) {
     let road = Road::paper();
-    let lead = Actor {
-        id: "L1".into(),
-        s: 160.0,
-        d: -2.0,
-        speed_mps: 3.0,
-        accel_mps2: 0.0,
-        direction: Direction::Same,
-        length_m: 4.5,
-        width_m: 1.8,
-        limits: ActorLimits::default(),
-        intent: None,
-    };
+    let lead = Actor::new("L1", 160.0, -2.0, 3.0, Direction::Same);
     let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
-    let ego = EgoInput {
-        state: [100.0, -2.0, 0.0, 12.0],
-        last_input: [0.0, 0.0],
-        shape: EgoShape::default(),
-        limits: KinematicLimits::paper(),
-    };
+    let ego = EgoInput::new([100.0, -2.0, 0.0, 12.0]);
     let plan = ltp.plan(&road, &ego, &[lead], 0.0).unwrap();
     let mut track = ReferenceTrack::new(-4.0);
     track.push(plan);

@@ -55,6 +55,25 @@ pub struct Actor {
     pub intent: Option<V2xIntent>,
 }
 
+impl Actor {
+    /// An actor of the default size (the shipped sedan's) with Table 1
+    /// limits and no V2X intent.
+    pub fn new(id: &str, s: f64, d: f64, speed_mps: f64, direction: Direction) -> Self {
+        Self {
+            id: id.to_string(),
+            s,
+            d,
+            speed_mps,
+            accel_mps2: 0.0,
+            direction,
+            length_m: default_length(),
+            width_m: default_width(),
+            limits: ActorLimits::default(),
+            intent: None,
+        }
+    }
+}
+
 fn default_length() -> f64 {
     4.5
 }
@@ -276,18 +295,7 @@ mod tests {
     use super::*;
 
     fn lead() -> Actor {
-        Actor {
-            id: "L1".into(),
-            s: 100.0,
-            d: -2.0,
-            speed_mps: 6.0,
-            accel_mps2: 0.0,
-            direction: Direction::Same,
-            length_m: 4.5,
-            width_m: 1.8,
-            limits: ActorLimits::default(),
-            intent: None,
-        }
+        Actor::new("L1", 100.0, -2.0, 6.0, Direction::Same)
     }
 
     #[test]

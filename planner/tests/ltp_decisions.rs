@@ -2,34 +2,17 @@
 //! two-way road with oncoming traffic, plus the verified fallback.
 
 use planner::ltp::{EgoInput, Ltp, Maneuver, Plan, PlanStatus};
-use planner::reachable::{ActorLimits, Direction};
+use planner::reachable::Direction;
 use planner::tvapf::{Actor, EgoShape, Tvapf};
 use planner::PlannerConfig;
 use roads::{LaneLayout, LaneSpec, Road};
-use vehicles::KinematicLimits;
 
 fn actor(id: &str, s: f64, d: f64, v: f64, direction: Direction) -> Actor {
-    Actor {
-        id: id.into(),
-        s,
-        d,
-        speed_mps: v,
-        accel_mps2: 0.0,
-        direction,
-        length_m: 4.5,
-        width_m: 1.8,
-        limits: ActorLimits::default(),
-        intent: None,
-    }
+    Actor::new(id, s, d, v, direction)
 }
 
 fn ego(s: f64, d: f64, v: f64) -> EgoInput {
-    EgoInput {
-        state: [s, d, 0.0, v],
-        last_input: [0.0, 0.0],
-        shape: EgoShape::default(),
-        limits: KinematicLimits::paper(),
-    }
+    EgoInput::new([s, d, 0.0, v])
 }
 
 /// Two lanes, both along +s (lane −2 on the right, centre d = −6; lane −1

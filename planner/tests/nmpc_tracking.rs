@@ -3,9 +3,9 @@
 use nalgebra::{Vector2, Vector5};
 use planner::ltp::{EgoInput, Ltp, Maneuver};
 use planner::nmpc::{Nmpc, NmpcConfig, NmpcStatus};
-use planner::reachable::{ActorLimits, Direction};
+use planner::reachable::Direction;
 use planner::resample::ReferenceTrack;
-use planner::tvapf::{Actor, EgoShape};
+use planner::tvapf::Actor;
 use planner::PlannerConfig;
 use roads::Road;
 use vehicles::models::{ContinuousModel, KinematicSingleTrack};
@@ -75,25 +75,9 @@ fn run(road: &Road, track: &ReferenceTrack, t0: f64, chi0: [f64; 5], seconds: f6
 #[test]
 fn tracks_an_ltp_lane_change_at_12_mps() {
     let road = Road::paper();
-    let lead = Actor {
-        id: "L1".into(),
-        s: 160.0,
-        d: -2.0,
-        speed_mps: 3.0,
-        accel_mps2: 0.0,
-        direction: Direction::Same,
-        length_m: 4.5,
-        width_m: 1.8,
-        limits: ActorLimits::default(),
-        intent: None,
-    };
+    let lead = Actor::new("L1", 160.0, -2.0, 3.0, Direction::Same);
     let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
-    let ego = EgoInput {
-        state: [100.0, -2.0, 0.0, 12.0],
-        last_input: [0.0, 0.0],
-        shape: EgoShape::default(),
-        limits: KinematicLimits::paper(),
-    };
+    let ego = EgoInput::new([100.0, -2.0, 0.0, 12.0]);
     let plan = ltp.plan(&road, &ego, &[lead], 0.0).unwrap();
     assert_eq!(plan.maneuver, Maneuver::Overtake);
     let mut track = ReferenceTrack::new(-4.0);
@@ -121,12 +105,7 @@ fn stays_within_bounds_on_a_reference_beyond_the_limits() {
     let road = Road::paper();
     let plan = {
         let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
-        let ego = EgoInput {
-            state: [100.0, -2.0, 0.0, 12.0],
-            last_input: [0.0, 0.0],
-            shape: EgoShape::default(),
-            limits: KinematicLimits::paper(),
-        };
+        let ego = EgoInput::new([100.0, -2.0, 0.0, 12.0]);
         let mut p = ltp.plan(&road, &ego, &[], 0.0).unwrap();
         for (j, x) in p.trajectory.xi.iter_mut().enumerate() {
             x[1] = 1.0;

@@ -57,12 +57,8 @@ pub enum PlanStatus {
 #[derive(Debug, Clone, Serialize)]
 pub struct HypothesisReport {
     pub hypothesis: Hypothesis,
-    pub status: SolveStatus,
-    pub cost: f64,
-    pub max_violation: f64,
-    pub iterations: usize,
-    pub qp_iterations: u32,
-    pub time_s: f64,
+    #[serde(flatten)]
+    pub stats: sqp::SolveStats,
 }
 
 /// The ego as the planner sees it at an instance.
@@ -74,6 +70,19 @@ pub struct EgoInput {
     pub last_input: Input,
     pub shape: EgoShape,
     pub limits: KinematicLimits,
+}
+
+impl EgoInput {
+    /// The ego at Frenet state ξ with no previous input, the shipped
+    /// sedan's footprint and Table 1 limits.
+    pub fn new(state: State) -> Self {
+        Self {
+            state,
+            last_input: [0.0, 0.0],
+            shape: EgoShape::default(),
+            limits: KinematicLimits::paper(),
+        }
+    }
 }
 
 /// The LTP's output Ξ*, stamped with its instance's absolute time.
@@ -238,33 +247,28 @@ impl Ltp {
             .iter()
             .map(|(h, r)| HypothesisReport {
                 hypothesis: *h,
-                status: r.status,
-                cost: r.cost,
-                max_violation: r.max_violation,
-                iterations: r.iterations,
-                qp_iterations: r.qp_iterations,
-                time_s: r.time_s,
+                stats: r.stats,
             })
             .collect();
         let best = results
             .iter()
-            .filter(|(_, r)| r.status != SolveStatus::Infeasible)
-            .min_by(|a, b| a.1.cost.total_cmp(&b.1.cost));
+            .filter(|(_, r)| r.stats.status != SolveStatus::Infeasible)
+            .min_by(|a, b| a.1.stats.cost.total_cmp(&b.1.stats.cost));
         let plan = match best {
             Some((h, r)) => Plan {
                 t0_s: time_s,
                 dt_s: c.dt_s,
                 maneuver: label(&pb, &r.trajectory),
                 trajectory: r.trajectory.clone(),
-                status: if r.status == SolveStatus::Converged {
+                status: if r.stats.status == SolveStatus::Converged {
                     PlanStatus::Converged
                 } else {
                     PlanStatus::FeasibleNotConverged
                 },
                 winner: Some(*h),
-                cost: r.cost,
-                max_violation: r.max_violation,
-                iterations: r.iterations,
+                cost: r.stats.cost,
+                max_violation: r.stats.max_violation,
+                iterations: r.stats.iterations,
                 time_s: 0.0,
                 hypotheses: reports,
                 fallback_verified: None,
@@ -477,12 +481,7 @@ mod tests {
     fn fallback_continues_the_last_feasible_plan_to_a_stop() {
         let road = Road::paper();
         let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
-        let ego = |s: f64| EgoInput {
-            state: [s, -2.0, 0.0, 12.0],
-            last_input: [0.0, 0.0],
-            shape: EgoShape::default(),
-            limits: KinematicLimits::paper(),
-        };
+        let ego = |s: f64| EgoInput::new([s, -2.0, 0.0, 12.0]);
         let first = ltp.plan(&road, &ego(100.0), &[], 0.0).unwrap();
         assert_eq!(first.status, PlanStatus::Converged);
         let pb = ltp.problem(&road, &ego(106.0), &[]).unwrap();

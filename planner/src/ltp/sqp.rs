@@ -21,16 +21,22 @@ pub enum SolveStatus {
     Infeasible,
 }
 
-/// The result of one SQP solve.
-#[derive(Debug, Clone)]
-pub struct SolveResult {
-    pub trajectory: Trajectory,
+/// How one SQP solve went.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct SolveStats {
     pub status: SolveStatus,
     pub cost: f64,
     pub max_violation: f64,
     pub iterations: usize,
     pub qp_iterations: u32,
     pub time_s: f64,
+}
+
+/// The result of one SQP solve.
+#[derive(Debug, Clone)]
+pub struct SolveResult {
+    pub trajectory: Trajectory,
+    pub stats: SolveStats,
 }
 
 /// Smallest weight of the proximal term μ‖Δ‖² (scaled variables): it
@@ -128,16 +134,18 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     let (_, viol) = merit(&t, &rd);
     let feasible = viol <= c.feasibility_tol;
     SolveResult {
-        cost: pb.cost(&t, &rd),
-        status: match (feasible, converged) {
-            (true, true) => SolveStatus::Converged,
-            (true, false) => SolveStatus::FeasibleNotConverged,
-            _ => SolveStatus::Infeasible,
+        stats: SolveStats {
+            cost: pb.cost(&t, &rd),
+            status: match (feasible, converged) {
+                (true, true) => SolveStatus::Converged,
+                (true, false) => SolveStatus::FeasibleNotConverged,
+                _ => SolveStatus::Infeasible,
+            },
+            max_violation: viol,
+            iterations,
+            qp_iterations,
+            time_s: start.elapsed().as_secs_f64(),
         },
-        max_violation: viol,
         trajectory: t,
-        iterations,
-        qp_iterations,
-        time_s: start.elapsed().as_secs_f64(),
     }
 }
