@@ -39,6 +39,10 @@ use crate::sparse::FixedPattern;
 /// every other terminal error.
 const ALONG_TRACK_CAP_M: f64 = 2.0;
 
+/// Jerk allowed when tracking an emergency (Safe-Stop) braking reference
+/// [m/s³].
+const EMERGENCY_JERK_MPS3: f64 = 10.0;
+
 /// The NMPC's parameters (Table 2 and the weights the paper leaves open).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -111,6 +115,9 @@ pub struct Nmpc {
     /// The last solution's inputs (the linearisation of the next step).
     inputs: Vec<[f64; 2]>,
     last_feasible: Option<Vec<[f64; 2]>>,
+    /// The hardest braking the current reference asks for, when harder than
+    /// the comfort bound [m/s²].
+    emergency_decel_mps2: f64,
     /// The solver with the fixed patterns of P and A (built at the first
     /// step; every later step only writes values).
     qp: Option<(DefaultSolver<f64>, FixedPattern, FixedPattern)>,
@@ -133,6 +140,7 @@ impl Nmpc {
             limits,
             inputs: vec![[0.0, 0.0]; n],
             last_feasible: None,
+            emergency_decel_mps2: 0.0,
             qp: None,
             settings: DefaultSettingsBuilder::default()
                 .verbose(false)
@@ -156,6 +164,7 @@ impl Nmpc {
         assert!(refs.len() > n, "the NMPC needs N + 1 reference samples");
         let mut qp_iterations = 0;
         let mut status = NmpcStatus::Solved;
+        self.emergency_decel_mps2 = refs.iter().map(|r| r.accel_mps2).fold(0.0, f64::min);
         if self.qp.is_none() {
             // Cold start: linearise along the reference's own feedforward.
             self.inputs = (0..n)
@@ -215,13 +224,25 @@ impl Nmpc {
         }
     }
 
+    /// Input bounds (95 % of the vehicle's), except that a reference that
+    /// brakes harder than the comfort limit (the LTP's Safe-Stop
+    /// fallback) is given the deceleration and jerk it asks for.
     fn bounds(&self) -> ([f64; 2], [f64; 2], f64, f64) {
         let f = self.config.bound_fraction;
         let l = &self.limits;
+        let comfort = f * l.accel_min_mps2;
+        let (a_lo, da) = if self.emergency_decel_mps2 < comfort {
+            (
+                self.emergency_decel_mps2,
+                EMERGENCY_JERK_MPS3 * self.config.dt_s,
+            )
+        } else {
+            (comfort, f * l.jerk_max_mps3 * self.config.dt_s)
+        };
         (
-            [f * l.accel_min_mps2, -f * l.steer_rate_max_rps],
+            [a_lo, -f * l.steer_rate_max_rps],
             [f * l.accel_max_mps2, f * l.steer_rate_max_rps],
-            f * l.jerk_max_mps3 * self.config.dt_s,
+            da,
             f * l.steer_max_rad,
         )
     }

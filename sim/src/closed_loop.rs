@@ -1,0 +1,372 @@
+//! The closed loop of the paper's Fig. 2 on the Rapier plant: perception →
+//! APF/LTP (every LTP period) → resampling → NMPC (every 0.2 s) → actuator
+//! loops and physics (every physics step), with every actor a physical
+//! vehicle driven by its own lane keeping and speed behaviour. Parry
+//! checks the ego's footprint against every actor's at every step.
+
+use std::time::Instant;
+
+use planner::ltp::{EgoInput, Ltp, Maneuver, PlanStatus};
+use planner::nmpc::{Nmpc, NmpcConfig, NmpcStatus};
+use planner::reachable::Direction;
+use planner::resample::{frenet_at, ReferenceTrack};
+use planner::tvapf::{Actor, EgoShape};
+use rapier3d::parry::query;
+use rapier3d::parry::shape::Cuboid;
+use roads::Road;
+use serde::Serialize;
+use vehicles::plant::convert;
+use vehicles::plant::driver::{LaneKeepingDriver, Travel};
+use vehicles::{Command, Plant, PlantConfig, VehicleId, VehicleSpec};
+
+use crate::scenario::{Scenario, Trigger};
+
+/// One LTP instance as the loop saw it.
+#[derive(Debug, Clone, Serialize)]
+pub struct LtpRecord {
+    pub t_s: f64,
+    pub maneuver: Maneuver,
+    pub status: PlanStatus,
+    pub winner: Option<planner::ltp::Hypothesis>,
+    pub solve_time_s: f64,
+    /// Actors the planner knew of.
+    pub known: Vec<String>,
+    /// Ego state at the instance: [s, d, ψ, ν].
+    pub ego: [f64; 4],
+}
+
+/// What a run produced.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub scenario: String,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    pub real_time_factor: f64,
+    pub collisions: usize,
+    pub first_contact_s: Option<f64>,
+    pub min_clearance_m: f64,
+    pub min_clearance_t_s: f64,
+    pub min_clearance_actor: String,
+    pub ltp: Vec<LtpRecord>,
+    pub nmpc_steps: usize,
+    pub nmpc_fallbacks: usize,
+    pub nmpc_max_time_s: f64,
+    /// Largest lateral tracking error of the NMPC against χ_ref [m].
+    pub max_lateral_error_m: f64,
+    /// Same-direction actors the ego ended ahead of.
+    pub passed: Vec<String>,
+    /// When each actor and the ego passed each other along s [s].
+    pub met: Vec<(String, f64)>,
+    /// When the ego's reference point first left its own lane [s].
+    pub left_lane_s: Option<f64>,
+    /// Final ego state [s, d, ψ, ν].
+    pub final_ego: [f64; 4],
+    pub max_abs_accel_long_mps2: f64,
+    /// max |v·r| [m/s²].
+    pub max_abs_accel_lat_mps2: f64,
+    /// max |lateral acceleration| from the plant's velocity differences.
+    pub max_abs_accel_lat_raw_mps2: f64,
+}
+
+struct ActorRun {
+    id: String,
+    vehicle: VehicleId,
+    spec: VehicleSpec,
+    driver: LaneKeepingDriver,
+    direction: Direction,
+    target_mps: f64,
+    accel_mps2: f64,
+    pending: Vec<crate::scenario::SpeedChange>,
+    s_guess: f64,
+    was_ahead: Option<bool>,
+}
+
+/// Runs a scenario to its end.
+pub fn run(sc: &Scenario) -> Result<RunSummary, String> {
+    let wall = Instant::now();
+    let road = match &sc.road {
+        planner::instance::RoadRef::Builtin(n) => Road::builtin(n).map_err(|e| e.to_string())?,
+        planner::instance::RoadRef::OpenDrive { opendrive, road_id } => roads::load_road(
+            opendrive,
+            road_id.as_deref(),
+            roads::ImportOptions::default(),
+        )
+        .map_err(|e| e.to_string())?,
+    };
+    let rates = sc.rates;
+    let mut plant = Plant::new(
+        &road,
+        PlantConfig {
+            dt_s: rates.physics_dt_s,
+            ..PlantConfig::default()
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    let place = |plant: &mut Plant, spec: VehicleSpec, s: f64, d: f64, backwards: bool, v: f64| {
+        let c = road
+            .path
+            .to_cartesian(s, d)
+            .map_err(|e| format!("{}: {e}", spec.name))?;
+        let yaw = c.heading + if backwards { std::f64::consts::PI } else { 0.0 };
+        let pose = plant
+            .ground_pose(&spec, c.x, c.y, yaw)
+            .map_err(|e| e.to_string())?;
+        plant.add_vehicle(spec, pose, v).map_err(|e| e.to_string())
+    };
+    let ego_spec = vehicles::load_urdf(&sc.ego.urdf).map_err(|e| e.to_string())?;
+    let ego = place(
+        &mut plant,
+        ego_spec.clone(),
+        sc.ego.s,
+        sc.ego.d,
+        false,
+        sc.ego.speed_mps,
+    )?;
+    let mut actors = Vec::new();
+    for a in &sc.actors {
+        let spec = vehicles::load_urdf(&a.urdf).map_err(|e| e.to_string())?;
+        let back = a.direction == Direction::Opposite;
+        let vehicle = place(&mut plant, spec.clone(), a.s, a.d, back, a.speed_mps)?;
+        actors.push(ActorRun {
+            id: a.id.clone(),
+            vehicle,
+            spec,
+            driver: LaneKeepingDriver::new(
+                a.d,
+                if back {
+                    Travel::Backward
+                } else {
+                    Travel::Forward
+                },
+            ),
+            direction: a.direction,
+            target_mps: a.speed_mps,
+            accel_mps2: 0.9,
+            pending: a.changes.clone(),
+            s_guess: a.s,
+            was_ahead: None,
+        });
+    }
+
+    let shape = EgoShape {
+        front_m: ego_spec.front_extent_m(),
+        rear_m: ego_spec.rear_extent_m(),
+        width_m: ego_spec.footprint.size_m[1],
+    };
+    let mut ltp = Ltp::new(sc.planner.clone()).map_err(|e| e.to_string())?;
+    let nmpc_config = NmpcConfig::default();
+    let mut nmpc = Nmpc::new(nmpc_config.clone(), ego_spec.wheelbase_m, ego_spec.limits);
+    let mut track = ReferenceTrack::new(sc.planner.stop_decel_mps2);
+
+    let dt = rates.physics_dt_s;
+    let steps = (sc.duration_s / dt).round() as usize;
+    let nmpc_every = (rates.nmpc_period_s / dt).round().max(1.0) as usize;
+    let ltp_every = (rates.ltp_period_s / dt).round().max(1.0) as usize;
+    let mut ego_s = sc.ego.s;
+    let mut u_prev = [0.0, 0.0];
+    let mut summary = RunSummary {
+        scenario: sc.name.clone(),
+        sim_time_s: 0.0,
+        wall_time_s: 0.0,
+        real_time_factor: 0.0,
+        collisions: 0,
+        first_contact_s: None,
+        min_clearance_m: f64::INFINITY,
+        min_clearance_t_s: 0.0,
+        min_clearance_actor: String::new(),
+        ltp: Vec::new(),
+        nmpc_steps: 0,
+        nmpc_fallbacks: 0,
+        nmpc_max_time_s: 0.0,
+        max_lateral_error_m: 0.0,
+        passed: Vec::new(),
+        met: Vec::new(),
+        left_lane_s: None,
+        final_ego: [0.0; 4],
+        max_abs_accel_long_mps2: 0.0,
+        max_abs_accel_lat_mps2: 0.0,
+        max_abs_accel_lat_raw_mps2: 0.0,
+    };
+    let ego_box = cuboid(&plant, ego);
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let es = plant.state(ego);
+        let ef = road
+            .to_frenet_near(es.x, es.y, ego_s)
+            .map_err(|e| format!("t = {t:.2} s: ego off the road: {e}"))?;
+        ego_s = ef.s;
+        let psi = roads::wrap_angle(es.yaw_rad - road.path.heading(ef.s));
+        let ego_frenet = [ef.s, ef.d, psi, es.speed_mps];
+
+        // Actors: behaviour triggers, then lane keeping and speed.
+        for a in &mut actors {
+            let st = plant.state(a.vehicle);
+            if let Ok(f) = road.to_frenet_near(st.x, st.y, a.s_guess) {
+                a.s_guess = f.s;
+            }
+            a.pending.retain(|ch| {
+                let fire = match ch.trigger {
+                    Trigger::AtTime(at) => t >= at,
+                    Trigger::EgoWithin(dist) => (a.s_guess - ego_s).abs() <= dist,
+                };
+                if fire {
+                    a.target_mps = ch.speed_mps;
+                    a.accel_mps2 = ch.accel_mps2.abs();
+                }
+                !fire
+            });
+            let accel = (0.8 * (a.target_mps - st.speed_mps)).clamp(-a.accel_mps2, a.accel_mps2);
+            let cmd = a.driver.command_with_accel(&road, &a.spec, &st, accel, dt);
+            plant.set_command(a.vehicle, cmd);
+        }
+
+        // LTP instance: perception within sensor range, then plan.
+        if k % ltp_every == 0 {
+            let mut known = Vec::new();
+            for a in &actors {
+                let (fp, _) = plant.footprint(a.vehicle);
+                let c = fp.translation.vector;
+                let Ok(f) = road.to_frenet_near(c.x, c.y, a.s_guess) else {
+                    continue;
+                };
+                if (f.s - ego_s).abs() > sc.sensor_range_m {
+                    continue;
+                }
+                let st = plant.state(a.vehicle);
+                let mut actor = Actor::new(&a.id, f.s, f.d, st.speed_mps.max(0.0), a.direction);
+                actor.length_m = a.spec.footprint.size_m[0];
+                actor.width_m = a.spec.footprint.size_m[1];
+                known.push(actor);
+            }
+            let omega = track
+                .active(t)
+                .map_or(0.0, |p| frenet_at(p, t, sc.planner.stop_decel_mps2).1[1]);
+            let input = EgoInput {
+                state: ego_frenet,
+                last_input: [u_prev[0], omega],
+                shape,
+                limits: ego_spec.limits,
+            };
+            let plan = ltp
+                .plan(&road, &input, &known, t)
+                .map_err(|e| format!("t = {t:.2} s: {e}"))?;
+            summary.ltp.push(LtpRecord {
+                t_s: t,
+                maneuver: plan.maneuver,
+                status: plan.status,
+                winner: plan.winner,
+                solve_time_s: plan.time_s,
+                known: known.iter().map(|a| a.id.clone()).collect(),
+                ego: ego_frenet,
+            });
+            track.push(plan);
+            track.prune(t);
+        }
+
+        // NMPC.
+        if k % nmpc_every == 0 {
+            let n = nmpc_config.steps;
+            if let Some(refs) =
+                track.horizon(&road, ego_spec.wheelbase_m, t, nmpc_config.dt_s, n + 1)
+            {
+                let out = nmpc.step(es.chi(), &refs, u_prev);
+                summary.nmpc_steps += 1;
+                if out.status == NmpcStatus::Fallback {
+                    summary.nmpc_fallbacks += 1;
+                }
+                summary.nmpc_max_time_s = summary.nmpc_max_time_s.max(out.time_s);
+                summary.max_lateral_error_m =
+                    summary.max_lateral_error_m.max(out.lateral_error_m.abs());
+                u_prev = out.input;
+                plant.set_command(
+                    ego,
+                    Command {
+                        accel_mps2: out.input[0],
+                        steer_rad: out.steer_command_rad,
+                    },
+                );
+            }
+        }
+
+        plant.step();
+
+        // Collision check on the footprints.
+        let (ego_pose, _) = plant.footprint(ego);
+        for a in &actors {
+            let (pose, _) = plant.footprint(a.vehicle);
+            let other = cuboid(&plant, a.vehicle);
+            let dist = f64::from(
+                query::distance(
+                    &convert::pose(&ego_pose),
+                    &ego_box,
+                    &convert::pose(&pose),
+                    &other,
+                )
+                .map(|d| d.distance)
+                .unwrap_or(f32::INFINITY),
+            );
+            if dist < summary.min_clearance_m {
+                summary.min_clearance_m = dist;
+                summary.min_clearance_t_s = t + dt;
+                summary.min_clearance_actor = a.id.clone();
+            }
+            if dist <= 0.0 {
+                summary.collisions += 1;
+                summary.first_contact_s.get_or_insert(t + dt);
+            }
+        }
+        let es = plant.state(ego);
+        let home = road
+            .cross_section(ef.s)
+            .rightmost_lane(Direction::Same, |_| true)
+            .copied();
+        if summary.left_lane_s.is_none() && home.is_some_and(|l| !l.contains(ef.d)) {
+            summary.left_lane_s = Some(t);
+        }
+        for a in &mut actors {
+            let ahead = a.s_guess > ego_s;
+            if a.was_ahead.is_some_and(|w| w != ahead) {
+                summary.met.push((a.id.clone(), t));
+            }
+            a.was_ahead = Some(ahead);
+        }
+        if k > 100 {
+            summary.max_abs_accel_long_mps2 = summary
+                .max_abs_accel_long_mps2
+                .max(es.accel_long_mps2.abs());
+            // Lateral acceleration as v·r (the comfort measure of the paper's
+            // g-g diagram); the plant's finite-difference estimate also
+            // carries the tyre impulses' step-to-step jitter.
+            summary.max_abs_accel_lat_mps2 = summary
+                .max_abs_accel_lat_mps2
+                .max((es.speed_mps * es.yaw_rate_rps).abs());
+            summary.max_abs_accel_lat_raw_mps2 = summary
+                .max_abs_accel_lat_raw_mps2
+                .max(es.accel_lat_mps2.abs());
+        }
+    }
+    let es = plant.state(ego);
+    let ef = road
+        .to_frenet_near(es.x, es.y, ego_s)
+        .map_err(|e| e.to_string())?;
+    summary.final_ego = [
+        ef.s,
+        ef.d,
+        roads::wrap_angle(es.yaw_rad - road.path.heading(ef.s)),
+        es.speed_mps,
+    ];
+    for a in &actors {
+        if a.direction == Direction::Same && a.s_guess < ef.s {
+            summary.passed.push(a.id.clone());
+        }
+    }
+    summary.sim_time_s = steps as f64 * dt;
+    summary.wall_time_s = wall.elapsed().as_secs_f64();
+    summary.real_time_factor = summary.sim_time_s / summary.wall_time_s.max(1e-9);
+    Ok(summary)
+}
+
+fn cuboid(plant: &Plant, id: VehicleId) -> Cuboid {
+    let (_, half) = plant.footprint(id);
+    Cuboid::new(convert::vec3(half))
+}

@@ -1,0 +1,5 @@
+//! tvapf sim: scenarios, the closed loop on the Rapier plant, and (to come)
+//! the audit, MCAP recording and report; the `tvapf` binary is `main.rs`.
+
+pub mod closed_loop;
+pub mod scenario;
