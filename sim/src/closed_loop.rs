@@ -7,7 +7,7 @@
 use std::time::Instant;
 
 use planner::ltp::{EgoInput, Ltp, Maneuver, PlanStatus};
-use planner::nmpc::{Nmpc, NmpcConfig, NmpcStatus};
+use planner::nmpc::{Nmpc, NmpcConfig};
 use planner::reachable::Direction;
 use planner::resample::{frenet_at, ReferenceTrack};
 use planner::tvapf::{Actor, EgoShape};
@@ -19,6 +19,7 @@ use vehicles::plant::convert;
 use vehicles::plant::driver::{LaneKeepingDriver, Travel};
 use vehicles::{Command, Plant, PlantConfig, VehicleId, VehicleSpec};
 
+use crate::audit::{Audit, Auditor};
 use crate::scenario::{Scenario, Trigger};
 
 /// One LTP instance as the loop saw it.
@@ -35,37 +36,25 @@ pub struct LtpRecord {
     pub ego: [f64; 4],
 }
 
-/// What a run produced.
+/// What a run produced: the maneuver timeline, the audit, and the final
+/// state.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunSummary {
     pub scenario: String,
-    pub sim_time_s: f64,
-    pub wall_time_s: f64,
-    pub real_time_factor: f64,
-    pub collisions: usize,
-    pub first_contact_s: Option<f64>,
-    pub min_clearance_m: f64,
-    pub min_clearance_t_s: f64,
-    pub min_clearance_actor: String,
+    /// One record per LTP instance.
     pub ltp: Vec<LtpRecord>,
-    pub nmpc_steps: usize,
-    pub nmpc_fallbacks: usize,
-    pub nmpc_max_time_s: f64,
-    /// Largest lateral tracking error of the NMPC against χ_ref [m].
-    pub max_lateral_error_m: f64,
-    /// Same-direction actors the ego ended ahead of.
-    pub passed: Vec<String>,
     /// When each actor and the ego passed each other along s [s].
     pub met: Vec<(String, f64)>,
-    /// When the ego's reference point first left its own lane [s].
+    /// When the ego's reference point first left its own lane [s]
+    /// (an overtake started).
     pub left_lane_s: Option<f64>,
+    /// When it was back in its own lane after that [s].
+    pub returned_s: Option<f64>,
+    /// Same-direction actors the ego ended ahead of.
+    pub passed: Vec<String>,
     /// Final ego state [s, d, ψ, ν].
     pub final_ego: [f64; 4],
-    pub max_abs_accel_long_mps2: f64,
-    /// max |v·r| [m/s²].
-    pub max_abs_accel_lat_mps2: f64,
-    /// max |lateral acceleration| from the plant's velocity differences.
-    pub max_abs_accel_lat_raw_mps2: f64,
+    pub audit: Audit,
 }
 
 struct ActorRun {
@@ -77,22 +66,29 @@ struct ActorRun {
     target_mps: f64,
     accel_mps2: f64,
     pending: Vec<crate::scenario::SpeedChange>,
+    broadcasts: bool,
     s_guess: f64,
     was_ahead: Option<bool>,
 }
 
-/// Runs a scenario to its end.
-pub fn run(sc: &Scenario) -> Result<RunSummary, String> {
-    let wall = Instant::now();
-    let road = match &sc.road {
-        planner::instance::RoadRef::Builtin(n) => Road::builtin(n).map_err(|e| e.to_string())?,
+/// The road a scenario or instance names.
+pub fn load_road(r: &planner::instance::RoadRef) -> Result<Road, String> {
+    match r {
+        planner::instance::RoadRef::Builtin(n) => Road::builtin(n).map_err(|e| e.to_string()),
         planner::instance::RoadRef::OpenDrive { opendrive, road_id } => roads::load_road(
             opendrive,
             road_id.as_deref(),
             roads::ImportOptions::default(),
         )
-        .map_err(|e| e.to_string())?,
-    };
+        .map_err(|e| e.to_string()),
+    }
+}
+
+/// Runs a scenario to its end; `progress` prints the simulated time every
+/// 10 s to stderr.
+pub fn run(sc: &Scenario, progress: bool) -> Result<RunSummary, String> {
+    let wall = Instant::now();
+    let road = load_road(&sc.road)?;
     let rates = sc.rates;
     let mut plant = Plant::new(
         &road,
@@ -143,6 +139,7 @@ pub fn run(sc: &Scenario) -> Result<RunSummary, String> {
             target_mps: a.speed_mps,
             accel_mps2: 0.9,
             pending: a.changes.clone(),
+            broadcasts: a.broadcasts_intent,
             s_guess: a.s,
             was_ahead: None,
         });
@@ -164,29 +161,11 @@ pub fn run(sc: &Scenario) -> Result<RunSummary, String> {
     let ltp_every = (rates.ltp_period_s / dt).round().max(1.0) as usize;
     let mut ego_s = sc.ego.s;
     let mut u_prev = [0.0, 0.0];
-    let mut summary = RunSummary {
-        scenario: sc.name.clone(),
-        sim_time_s: 0.0,
-        wall_time_s: 0.0,
-        real_time_factor: 0.0,
-        collisions: 0,
-        first_contact_s: None,
-        min_clearance_m: f64::INFINITY,
-        min_clearance_t_s: 0.0,
-        min_clearance_actor: String::new(),
-        ltp: Vec::new(),
-        nmpc_steps: 0,
-        nmpc_fallbacks: 0,
-        nmpc_max_time_s: 0.0,
-        max_lateral_error_m: 0.0,
-        passed: Vec::new(),
-        met: Vec::new(),
-        left_lane_s: None,
-        final_ego: [0.0; 4],
-        max_abs_accel_long_mps2: 0.0,
-        max_abs_accel_lat_mps2: 0.0,
-        max_abs_accel_lat_raw_mps2: 0.0,
-    };
+    let mut ltp_records = Vec::new();
+    let mut met = Vec::new();
+    let mut left_lane_s = None;
+    let mut returned_s = None;
+    let mut auditor = Auditor::new(&sc.name, ego_spec.limits);
     let ego_box = cuboid(&plant, ego);
     for k in 0..steps {
         let t = k as f64 * dt;
@@ -212,6 +191,13 @@ pub fn run(sc: &Scenario) -> Result<RunSummary, String> {
                 if fire {
                     a.target_mps = ch.speed_mps;
                     a.accel_mps2 = ch.accel_mps2.abs();
+                    // A behaviour may break the vehicle's declared limits
+                    // (an adversarial actor): the audit must catch it.
+                    let l = &mut a.spec.limits;
+                    l.accel_max_mps2 = l.accel_max_mps2.max(a.accel_mps2);
+                    l.accel_min_mps2 = l.accel_min_mps2.min(-a.accel_mps2);
+                    l.jerk_max_mps3 = l.jerk_max_mps3.max(10.0 * a.accel_mps2);
+                    l.jerk_min_mps3 = l.jerk_min_mps3.min(-10.0 * a.accel_mps2);
                 }
                 !fire
             });
@@ -236,6 +222,15 @@ pub fn run(sc: &Scenario) -> Result<RunSummary, String> {
                 let mut actor = Actor::new(&a.id, f.s, f.d, st.speed_mps.max(0.0), a.direction);
                 actor.length_m = a.spec.footprint.size_m[0];
                 actor.width_m = a.spec.footprint.size_m[1];
+                if a.broadcasts {
+                    // Its current speed plan: ramp to the target, then hold.
+                    let v = actor.speed_mps;
+                    let ramp = (a.target_mps - v).abs() / a.accel_mps2.max(1e-6);
+                    actor.intent = Some(planner::reachable::V2xIntent {
+                        age_s: sc.v2x_latency_s,
+                        speed_profile: vec![[0.0, v], [ramp.max(1e-3), a.target_mps]],
+                    });
+                }
                 known.push(actor);
             }
             let omega = track
@@ -250,7 +245,12 @@ pub fn run(sc: &Scenario) -> Result<RunSummary, String> {
             let plan = ltp
                 .plan(&road, &input, &known, t)
                 .map_err(|e| format!("t = {t:.2} s: {e}"))?;
-            summary.ltp.push(LtpRecord {
+            let predicted = ltp
+                .problem(&road, &input, &known)
+                .map_err(|e| format!("t = {t:.2} s: {e}"))?
+                .tvapf;
+            auditor.on_instance(t, sc.planner.dt_s, rates.ltp_period_s, &predicted, &plan);
+            ltp_records.push(LtpRecord {
                 t_s: t,
                 maneuver: plan.maneuver,
                 status: plan.status,
@@ -270,13 +270,7 @@ pub fn run(sc: &Scenario) -> Result<RunSummary, String> {
                 track.horizon(&road, ego_spec.wheelbase_m, t, nmpc_config.dt_s, n + 1)
             {
                 let out = nmpc.step(es.chi(), &refs, u_prev);
-                summary.nmpc_steps += 1;
-                if out.status == NmpcStatus::Fallback {
-                    summary.nmpc_fallbacks += 1;
-                }
-                summary.nmpc_max_time_s = summary.nmpc_max_time_s.max(out.time_s);
-                summary.max_lateral_error_m =
-                    summary.max_lateral_error_m.max(out.lateral_error_m.abs());
+                auditor.on_nmpc(&out, rates.nmpc_period_s);
                 u_prev = out.input;
                 plant.set_command(
                     ego,
@@ -295,75 +289,86 @@ pub fn run(sc: &Scenario) -> Result<RunSummary, String> {
         for a in &actors {
             let (pose, _) = plant.footprint(a.vehicle);
             let other = cuboid(&plant, a.vehicle);
-            let dist = f64::from(
-                query::distance(
-                    &convert::pose(&ego_pose),
-                    &ego_box,
-                    &convert::pose(&pose),
-                    &other,
-                )
-                .map(|d| d.distance)
-                .unwrap_or(f32::INFINITY),
-            );
-            if dist < summary.min_clearance_m {
-                summary.min_clearance_m = dist;
-                summary.min_clearance_t_s = t + dt;
-                summary.min_clearance_actor = a.id.clone();
-            }
-            if dist <= 0.0 {
-                summary.collisions += 1;
-                summary.first_contact_s.get_or_insert(t + dt);
-            }
+            let dist = query::distance(
+                &convert::pose(&ego_pose),
+                &ego_box,
+                &convert::pose(&pose),
+                &other,
+            )
+            .map(|d| f64::from(d.distance))
+            .unwrap_or(f64::INFINITY);
+            auditor.on_clearance(t + dt, &a.id, dist);
         }
+        // Predictions due now, against where everyone really is.
         let es = plant.state(ego);
-        let home = road
-            .cross_section(ef.s)
-            .rightmost_lane(Direction::Same, |_| true)
-            .copied();
-        if summary.left_lane_s.is_none() && home.is_some_and(|l| !l.contains(ef.d)) {
-            summary.left_lane_s = Some(t);
-        }
+        let ef = road
+            .to_frenet_near(es.x, es.y, ego_s)
+            .map_err(|e| format!("t = {:.2} s: ego off the road: {e}", t + dt))?;
+        let mut actor_s = Vec::with_capacity(actors.len());
         for a in &mut actors {
-            let ahead = a.s_guess > ego_s;
+            let (fp, _) = plant.footprint(a.vehicle);
+            let c = fp.translation.vector;
+            if let Ok(f) = road.to_frenet_near(c.x, c.y, a.s_guess) {
+                actor_s.push((a.id.clone(), f.s));
+            }
+            let ahead = a.s_guess > ef.s;
             if a.was_ahead.is_some_and(|w| w != ahead) {
-                summary.met.push((a.id.clone(), t));
+                met.push((a.id.clone(), t + dt));
             }
             a.was_ahead = Some(ahead);
         }
-        if k > 100 {
-            summary.max_abs_accel_long_mps2 = summary
-                .max_abs_accel_long_mps2
-                .max(es.accel_long_mps2.abs());
-            // Lateral acceleration as v·r (the comfort measure of the paper's
-            // g-g diagram); the plant's finite-difference estimate also
-            // carries the tyre impulses' step-to-step jitter.
-            summary.max_abs_accel_lat_mps2 = summary
-                .max_abs_accel_lat_mps2
-                .max((es.speed_mps * es.yaw_rate_rps).abs());
-            summary.max_abs_accel_lat_raw_mps2 = summary
-                .max_abs_accel_lat_raw_mps2
-                .max(es.accel_lat_mps2.abs());
+        auditor.check_predictions(t + dt, 0.5 * dt, &actor_s, (ef.s, ef.d));
+        // Road: the footprint's sides against the carriageway's edges.
+        let cs = road.cross_section(ef.s);
+        let half_w = 0.5 * ego_spec.footprint.size_m[1];
+        let margin = cs.edges_near(ef.d).map_or(f64::NEG_INFINITY, |e| {
+            (e.d_left - ef.d - half_w).min(ef.d - half_w - e.d_right)
+        });
+        let home = cs.rightmost_lane(Direction::Same, |_| true).copied();
+        let in_home = home.is_some_and(|l| l.contains(ef.d));
+        if left_lane_s.is_none() && !in_home {
+            left_lane_s = Some(t + dt);
+        }
+        if left_lane_s.is_some() && returned_s.is_none() && in_home {
+            returned_s = Some(t + dt);
+        }
+        auditor.on_step(
+            t + dt,
+            dt,
+            &es,
+            margin,
+            cs.lane_at(ef.d).map(|l| l.id),
+            k > 100,
+        );
+        if progress && k > 0 && k % (10.0 / dt).round() as usize == 0 {
+            eprintln!("  {:>5.1} s of {:.0} s", t, sc.duration_s);
         }
     }
     let es = plant.state(ego);
     let ef = road
         .to_frenet_near(es.x, es.y, ego_s)
         .map_err(|e| e.to_string())?;
-    summary.final_ego = [
-        ef.s,
-        ef.d,
-        roads::wrap_angle(es.yaw_rad - road.path.heading(ef.s)),
-        es.speed_mps,
-    ];
-    for a in &actors {
-        if a.direction == Direction::Same && a.s_guess < ef.s {
-            summary.passed.push(a.id.clone());
-        }
-    }
-    summary.sim_time_s = steps as f64 * dt;
-    summary.wall_time_s = wall.elapsed().as_secs_f64();
-    summary.real_time_factor = summary.sim_time_s / summary.wall_time_s.max(1e-9);
-    Ok(summary)
+    let passed = actors
+        .iter()
+        .filter(|a| a.direction == Direction::Same && a.s_guess < ef.s)
+        .map(|a| a.id.clone())
+        .collect();
+    let audit = auditor.finish(steps as f64 * dt, wall.elapsed().as_secs_f64());
+    Ok(RunSummary {
+        scenario: sc.name.clone(),
+        ltp: ltp_records,
+        met,
+        left_lane_s,
+        returned_s,
+        passed,
+        final_ego: [
+            ef.s,
+            ef.d,
+            roads::wrap_angle(es.yaw_rad - road.path.heading(ef.s)),
+            es.speed_mps,
+        ],
+        audit,
+    })
 }
 
 fn cuboid(plant: &Plant, id: VehicleId) -> Cuboid {

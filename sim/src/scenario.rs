@@ -1,7 +1,7 @@
 //! A scenario as a plain value: the road, the ego, the actors and their
 //! behaviours, perception and the loop's rates. Kept a value so that
-//! sweeps can generate them (DESIGN.md §7); the TOML file format comes
-//! with the scenario issue.
+//! sweeps can generate them (DESIGN.md §7); `scenario_file.rs` reads them
+//! from TOML.
 
 use std::path::PathBuf;
 
@@ -40,6 +40,8 @@ pub struct ActorSetup {
     /// Initial speed [m/s].
     pub speed_mps: f64,
     pub changes: Vec<SpeedChange>,
+    /// Broadcasts its intent (its current speed plan) over V2X.
+    pub broadcasts_intent: bool,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -78,82 +80,16 @@ pub struct Scenario {
     pub actors: Vec<ActorSetup>,
     /// Actors farther than this along s are unknown to the planner [m].
     pub sensor_range_m: f64,
+    /// Age of a V2X message when the planner uses it [s].
+    pub v2x_latency_s: f64,
     pub rates: Rates,
     pub planner: PlannerConfig,
 }
 
-fn urdf(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../vehicles/urdf")
-        .join(name)
-}
-
 impl Scenario {
-    /// Section 6 of the paper: the suburban two-way road, the ego entering
-    /// at 8.33 m/s (reference 12 m/s), L1 300 m ahead at 3 m/s that speeds
-    /// up to 6 m/s, O1 oncoming that accelerates from 6 to 10 m/s as the
-    /// ego closes in, O2 behind it at 8 m/s. The paper's LTP learns of L1
-    /// and the oncoming cars together at 15 s, when O1 is some 600 m away:
-    /// its actor information comes from the infrastructure (Fig. 2), so the
-    /// range here is 650 m. The no-V2X envelope is ±0.5 m/s around each
-    /// measured speed: with ±2 m/s the worst-case lead keeps the ego so far
-    /// back that no overtake fits in the 35 s horizon (DESIGN.md §6).
+    /// Section 6 of the paper: the shipped `scenarios/paper_overtake.toml`.
     pub fn paper_overtake() -> Self {
-        let planner = PlannerConfig {
-            desired_speed_mps: 12.0,
-            envelope_speed_dev_mps: 0.5,
-            ..PlannerConfig::default()
-        };
-        Self {
-            name: "paper_overtake".into(),
-            road: RoadRef::Builtin("paper".into()),
-            duration_s: 60.0,
-            ego: EgoSetup {
-                urdf: urdf("sedan.urdf"),
-                s: 20.0,
-                d: -2.0,
-                speed_mps: 8.33,
-            },
-            actors: vec![
-                ActorSetup {
-                    id: "L1".into(),
-                    urdf: urdf("van.urdf"),
-                    s: 320.0,
-                    d: -2.0,
-                    direction: Direction::Same,
-                    speed_mps: 3.0,
-                    changes: vec![SpeedChange {
-                        trigger: Trigger::EgoWithin(250.0),
-                        speed_mps: 6.0,
-                        accel_mps2: 0.9,
-                    }],
-                },
-                ActorSetup {
-                    id: "O1".into(),
-                    urdf: urdf("sedan.urdf"),
-                    s: 560.0,
-                    d: 2.0,
-                    direction: Direction::Opposite,
-                    speed_mps: 6.0,
-                    changes: vec![SpeedChange {
-                        trigger: Trigger::EgoWithin(350.0),
-                        speed_mps: 10.0,
-                        accel_mps2: 0.9,
-                    }],
-                },
-                ActorSetup {
-                    id: "O2".into(),
-                    urdf: urdf("sedan.urdf"),
-                    s: 1400.0,
-                    d: 2.0,
-                    direction: Direction::Opposite,
-                    speed_mps: 8.0,
-                    changes: Vec::new(),
-                },
-            ],
-            sensor_range_m: 650.0,
-            rates: Rates::default(),
-            planner,
-        }
+        let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+        Self::load(&dir.join("paper_overtake.toml")).expect("the shipped scenario is valid")
     }
 }

@@ -1,11 +1,11 @@
 //! Physics in the loop: the paper's Section 6 scenario end to end on the
-//! Rapier plant (LTP, resampling, NMPC, actuators, physics).
+//! Rapier plant (LTP, resampling, NMPC, actuators, physics), with its audit.
 
 use sim::scenario::Scenario;
 
 #[test]
 fn paper_overtake_closed_loop() {
-    let summary = sim::closed_loop::run(&Scenario::paper_overtake()).unwrap();
+    let summary = sim::closed_loop::run(&Scenario::paper_overtake(), false).unwrap();
     for r in &summary.ltp {
         eprintln!(
             "t {:>4.1} s  {:?} {:?} via {:?}  ego s {:.1} d {:.2} v {:.2}  known {:?}  {:.1} ms",
@@ -20,30 +20,25 @@ fn paper_overtake_closed_loop() {
             r.solve_time_s * 1e3
         );
     }
+    let a = &summary.audit;
     eprintln!(
-        "collisions {}, min clearance {:.2} m ({} at {:.1} s), passed {:?}, final {:?}, nmpc fallbacks {}/{}, max lateral error {:.3} m, |a_long| {:.2}, |a_lat| {:.2}, real-time factor {:.1}",
-        summary.collisions,
-        summary.min_clearance_m,
-        summary.min_clearance_actor,
-        summary.min_clearance_t_s,
-        summary.passed,
-        summary.final_ego,
-        summary.nmpc_fallbacks,
-        summary.nmpc_steps,
-        summary.max_lateral_error_m,
-        summary.max_abs_accel_long_mps2,
-        summary.max_abs_accel_lat_mps2,
-        summary.real_time_factor
+        "{}",
+        serde_json::to_string_pretty(&serde_json::json!({
+            "pass": a.pass, "failures": a.failures, "collisions": a.collisions,
+            "soundness_checks": a.soundness.checks, "soundness_violations": a.soundness.violations.len(),
+            "zone_checks": a.plan_safety.zone_checks, "zone_entries": a.plan_safety.zone_entries.len(),
+            "min_edge_margin_m": a.road.min_edge_margin_m, "tracking": a.tracking, "solvers": a.solvers,
+            "accel_long": a.comfort.max_abs_accel_long_mps2, "accel_lat": a.comfort.max_abs_accel_lat_mps2,
+            "jerk": a.comfort.max_abs_jerk_mps3, "yaw_rate": a.comfort.max_abs_yaw_rate_rps,
+            "met": summary.met, "left": summary.left_lane_s, "returned": summary.returned_s,
+            "passed": summary.passed, "final": summary.final_ego, "real_time_factor": a.real_time_factor,
+        }))
+        .unwrap()
     );
-    eprintln!(
-        "met {:?}, left its lane at {:?}, raw |a_lat| {:.2}",
-        summary.met, summary.left_lane_s, summary.max_abs_accel_lat_raw_mps2
-    );
-    assert_eq!(
-        summary.collisions, 0,
-        "collision at {:?}",
-        summary.first_contact_s
-    );
+    assert!(a.pass, "audit failed: {:?}", a.failures);
+    assert_eq!(a.collisions.contacts, 0);
+    assert!(a.soundness.checks > 100 && a.soundness.violations.is_empty());
+    assert!(a.plan_safety.zone_checks > 100 && a.plan_safety.zone_entries.is_empty());
     // Every instance found a feasible plan; the NMPC never fell back.
     for r in &summary.ltp {
         assert!(
@@ -57,7 +52,7 @@ fn paper_overtake_closed_loop() {
             r.status
         );
     }
-    assert_eq!(summary.nmpc_fallbacks, 0);
+    assert_eq!(a.solvers.nmpc_fallbacks, 0);
     // The overtake waits for O1: the ego leaves its lane only after O1 has
     // passed it, then passes L1 and ends back in its lane near the
     // reference speed.
@@ -72,22 +67,25 @@ fn paper_overtake_closed_loop() {
         left > o1_met,
         "left its lane at {left} s, before O1 passed at {o1_met} s"
     );
+    assert!(summary.returned_s.is_some_and(|r| r > left));
     assert_eq!(summary.passed, vec!["L1".to_string()]);
     let [_, d, _, v] = summary.final_ego;
     assert!((d + 2.0).abs() < 0.5, "ended at d = {d}");
     assert!((v - 12.0).abs() < 1.0, "ended at {v} m/s");
-    // Table 1 acceleration limits (the plant's measured accelerations, with
-    // a margin for the suspension's pitch transients).
-    assert!(summary.max_abs_accel_long_mps2 < 1.5);
-    assert!(summary.max_abs_accel_lat_mps2 < 1.5);
+    // Table 1's acceleration held (the verdict allows a 10 % margin).
+    assert!(a.comfort.max_abs_accel_long_mps2 <= 0.95);
+    assert!(a.comfort.max_abs_accel_lat_mps2 <= 1.2);
 }
 
 #[test]
 fn the_same_scenario_gives_the_same_run() {
-    let a = sim::closed_loop::run(&Scenario::paper_overtake()).unwrap();
-    let b = sim::closed_loop::run(&Scenario::paper_overtake()).unwrap();
+    let a = sim::closed_loop::run(&Scenario::paper_overtake(), false).unwrap();
+    let b = sim::closed_loop::run(&Scenario::paper_overtake(), false).unwrap();
     assert_eq!(a.final_ego, b.final_ego);
-    assert_eq!(a.min_clearance_m, b.min_clearance_m);
+    assert_eq!(
+        a.audit.collisions.min_clearance_m,
+        b.audit.collisions.min_clearance_m
+    );
     let decisions = |s: &sim::closed_loop::RunSummary| {
         s.ltp
             .iter()

@@ -1,0 +1,415 @@
+//! The safety audit of a run (what users run tvapf for): collisions,
+//! reachable-set soundness, plan safety, road departure, comfort and
+//! limits, tracking, solvers, and the maneuver timeline, with a verdict.
+
+use planner::tvapf::Tvapf;
+use serde::Serialize;
+use vehicles::KinematicLimits;
+
+/// A reachable-set prediction that reality broke.
+#[derive(Debug, Clone, Serialize)]
+pub struct SoundnessViolation {
+    pub actor: String,
+    /// Time of the LTP instance that made the prediction [s].
+    pub instance_t_s: f64,
+    /// Time of the check [s].
+    pub t_s: f64,
+    /// The actor's true arc length and the predicted set [m].
+    pub s: f64,
+    pub s_min: f64,
+    pub s_max: f64,
+}
+
+/// The executed ego inside a zone its LTP instance predicted.
+#[derive(Debug, Clone, Serialize)]
+pub struct ZoneEntry {
+    pub actor: String,
+    pub instance_t_s: f64,
+    pub t_s: f64,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Collisions {
+    pub contacts: usize,
+    pub first_contact_s: Option<f64>,
+    pub first_contact_actor: Option<String>,
+    pub min_clearance_m: f64,
+    pub min_clearance_t_s: f64,
+    pub min_clearance_actor: String,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Soundness {
+    pub checks: usize,
+    pub violations: Vec<SoundnessViolation>,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct PlanSafety {
+    /// Largest constraint violation of any executed plan.
+    pub max_plan_violation: f64,
+    pub zone_checks: usize,
+    pub zone_entries: Vec<ZoneEntry>,
+    /// Fallbacks used, and how many of them passed their check.
+    pub fallbacks: usize,
+    pub fallbacks_verified: usize,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct RoadAudit {
+    /// Physics steps with the footprint beyond a carriageway edge.
+    pub departure_steps: usize,
+    pub first_departure_s: Option<f64>,
+    /// Smallest distance from the footprint's side to the nearer edge [m].
+    pub min_edge_margin_m: f64,
+    /// (t [s], lane id) once a second.
+    pub lane_occupancy: Vec<(f64, i32)>,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Comfort {
+    pub limits: Option<KinematicLimits>,
+    /// Measured (first-order filtered, 0.2 s) accelerations [m/s²].
+    pub max_abs_accel_long_mps2: f64,
+    pub max_abs_accel_lat_mps2: f64,
+    /// Jerk of the commanded acceleration [m/s³].
+    pub max_abs_jerk_mps3: f64,
+    pub max_abs_yaw_rate_rps: f64,
+    pub max_abs_steer_rad: f64,
+    pub max_speed_mps: f64,
+    /// g-g samples [a_long, a_lat] at 10 Hz.
+    pub gg: Vec<[f64; 2]>,
+    /// [t, v] at 1 Hz.
+    pub speed_profile: Vec<[f64; 2]>,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Tracking {
+    pub max_lateral_error_m: f64,
+    pub rms_lateral_error_m: f64,
+    pub max_heading_error_rad: f64,
+    #[serde(skip)]
+    sum_sq: f64,
+    #[serde(skip)]
+    n: usize,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Solvers {
+    pub ltp_instances: usize,
+    pub ltp_not_converged: usize,
+    pub ltp_fallbacks: usize,
+    pub ltp_median_s: f64,
+    pub ltp_max_s: f64,
+    pub nmpc_steps: usize,
+    pub nmpc_fallbacks: usize,
+    pub nmpc_median_s: f64,
+    pub nmpc_max_s: f64,
+    #[serde(skip)]
+    ltp_times: Vec<f64>,
+    #[serde(skip)]
+    nmpc_times: Vec<f64>,
+}
+
+/// The whole audit, written to `audit.json`.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Audit {
+    pub scenario: String,
+    pub pass: bool,
+    pub failures: Vec<String>,
+    pub collisions: Collisions,
+    pub soundness: Soundness,
+    pub plan_safety: PlanSafety,
+    pub road: RoadAudit,
+    pub comfort: Comfort,
+    pub tracking: Tracking,
+    pub solvers: Solvers,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    pub real_time_factor: f64,
+}
+
+/// A prediction to check once its time comes.
+struct Pending {
+    t_s: f64,
+    instance_t_s: f64,
+    actor: String,
+    s_min: f64,
+    s_max: f64,
+    /// The zone at that step, for the ego-entry check (while the plan of
+    /// the instance is executed).
+    zone: Option<planner::tvapf::Zone>,
+}
+
+/// Accumulates the audit during a run.
+#[derive(Default)]
+pub struct Auditor {
+    pub audit: Audit,
+    pending: Vec<Pending>,
+    accel_filtered: [f64; 2],
+    last_accel_cmd: Option<f64>,
+}
+
+impl Auditor {
+    pub fn new(scenario: &str, limits: KinematicLimits) -> Self {
+        let mut a = Self::default();
+        a.audit.scenario = scenario.to_string();
+        a.audit.collisions.min_clearance_m = f64::INFINITY;
+        a.audit.road.min_edge_margin_m = f64::INFINITY;
+        a.audit.comfort.limits = Some(limits);
+        a
+    }
+
+    /// Registers an LTP instance's predictions (`tvapf` as the planner
+    /// built it) for the checks at each later step of its horizon: the
+    /// reachable sets over the whole horizon, the ego against the zones
+    /// while this instance's plan is the one executed (`period` [s]).
+    pub fn on_instance(
+        &mut self,
+        t0: f64,
+        dt: f64,
+        period: f64,
+        tvapf: &Tvapf,
+        plan: &planner::ltp::Plan,
+    ) {
+        let s = &mut self.audit.solvers;
+        s.ltp_instances += 1;
+        s.ltp_times.push(plan.time_s);
+        match plan.status {
+            planner::ltp::PlanStatus::Converged => {}
+            planner::ltp::PlanStatus::FeasibleNotConverged => s.ltp_not_converged += 1,
+            _ => {
+                s.ltp_fallbacks += 1;
+                self.audit.plan_safety.fallbacks += 1;
+                if plan.fallback_verified == Some(true) {
+                    self.audit.plan_safety.fallbacks_verified += 1;
+                }
+            }
+        }
+        if plan.status != planner::ltp::PlanStatus::Fallback {
+            let ps = &mut self.audit.plan_safety;
+            ps.max_plan_violation = ps.max_plan_violation.max(plan.max_violation);
+        }
+        for a in &tvapf.actors {
+            for j in 1..a.zones.len() {
+                self.pending.push(Pending {
+                    t_s: t0 + j as f64 * dt,
+                    instance_t_s: t0,
+                    actor: a.id.clone(),
+                    s_min: a.reach.s_min[j],
+                    s_max: a.reach.s_max[j],
+                    zone: (j as f64 * dt <= period + 1e-9).then_some(a.zones[j]),
+                });
+            }
+        }
+    }
+
+    /// Checks the predictions due at `t`, given every actor's true centre
+    /// arc length and the ego's reference point.
+    pub fn check_predictions(
+        &mut self,
+        t: f64,
+        half_dt: f64,
+        actor_s: &[(String, f64)],
+        ego_sd: (f64, f64),
+    ) {
+        let due: Vec<Pending> = {
+            let (due, rest): (Vec<_>, Vec<_>) = std::mem::take(&mut self.pending)
+                .into_iter()
+                .partition(|p| p.t_s <= t + half_dt);
+            self.pending = rest;
+            due
+        };
+        for p in due {
+            let Some(&(_, s)) = actor_s.iter().find(|(id, _)| *id == p.actor) else {
+                continue;
+            };
+            let snd = &mut self.audit.soundness;
+            snd.checks += 1;
+            // The centre may lag the check time by up to half a physics step.
+            let tol = 0.05;
+            if s < p.s_min - tol || s > p.s_max + tol {
+                snd.violations.push(SoundnessViolation {
+                    actor: p.actor.clone(),
+                    instance_t_s: p.instance_t_s,
+                    t_s: t,
+                    s,
+                    s_min: p.s_min,
+                    s_max: p.s_max,
+                });
+            }
+            let Some(zone) = p.zone else { continue };
+            let ps = &mut self.audit.plan_safety;
+            ps.zone_checks += 1;
+            if zone.contains(ego_sd.0, ego_sd.1) {
+                ps.zone_entries.push(ZoneEntry {
+                    actor: p.actor,
+                    instance_t_s: p.instance_t_s,
+                    t_s: t,
+                });
+            }
+        }
+    }
+
+    pub fn on_clearance(&mut self, t: f64, actor: &str, dist: f64) {
+        let c = &mut self.audit.collisions;
+        if dist < c.min_clearance_m {
+            c.min_clearance_m = dist;
+            c.min_clearance_t_s = t;
+            c.min_clearance_actor = actor.to_string();
+        }
+        if dist <= 0.0 {
+            c.contacts += 1;
+            if c.first_contact_s.is_none() {
+                c.first_contact_s = Some(t);
+                c.first_contact_actor = Some(actor.to_string());
+            }
+        }
+    }
+
+    /// Per physics step: the ego's plant state, its edge margin and lane.
+    pub fn on_step(
+        &mut self,
+        t: f64,
+        dt: f64,
+        state: &vehicles::VehicleState,
+        edge_margin_m: f64,
+        lane: Option<i32>,
+        settled: bool,
+    ) {
+        let tau = 0.2;
+        let f = &mut self.accel_filtered;
+        f[0] += (state.accel_long_mps2 - f[0]) * dt / tau;
+        f[1] += (state.accel_lat_mps2 - f[1]) * dt / tau;
+        let k = (t / dt).round() as u64;
+        let r = &mut self.audit.road;
+        if edge_margin_m < r.min_edge_margin_m {
+            r.min_edge_margin_m = edge_margin_m;
+        }
+        if edge_margin_m < 0.0 {
+            r.departure_steps += 1;
+            r.first_departure_s.get_or_insert(t);
+        }
+        let per = |p: f64| (p / dt).round().max(1.0) as u64;
+        if k.is_multiple_of(per(1.0)) {
+            r.lane_occupancy.push((t, lane.unwrap_or(0)));
+            self.audit.comfort.speed_profile.push([t, state.speed_mps]);
+        }
+        if !settled {
+            return;
+        }
+        let c = &mut self.audit.comfort;
+        c.max_abs_accel_long_mps2 = c.max_abs_accel_long_mps2.max(f[0].abs());
+        c.max_abs_accel_lat_mps2 = c.max_abs_accel_lat_mps2.max(f[1].abs());
+        c.max_abs_yaw_rate_rps = c.max_abs_yaw_rate_rps.max(state.yaw_rate_rps.abs());
+        c.max_abs_steer_rad = c.max_abs_steer_rad.max(state.steer_rad.abs());
+        c.max_speed_mps = c.max_speed_mps.max(state.speed_mps);
+        if k.is_multiple_of(per(0.1)) {
+            c.gg.push(*f);
+        }
+    }
+
+    /// Per NMPC step.
+    pub fn on_nmpc(&mut self, out: &planner::nmpc::NmpcOutput, period_s: f64) {
+        let s = &mut self.audit.solvers;
+        s.nmpc_steps += 1;
+        s.nmpc_times.push(out.time_s);
+        if out.status == planner::nmpc::NmpcStatus::Fallback {
+            s.nmpc_fallbacks += 1;
+        }
+        let tr = &mut self.audit.tracking;
+        let e = out.lateral_error_m.abs();
+        tr.max_lateral_error_m = tr.max_lateral_error_m.max(e);
+        tr.max_heading_error_rad = tr.max_heading_error_rad.max(out.error[2].abs());
+        tr.sum_sq += e * e;
+        tr.n += 1;
+        if let Some(prev) = self.last_accel_cmd {
+            let c = &mut self.audit.comfort;
+            c.max_abs_jerk_mps3 = c
+                .max_abs_jerk_mps3
+                .max((out.input[0] - prev).abs() / period_s);
+        }
+        self.last_accel_cmd = Some(out.input[0]);
+    }
+
+    /// Closes the audit: statistics and the verdict.
+    pub fn finish(mut self, sim_time_s: f64, wall_time_s: f64) -> Audit {
+        let a = &mut self.audit;
+        let median_max = |v: &mut Vec<f64>| {
+            if v.is_empty() {
+                return (0.0, 0.0);
+            }
+            v.sort_by(f64::total_cmp);
+            (v[v.len() / 2], v[v.len() - 1])
+        };
+        (a.solvers.ltp_median_s, a.solvers.ltp_max_s) = median_max(&mut a.solvers.ltp_times);
+        (a.solvers.nmpc_median_s, a.solvers.nmpc_max_s) = median_max(&mut a.solvers.nmpc_times);
+        a.tracking.rms_lateral_error_m = (a.tracking.sum_sq / a.tracking.n.max(1) as f64).sqrt();
+        a.sim_time_s = sim_time_s;
+        a.wall_time_s = wall_time_s;
+        a.real_time_factor = sim_time_s / wall_time_s.max(1e-9);
+        let mut fail = Vec::new();
+        if let Some(t) = a.collisions.first_contact_s {
+            fail.push(format!(
+                "collision with {} at {t:.2} s",
+                a.collisions.first_contact_actor.clone().unwrap_or_default()
+            ));
+        }
+        if let Some(v) = a.soundness.violations.first() {
+            fail.push(format!(
+                "{} reachable-set violations (first: {} at {:.1} s, s = {:.1} m outside [{:.1}, {:.1}] m predicted at {:.1} s)",
+                a.soundness.violations.len(),
+                v.actor,
+                v.t_s,
+                v.s,
+                v.s_min,
+                v.s_max,
+                v.instance_t_s
+            ));
+        }
+        if let Some(z) = a.plan_safety.zone_entries.first() {
+            fail.push(format!(
+                "{} entries into predicted TVAPF zones (first: {} at {:.1} s, predicted at {:.1} s)",
+                a.plan_safety.zone_entries.len(),
+                z.actor,
+                z.t_s,
+                z.instance_t_s
+            ));
+        }
+        if a.plan_safety.fallbacks > a.plan_safety.fallbacks_verified {
+            fail.push(format!(
+                "{} unverified fallbacks",
+                a.plan_safety.fallbacks - a.plan_safety.fallbacks_verified
+            ));
+        }
+        if let Some(t) = a.road.first_departure_s {
+            fail.push(format!("road departure at {t:.2} s"));
+        }
+        if let Some(l) = a.comfort.limits {
+            let c = &a.comfort;
+            let margin = 1.1;
+            for (name, v, lim) in [
+                (
+                    "longitudinal acceleration",
+                    c.max_abs_accel_long_mps2,
+                    l.accel_max_mps2.max(-l.accel_min_mps2),
+                ),
+                (
+                    "jerk",
+                    c.max_abs_jerk_mps3,
+                    l.jerk_max_mps3.max(-l.jerk_min_mps3),
+                ),
+                ("yaw rate", c.max_abs_yaw_rate_rps, l.yaw_rate_max_rps),
+                ("steering angle", c.max_abs_steer_rad, l.steer_max_rad),
+                ("speed", c.max_speed_mps, l.speed_max_mps),
+            ] {
+                if v > lim * margin {
+                    fail.push(format!("{name} {v:.3} beyond Table 1's {lim:.3}"));
+                }
+            }
+        }
+        a.pass = fail.is_empty();
+        a.failures = fail;
+        self.audit
+    }
+}

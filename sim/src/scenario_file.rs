@@ -1,0 +1,305 @@
+//! Scenario files (TOML): the documented format of `scenarios/*.toml`.
+//! Unknown fields, a lane that does not exist and an actor placed off the
+//! road are errors that name the file, the field (and for syntax errors
+//! the line).
+
+use std::path::{Path, PathBuf};
+
+use planner::instance::RoadRef;
+use planner::reachable::Direction;
+use planner::PlannerConfig;
+use roads::Road;
+use serde::Deserialize;
+
+use crate::scenario::{ActorSetup, EgoSetup, Rates, Scenario, SpeedChange, Trigger};
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioFile {
+    name: String,
+    duration_s: f64,
+    #[serde(default = "default_range")]
+    sensor_range_m: f64,
+    #[serde(default = "default_latency")]
+    v2x_latency_s: f64,
+    road: RoadFile,
+    ego: VehicleFile,
+    #[serde(default)]
+    actors: Vec<ActorFile>,
+    #[serde(default)]
+    rates: Option<RatesFile>,
+    #[serde(default)]
+    planner: toml::Table,
+}
+
+fn default_range() -> f64 {
+    200.0
+}
+
+fn default_latency() -> f64 {
+    0.1
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RoadFile {
+    builtin: Option<String>,
+    opendrive: Option<PathBuf>,
+    road_id: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct VehicleFile {
+    #[serde(default)]
+    urdf: Option<PathBuf>,
+    lane: i32,
+    s: f64,
+    speed_mps: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ActorFile {
+    id: String,
+    #[serde(default)]
+    urdf: Option<PathBuf>,
+    lane: i32,
+    s: f64,
+    speed_mps: f64,
+    #[serde(default)]
+    changes: Vec<ChangeFile>,
+    #[serde(default)]
+    broadcasts_intent: bool,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ChangeFile {
+    at_time_s: Option<f64>,
+    when_ego_within_m: Option<f64>,
+    speed_mps: f64,
+    accel_mps2: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RatesFile {
+    physics_dt_s: f64,
+    nmpc_period_s: f64,
+    ltp_period_s: f64,
+}
+
+/// The shipped sedan, the default vehicle.
+pub fn default_urdf() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../vehicles/urdf/sedan.urdf")
+}
+
+impl Scenario {
+    /// Reads a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario, String> {
+        let name = path.display();
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{name}: {e}"))?;
+        Self::parse(&text, path.parent().unwrap_or(Path::new(".")))
+            .map_err(|e| format!("{name}: {e}"))
+    }
+
+    /// Parses scenario text; relative paths are relative to `base`.
+    pub fn parse(text: &str, base: &Path) -> Result<Scenario, String> {
+        let f: ScenarioFile =
+            toml::from_str(text).map_err(|e| e.to_string().trim_end().to_string())?;
+        let road_ref = match (&f.road.builtin, &f.road.opendrive) {
+            (Some(b), None) => RoadRef::Builtin(b.clone()),
+            (None, Some(p)) => RoadRef::OpenDrive {
+                opendrive: base.join(p),
+                road_id: f.road.road_id.clone(),
+            },
+            _ => return Err("road: give exactly one of `builtin` and `opendrive`".into()),
+        };
+        let road = crate::closed_loop::load_road(&road_ref).map_err(|e| format!("road: {e}"))?;
+        if !(f.duration_s.is_finite() && f.duration_s > 0.0) {
+            return Err(format!(
+                "duration_s: must be positive, got {}",
+                f.duration_s
+            ));
+        }
+        if !(f.v2x_latency_s.is_finite() && f.v2x_latency_s >= 0.0) {
+            return Err(format!(
+                "v2x_latency_s: must be ≥ 0, got {}",
+                f.v2x_latency_s
+            ));
+        }
+        if !(f.sensor_range_m.is_finite() && f.sensor_range_m > 0.0) {
+            return Err(format!(
+                "sensor_range_m: must be positive, got {}",
+                f.sensor_range_m
+            ));
+        }
+        let urdf = |u: &Option<PathBuf>| u.as_ref().map_or_else(default_urdf, |p| base.join(p));
+        let (ego_d, _) = lane_centre(&road, "ego", f.ego.lane, f.ego.s)?;
+        check_speed("ego.speed_mps", f.ego.speed_mps)?;
+        let mut actors = Vec::new();
+        for (i, a) in f.actors.iter().enumerate() {
+            let at = format!("actors[{i}] (\"{}\")", a.id);
+            let (d, direction) = lane_centre(&road, &at, a.lane, a.s)?;
+            check_speed(&format!("{at}.speed_mps"), a.speed_mps)?;
+            let mut changes = Vec::new();
+            for (k, c) in a.changes.iter().enumerate() {
+                let trigger = match (c.at_time_s, c.when_ego_within_m) {
+                    (Some(t), None) => Trigger::AtTime(t),
+                    (None, Some(m)) => Trigger::EgoWithin(m),
+                    _ => {
+                        return Err(format!(
+                            "{at}.changes[{k}]: give exactly one of `at_time_s` and `when_ego_within_m`"
+                        ))
+                    }
+                };
+                check_speed(&format!("{at}.changes[{k}].speed_mps"), c.speed_mps)?;
+                changes.push(SpeedChange {
+                    trigger,
+                    speed_mps: c.speed_mps,
+                    accel_mps2: c.accel_mps2.abs(),
+                });
+            }
+            actors.push(ActorSetup {
+                id: a.id.clone(),
+                urdf: urdf(&a.urdf),
+                s: a.s,
+                d,
+                direction,
+                speed_mps: a.speed_mps,
+                changes,
+                broadcasts_intent: a.broadcasts_intent,
+            });
+        }
+        let rates = match f.rates {
+            Some(r) => {
+                for (field, v) in [
+                    ("rates.physics_dt_s", r.physics_dt_s),
+                    ("rates.nmpc_period_s", r.nmpc_period_s),
+                    ("rates.ltp_period_s", r.ltp_period_s),
+                ] {
+                    if !(v.is_finite() && v > 0.0) {
+                        return Err(format!("{field}: must be positive, got {v}"));
+                    }
+                }
+                Rates {
+                    physics_dt_s: r.physics_dt_s,
+                    nmpc_period_s: r.nmpc_period_s,
+                    ltp_period_s: r.ltp_period_s,
+                }
+            }
+            None => Rates::default(),
+        };
+        let mut merged = serde_json::to_value(PlannerConfig::default()).expect("config serialises");
+        for (k, v) in &f.planner {
+            merged[k] = serde_json::to_value(v).map_err(|e| format!("planner.{k}: {e}"))?;
+        }
+        let planner: PlannerConfig =
+            serde_json::from_value(merged).map_err(|e| format!("planner: {e}"))?;
+        planner.validate().map_err(|e| format!("planner: {e}"))?;
+        Ok(Scenario {
+            name: f.name,
+            road: road_ref,
+            duration_s: f.duration_s,
+            ego: EgoSetup {
+                urdf: urdf(&f.ego.urdf),
+                s: f.ego.s,
+                d: ego_d,
+                speed_mps: f.ego.speed_mps,
+            },
+            actors,
+            sensor_range_m: f.sensor_range_m,
+            v2x_latency_s: f.v2x_latency_s,
+            rates,
+            planner,
+        })
+    }
+}
+
+fn check_speed(field: &str, v: f64) -> Result<(), String> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{field}: must be ≥ 0, got {v}"))
+    }
+}
+
+/// The centre and direction of lane `id` at s, or an error naming `at`.
+fn lane_centre(road: &Road, at: &str, id: i32, s: f64) -> Result<(f64, Direction), String> {
+    if !(s.is_finite() && (0.0..=road.length()).contains(&s)) {
+        return Err(format!(
+            "{at}.s: {s} m is off the road [0, {:.1}] m",
+            road.length()
+        ));
+    }
+    let cs = road.cross_section(s);
+    let lane = cs.lane(id).ok_or_else(|| {
+        let ids: Vec<String> = cs.driving_lanes().map(|l| l.id.to_string()).collect();
+        format!(
+            "{at}.lane: no lane {id} at s = {s} m (driving lanes: {})",
+            ids.join(", ")
+        )
+    })?;
+    if lane.kind != roads::LaneKind::Driving {
+        return Err(format!("{at}.lane: lane {id} is not a driving lane"));
+    }
+    Ok((lane.centre(), lane.direction))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped() -> String {
+        std::fs::read_to_string(
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper_overtake.toml"),
+        )
+        .unwrap()
+    }
+
+    fn base() -> PathBuf {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
+    }
+
+    #[test]
+    fn the_shipped_file_is_the_paper_scenario() {
+        let s = Scenario::parse(&shipped(), &base()).unwrap();
+        assert_eq!(s.actors.len(), 3);
+        assert_eq!(s.actors[1].direction, Direction::Opposite);
+        assert_eq!((s.ego.d, s.actors[1].d), (-2.0, 2.0));
+        assert_eq!(s.planner.v2x_sigma_growth_mps_per_s, 0.02);
+        assert!(s.actors[0].broadcasts_intent && !s.actors[2].broadcasts_intent);
+        assert_eq!(s.v2x_latency_s, 0.1);
+    }
+
+    #[test]
+    fn bad_files_name_the_field() {
+        let bad = |from: &str, to: &str| {
+            assert!(shipped().contains(from), "{from}");
+            Scenario::parse(&shipped().replacen(from, to, 1), &base()).expect_err(from)
+        };
+        let e = bad("sensor_range_m", "sensor_rang_m");
+        assert!(e.contains("sensor_rang_m") && e.contains("line"), "{e}");
+        let e = bad("lane = 1\ns = 560.0", "lane = 3\ns = 560.0");
+        assert!(
+            e.contains("actors[1] (\"O1\").lane") && e.contains("no lane 3"),
+            "{e}"
+        );
+        let e = bad("s = 560.0", "s = 5600.0");
+        assert!(
+            e.contains("actors[1] (\"O1\").s") && e.contains("off the road"),
+            "{e}"
+        );
+        let e = bad(
+            "v2x_sigma_growth_mps_per_s = 0.02",
+            "v2x_sigma_growth_mps_per_s = -1.0",
+        );
+        assert!(
+            e.contains("planner") && e.contains("v2x_sigma_growth_mps_per_s"),
+            "{e}"
+        );
+        let e = bad("builtin = \"paper\"", "builtin = \"moon\"");
+        assert!(e.contains("road"), "{e}");
+    }
+}

@@ -1,0 +1,106 @@
+//! `tvapf run` end to end: the paper's scenario passes its audit; an actor
+//! that breaks its declared bounds shows up as a soundness violation; bad
+//! scenario files exit 2 naming the file and field.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tvapf-run-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn paper_scenario_passes_and_writes_its_audit() {
+    let out = tmp("paper");
+    let o = Command::new(env!("CARGO_BIN_EXE_tvapf"))
+        .args(["run", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(stdout.contains("verdict       PASS"), "{stdout}");
+    let audit: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("audit.json")).unwrap()).unwrap();
+    assert_eq!(audit["audit"]["pass"], true);
+    assert!(audit["ltp"].as_array().unwrap().len() >= 12);
+    assert!(!out.join("audit.json.part").exists());
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn an_actor_beyond_its_declared_bounds_is_reported() {
+    let dir = tmp("adversarial");
+    let text = std::fs::read_to_string(repo().join("scenarios/paper_overtake.toml")).unwrap();
+    // O2 (no V2X) suddenly accelerates at 2.5 m/s² to 12.5 m/s: beyond
+    // Table 1's 0.9 m/s² and the ±3 m/s envelope around its 8 m/s.
+    let text = text
+        .replace("../vehicles", &repo().join("vehicles").display().to_string())
+        .replace(
+            "s = 1400.0\nspeed_mps = 8.0",
+            "s = 1400.0\nspeed_mps = 8.0\nchanges = [{ at_time_s = 42.0, speed_mps = 12.5, accel_mps2 = 2.5 }]",
+        );
+    let file = dir.join("adversarial.toml");
+    std::fs::write(&file, text).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_tvapf"))
+        .args([
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{stdout}");
+    assert!(
+        stdout.contains("reachable-set violations (first: O2"),
+        "{stdout}"
+    );
+    let audit: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("audit.json")).unwrap()).unwrap();
+    let v = audit["audit"]["soundness"]["violations"]
+        .as_array()
+        .unwrap();
+    assert!(!v.is_empty() && v.iter().all(|x| x["actor"] == "O2"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_scenarios_exit_2() {
+    let dir = tmp("bad");
+    let text = std::fs::read_to_string(repo().join("scenarios/paper_overtake.toml")).unwrap();
+    for (name, t, needle) in [
+        (
+            "unknown.toml",
+            text.replace("sensor_range_m", "sensor_rnge_m"),
+            "sensor_rnge_m",
+        ),
+        (
+            "lane.toml",
+            text.replacen("lane = 1", "lane = 7", 1),
+            "lane",
+        ),
+    ] {
+        let f = dir.join(name);
+        std::fs::write(&f, t).unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_tvapf"))
+            .args(["run", f.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{name}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(name) && err.contains(needle), "{name}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
