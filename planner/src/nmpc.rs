@@ -231,7 +231,9 @@ impl Nmpc {
         let f = self.config.bound_fraction;
         let l = &self.limits;
         let comfort = f * l.accel_min_mps2;
-        let (a_lo, da) = if self.emergency_decel_mps2 < comfort {
+        // Emergency only below the vehicle's own comfort limit: LTP plans
+        // reach that limit in normal braking.
+        let (a_lo, da) = if self.emergency_decel_mps2 < l.accel_min_mps2 - 1e-6 {
             (
                 self.emergency_decel_mps2,
                 EMERGENCY_JERK_MPS3 * self.config.dt_s,

@@ -19,7 +19,7 @@ pub const PAPER_SPEED_LIMIT_MPS: f64 = 12.5;
 pub const PAPER_LENGTH_M: f64 = 1500.0;
 
 /// Names accepted by [`Road::builtin`].
-pub const BUILTIN_NAMES: [&str; 2] = ["paper", "paper_curved"];
+pub const BUILTIN_NAMES: [&str; 3] = ["paper", "paper_curved", "highway"];
 
 /// One lane each way, `width_m` wide, limited to `speed_mps`.
 pub fn two_way_layout(length_m: f64, width_m: f64, speed_mps: f64) -> LaneLayout {
@@ -63,6 +63,7 @@ impl Road {
         match name {
             "paper" => Ok(Road::paper()),
             "paper_curved" => Ok(Road::paper_curved()),
+            "highway" => Ok(Road::highway()),
             _ => Err(RoadError::Unreadable {
                 source_name: format!("builtin:{name}"),
                 message: format!("unknown built-in road; known: {}", BUILTIN_NAMES.join(", ")),
@@ -84,6 +85,25 @@ impl Road {
             kind: GeometryKind::Line,
         }];
         Road::from_parts("paper", path, plan_view, None)
+    }
+
+    /// The Fig. 3 example's road: straight, 1.5 km, two 4 m lanes both
+    /// along +s (lane −2 on the right, centre d = −6; lane −1 on the left,
+    /// centre −2), 12.5 m/s.
+    pub fn highway() -> Road {
+        let mut road = Road::paper();
+        road.lanes = LaneLayout::uniform(
+            PAPER_LENGTH_M,
+            &[],
+            &[
+                LaneSpec::driving(Direction::Same, PAPER_LANE_WIDTH_M, PAPER_SPEED_LIMIT_MPS),
+                LaneSpec::driving(Direction::Same, PAPER_LANE_WIDTH_M, PAPER_SPEED_LIMIT_MPS),
+            ],
+        );
+        road.id = "highway".into();
+        road.name = "highway".into();
+        road.source = "builtin:highway".into();
+        road
     }
 
     /// The paper's cross-section on a curved 1.5 km road

@@ -61,8 +61,10 @@ fn policy(
     // heading and a yaw rate.
     let lat_speed = (0.4 * (d_target - x[1])).clamp(-0.8, 0.8);
     let psi_target = (lat_speed / v.max(1.0)).clamp(-0.25, 0.25);
+    // The vehicle's yaw rate ω + κν within its bound.
+    let turn = r.curvature * v;
     let omega = ((psi_target - x[2]) / 1.5)
-        .clamp(-l.yaw_rate_max_rps, l.yaw_rate_max_rps)
+        .clamp(-l.yaw_rate_max_rps - turn, l.yaw_rate_max_rps - turn)
         .clamp(
             prev[1] - c.yaw_accel_max_rps2 * dt,
             prev[1] + c.yaw_accel_max_rps2 * dt,

@@ -54,6 +54,8 @@ pub struct StepRoad {
     /// Hard lateral bounds on the ego's reference point [m].
     pub d_min: f64,
     pub d_max: f64,
+    /// Curvature of Π [1/m].
+    pub curvature: f64,
 }
 
 /// The road data of every step and the terminal set, evaluated at one
@@ -120,14 +122,19 @@ impl<'a> Problem<'a> {
             edges,
             d_keep: keep,
             d_home: home.centre(),
+            // Also slow enough that following Π's curvature leaves room
+            // within the yaw-rate bound (Table 1 bounds the vehicle's yaw
+            // rate ω + κν, not only ω).
             v_ref: apf::reference_speed(
                 self.config.desired_speed_mps,
                 home.speed_limit_mps.min(self.limits.speed_max_mps),
                 self.road.path.curvature(s),
                 self.config.lateral_accel_max_mps2,
-            ),
+            )
+            .min(0.8 * self.limits.yaw_rate_max_rps / self.road.path.curvature(s).abs().max(1e-9)),
             d_min: edges.d_right + half_w,
             d_max: edges.d_left - half_w,
+            curvature: self.road.path.curvature(s),
         }
     }
 
@@ -210,7 +217,7 @@ impl<'a> Problem<'a> {
             let prev = if j == 0 { self.u_prev } else { t.lam[j - 1] };
             add(u[0] - l.accel_max_mps2);
             add(l.accel_min_mps2 - u[0]);
-            add(u[1].abs() - l.yaw_rate_max_rps);
+            add((u[1] + rd.steps[j].curvature * t.xi[j][3]).abs() - l.yaw_rate_max_rps);
             add((u[0] - prev[0]) - l.jerk_max_mps3 * c.dt_s);
             add(l.jerk_min_mps3 * c.dt_s - (u[0] - prev[0]));
         }

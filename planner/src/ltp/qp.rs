@@ -188,6 +188,12 @@ impl QpModel {
             for k in 0..2 {
                 ae.push((row, l.u(j, k)));
                 ae.push((row + 1, l.u(j, k)));
+                if k == 1 && j >= 1 {
+                    // The yaw-rate bound is on the vehicle's yaw rate
+                    // ω + κ(s)·ν, so curves count.
+                    ae.push((row, l.x(j, 3)));
+                    ae.push((row + 1, l.x(j, 3)));
+                }
                 row += 2;
             }
             // Jerk bound on α (Table 1); ω's rate is a comfort cost only.
@@ -509,8 +515,16 @@ impl QpModel {
                 a[k] = sc(l.u(j, kk));
                 a[k + 1] = -sc(l.u(j, kk));
                 k += 2;
-                b[row] = hi[kk] - u[kk];
-                b[row + 1] = u[kk] - lo[kk];
+                // The curvature term of the yaw rate (ν_j fixed for j = 0).
+                let kappa = rd.steps[j].curvature;
+                let turn = if kk == 1 { kappa * t.xi[j][3] } else { 0.0 };
+                if kk == 1 && j >= 1 {
+                    a[k] = kappa * sc(l.x(j, 3));
+                    a[k + 1] = -kappa * sc(l.x(j, 3));
+                    k += 2;
+                }
+                b[row] = hi[kk] - u[kk] - turn;
+                b[row + 1] = u[kk] + turn - lo[kk];
                 row += 2;
             }
             let (rate_lo, rate_hi) = (lim.jerk_min_mps3 * dt, lim.jerk_max_mps3 * dt);

@@ -1,0 +1,78 @@
+//! Physics in the loop: every shipped scenario passes its audit, and makes
+//! the decision its situation calls for.
+
+use std::path::PathBuf;
+
+use sim::closed_loop::RunSummary;
+use sim::scenario::Scenario;
+
+fn run(name: &str) -> RunSummary {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(format!("{name}.toml"));
+    let summary = sim::closed_loop::run(&Scenario::load(&path).unwrap(), false).unwrap();
+    let a = &summary.audit;
+    eprintln!(
+        "{name}: pass {} {:?}; clearance {:.2} m; left {:?} back {:?}; met {:?}; passed {:?}",
+        a.pass,
+        a.failures,
+        a.collisions.min_clearance_m,
+        summary.left_lane_s,
+        summary.returned_s,
+        summary.met,
+        summary.passed
+    );
+    assert!(a.pass, "{name}: {:?}", a.failures);
+    assert!(a.soundness.checks > 0 && a.plan_safety.zone_checks > 0);
+    summary
+}
+
+fn met(s: &RunSummary, id: &str) -> f64 {
+    s.met
+        .iter()
+        .find(|(a, _)| a == id)
+        .unwrap_or_else(|| panic!("{id} never met the ego"))
+        .1
+}
+
+#[test]
+fn fig3_overtakes_when_b_is_far_behind() {
+    let s = run("fig3_overtake");
+    assert!(s.passed.contains(&"A".to_string()));
+    assert!(
+        s.left_lane_s.unwrap() < 10.0,
+        "overtook late: {:?}",
+        s.left_lane_s
+    );
+}
+
+#[test]
+fn fig3_waits_for_b_when_it_is_close() {
+    let s = run("fig3_keep_lane");
+    let b = met(&s, "B");
+    let left = s.left_lane_s.expect("overtook once B had passed");
+    assert!(
+        left > b,
+        "left its lane at {left} s, before B passed at {b} s"
+    );
+}
+
+#[test]
+fn blocked_lane_waits_for_the_oncoming_car_then_passes() {
+    let s = run("blocked_lane");
+    let o1 = met(&s, "O1");
+    let left = s.left_lane_s.expect("passed the stopped car");
+    assert!(
+        left > o1,
+        "left its lane at {left} s, before O1 passed at {o1} s"
+    );
+    assert!(s.passed.contains(&"S".to_string()));
+}
+
+#[test]
+fn curved_opendrive_road_overtakes_within_the_limits() {
+    let s = run("curved_opendrive");
+    assert!(s.passed.contains(&"L1".to_string()));
+    let l = s.audit.comfort.limits.unwrap();
+    assert!(s.audit.comfort.max_abs_yaw_rate_rps <= 1.1 * l.yaw_rate_max_rps);
+}
