@@ -53,8 +53,8 @@ struct RoadFile {
 struct VehicleFile {
     #[serde(default)]
     urdf: Option<PathBuf>,
-    lane: i32,
-    s: f64,
+    lane: toml::Spanned<i32>,
+    s: toml::Spanned<f64>,
     speed_mps: f64,
 }
 
@@ -64,8 +64,8 @@ struct ActorFile {
     id: String,
     #[serde(default)]
     urdf: Option<PathBuf>,
-    lane: i32,
-    s: f64,
+    lane: toml::Spanned<i32>,
+    s: toml::Spanned<f64>,
     speed_mps: f64,
     #[serde(default)]
     changes: Vec<ChangeFile>,
@@ -136,12 +136,15 @@ impl Scenario {
             ));
         }
         let urdf = |u: &Option<PathBuf>| u.as_ref().map_or_else(default_urdf, |p| base.join(p));
-        let (ego_d, _) = lane_centre(&road, "ego", f.ego.lane, f.ego.s)?;
+        let line = |span: std::ops::Range<usize>| {
+            text[..span.start.min(text.len())].matches('\n').count() + 1
+        };
+        let (ego_d, _) = lane_centre(&road, "ego", &f.ego.lane, &f.ego.s, &line)?;
         check_speed("ego.speed_mps", f.ego.speed_mps)?;
         let mut actors = Vec::new();
         for (i, a) in f.actors.iter().enumerate() {
             let at = format!("actors[{i}] (\"{}\")", a.id);
-            let (d, direction) = lane_centre(&road, &at, a.lane, a.s)?;
+            let (d, direction) = lane_centre(&road, &at, &a.lane, &a.s, &line)?;
             check_speed(&format!("{at}.speed_mps"), a.speed_mps)?;
             let mut changes = Vec::new();
             for (k, c) in a.changes.iter().enumerate() {
@@ -164,7 +167,7 @@ impl Scenario {
             actors.push(ActorSetup {
                 id: a.id.clone(),
                 urdf: urdf(&a.urdf),
-                s: a.s,
+                s: *a.s.get_ref(),
                 d,
                 direction,
                 speed_mps: a.speed_mps,
@@ -204,7 +207,7 @@ impl Scenario {
             duration_s: f.duration_s,
             ego: EgoSetup {
                 urdf: urdf(&f.ego.urdf),
-                s: f.ego.s,
+                s: *f.ego.s.get_ref(),
                 d: ego_d,
                 speed_mps: f.ego.speed_mps,
             },
@@ -225,26 +228,39 @@ fn check_speed(field: &str, v: f64) -> Result<(), String> {
     }
 }
 
-/// The centre and direction of lane `id` at s, or an error naming `at`.
-fn lane_centre(road: &Road, at: &str, id: i32, s: f64) -> Result<(f64, Direction), String> {
-    if !(s.is_finite() && (0.0..=road.length()).contains(&s)) {
+/// The centre and direction of lane `id` at s, or an error naming `at`
+/// and the line of the offending value.
+fn lane_centre(
+    road: &Road,
+    at: &str,
+    lane: &toml::Spanned<i32>,
+    s: &toml::Spanned<f64>,
+    line: &dyn Fn(std::ops::Range<usize>) -> usize,
+) -> Result<(f64, Direction), String> {
+    let (id, s_m) = (*lane.get_ref(), *s.get_ref());
+    if !(s_m.is_finite() && (0.0..=road.length()).contains(&s_m)) {
         return Err(format!(
-            "{at}.s: {s} m is off the road [0, {:.1}] m",
+            "line {}: {at}.s: {s_m} m is off the road [0, {:.1}] m",
+            line(s.span()),
             road.length()
         ));
     }
-    let cs = road.cross_section(s);
-    let lane = cs.lane(id).ok_or_else(|| {
+    let cs = road.cross_section(s_m);
+    let found = cs.lane(id).ok_or_else(|| {
         let ids: Vec<String> = cs.driving_lanes().map(|l| l.id.to_string()).collect();
         format!(
-            "{at}.lane: no lane {id} at s = {s} m (driving lanes: {})",
+            "line {}: {at}.lane: no lane {id} at s = {s_m} m (driving lanes: {})",
+            line(lane.span()),
             ids.join(", ")
         )
     })?;
-    if lane.kind != roads::LaneKind::Driving {
-        return Err(format!("{at}.lane: lane {id} is not a driving lane"));
+    if found.kind != roads::LaneKind::Driving {
+        return Err(format!(
+            "line {}: {at}.lane: lane {id} is not a driving lane",
+            line(lane.span())
+        ));
     }
-    Ok((lane.centre(), lane.direction))
+    Ok((found.centre(), found.direction))
 }
 
 #[cfg(test)]
@@ -283,7 +299,9 @@ mod tests {
         assert!(e.contains("sensor_rang_m") && e.contains("line"), "{e}");
         let e = bad("lane = 1\ns = 560.0", "lane = 3\ns = 560.0");
         assert!(
-            e.contains("actors[1] (\"O1\").lane") && e.contains("no lane 3"),
+            e.contains("actors[1] (\"O1\").lane")
+                && e.contains("no lane 3")
+                && e.contains("line 33"),
             "{e}"
         );
         let e = bad("s = 560.0", "s = 5600.0");
