@@ -153,75 +153,9 @@ fn run(scenario: Option<PathBuf>, out: Option<PathBuf>) -> ExitCode {
         eprintln!("tvapf run: {}: {e}", target.display());
         return ExitCode::from(2);
     }
-    let a = &summary.audit;
-    println!("scenario      {}", summary.scenario);
-    println!("verdict       {}", if a.pass { "PASS" } else { "FAIL" });
-    for f in &a.failures {
-        println!("  failed:     {f}");
-    }
-    println!(
-        "collisions    {} (min clearance {:.2} m to {} at {:.1} s)",
-        a.collisions.contacts,
-        a.collisions.min_clearance_m,
-        a.collisions.min_clearance_actor,
-        a.collisions.min_clearance_t_s
-    );
-    println!(
-        "soundness     {} checks, {} violations; zones: {} checks, {} entries",
-        a.soundness.checks,
-        a.soundness.violations.len(),
-        a.plan_safety.zone_checks,
-        a.plan_safety.zone_entries.len()
-    );
-    println!(
-        "road          min edge margin {:.2} m, {} departure steps",
-        a.road.min_edge_margin_m, a.road.departure_steps
-    );
-    println!(
-        "limits        |a_long| {:.2} m/s², |a_lat| {:.2} m/s², |jerk| {:.2} m/s³, |yaw rate| {:.2}°/s, |δ| {:.1}°",
-        a.comfort.max_abs_accel_long_mps2,
-        a.comfort.max_abs_accel_lat_mps2,
-        a.comfort.max_abs_jerk_mps3,
-        a.comfort.max_abs_yaw_rate_rps.to_degrees(),
-        a.comfort.max_abs_steer_rad.to_degrees()
-    );
-    println!(
-        "tracking      lateral error max {:.3} m, rms {:.3} m",
-        a.tracking.max_lateral_error_m, a.tracking.rms_lateral_error_m
-    );
-    println!(
-        "solvers       LTP {} instances ({} fallbacks), median {:.1} ms, max {:.1} ms; NMPC {} steps ({} fallbacks), median {:.2} ms, max {:.2} ms",
-        a.solvers.ltp_instances,
-        a.solvers.ltp_fallbacks,
-        a.solvers.ltp_median_s * 1e3,
-        a.solvers.ltp_max_s * 1e3,
-        a.solvers.nmpc_steps,
-        a.solvers.nmpc_fallbacks,
-        a.solvers.nmpc_median_s * 1e3,
-        a.solvers.nmpc_max_s * 1e3
-    );
-    let timeline: Vec<String> = summary
-        .ltp
-        .iter()
-        .map(|r| format!("{:.0}s {:?}", r.t_s, r.maneuver))
-        .collect();
-    println!("timeline      {}", timeline.join(", "));
-    println!(
-        "overtake      left the lane at {}, back at {}; passed {:?}",
-        summary
-            .left_lane_s
-            .map_or("-".into(), |t| format!("{t:.1} s")),
-        summary
-            .returned_s
-            .map_or("-".into(), |t| format!("{t:.1} s")),
-        summary.passed
-    );
-    println!(
-        "time          {:.1} s simulated in {:.2} s wall: {:.0}x real time",
-        a.sim_time_s, a.wall_time_s, a.real_time_factor
-    );
+    print!("{}", summary.one_screen());
     println!("audit         {}", target.display());
-    if a.pass {
+    if summary.audit.pass {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
