@@ -30,7 +30,7 @@ enum Command {
         /// The `<road id>` to describe (default: the file's first road).
         #[arg(long = "road", value_name = "ID", requires = "file")]
         road_id: Option<String>,
-        /// A built-in road instead of a file: paper, paper_curved.
+        /// A built-in road instead of a file: paper, paper_curved, highway.
         #[arg(long, value_name = "NAME")]
         builtin: Option<String>,
     },
