@@ -133,16 +133,30 @@ fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: &[Input]) -> Trajectory
     Trajectory::rollout(pb.x0, lam, dt)
 }
 
-/// The hypotheses worth solving for this instance.
-pub fn initial_guesses(pb: &Problem, previous: Option<&[Input]>) -> Vec<(Hypothesis, Trajectory)> {
+/// The hypotheses worth solving for this instance. `previous` is the last
+/// plan's inputs from now on and the maneuver it expressed: a previous
+/// plan that stayed in lane already is the keep-lane hypothesis (warm), one
+/// that overtook already is the overtake hypothesis, so the fresh rollout
+/// of the same intent is left out; the other intent is always solved, so
+/// the decision can still change.
+pub fn initial_guesses(
+    pb: &Problem,
+    previous: Option<(&[Input], super::Maneuver)>,
+) -> Vec<(Hypothesis, Trajectory)> {
+    use super::Maneuver;
     let mut out = Vec::new();
-    if let Some(prev) = previous {
+    let (mut keep_covered, mut overtake_covered) = (false, false);
+    if let Some((prev, maneuver)) = previous {
         out.push((
             Hypothesis::PreviousPlan,
             rollout_policy(pb, Lateral::Home, prev),
         ));
+        keep_covered = matches!(maneuver, Maneuver::KeepLane | Maneuver::Follow);
+        overtake_covered = maneuver == Maneuver::Overtake;
     }
-    out.push((Hypothesis::KeepLane, rollout_policy(pb, Lateral::Home, &[])));
+    if !keep_covered {
+        out.push((Hypothesis::KeepLane, rollout_policy(pb, Lateral::Home, &[])));
+    }
     // Overtake the nearest same-direction actor ahead in the ego's lane,
     // through the next lane to its left.
     let r0 = pb.step_road(0, pb.x0[0]);
@@ -161,7 +175,7 @@ pub fn initial_guesses(pb: &Problem, previous: Option<&[Input]>) -> Vec<(Hypothe
         .filter(|(_, a)| (a.zones[0].d_o - r0.d_home).abs() < 0.5 * home.map_or(4.0, |h| h.width()))
         .filter(|(_, a)| a.reach.centre(0) > pb.x0[0])
         .min_by(|a, b| a.1.reach.centre(0).total_cmp(&b.1.reach.centre(0)));
-    if let (Some((lead, _)), Some(pass)) = (lead, pass_lane) {
+    if let (false, Some((lead, _)), Some(pass)) = (overtake_covered, lead, pass_lane) {
         out.push((
             Hypothesis::Overtake,
             rollout_policy(

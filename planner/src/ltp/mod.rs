@@ -239,9 +239,13 @@ impl Ltp {
         let c = &self.config;
         let previous = self.last_feasible.as_ref().map(|p| {
             let k = ((time_s - p.t0_s) / c.dt_s).round().max(0.0) as usize;
-            p.trajectory.lam.get(k..).unwrap_or(&[]).to_vec()
+            (
+                p.trajectory.lam.get(k..).unwrap_or(&[]).to_vec(),
+                p.maneuver,
+            )
         });
-        let guesses = hypotheses::initial_guesses(&pb, previous.as_deref());
+        let guesses =
+            hypotheses::initial_guesses(&pb, previous.as_ref().map(|(l, s)| (l.as_slice(), *s)));
         let results = solve_all(&pb, guesses, c.threads);
         let reports: Vec<HypothesisReport> = results
             .iter()
@@ -408,8 +412,16 @@ fn solve_all(
     }
     let mut buckets: Vec<Vec<(usize, Hypothesis, Trajectory)>> =
         (0..threads).map(|_| Vec::new()).collect();
+    // The overtake hypothesis is usually the slowest solve: when there is
+    // one it gets a thread of its own and the others share the rest.
+    let has_overtake = guesses.iter().any(|(h, _)| *h == Hypothesis::Overtake);
     for (k, (h, g)) in guesses.into_iter().enumerate() {
-        buckets[k % threads].push((k, h, g));
+        let bucket = match (has_overtake, h) {
+            (true, Hypothesis::Overtake) => 0,
+            (true, _) => 1 + k % (threads - 1),
+            (false, _) => k % threads,
+        };
+        buckets[bucket].push((k, h, g));
     }
     let mut out: Vec<(usize, Hypothesis, sqp::SolveResult)> = std::thread::scope(|scope| {
         let handles: Vec<_> = buckets
