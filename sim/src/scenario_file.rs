@@ -295,13 +295,18 @@ mod tests {
             assert!(shipped().contains(from), "{from}");
             Scenario::parse(&shipped().replacen(from, to, 1), &base()).expect_err(from)
         };
+        let text = shipped();
+        let o1_lane_line = text[..text.find("lane = 1\ns = 560.0").unwrap()]
+            .matches('\n')
+            .count()
+            + 1;
         let e = bad("sensor_range_m", "sensor_rang_m");
         assert!(e.contains("sensor_rang_m") && e.contains("line"), "{e}");
         let e = bad("lane = 1\ns = 560.0", "lane = 3\ns = 560.0");
         assert!(
             e.contains("actors[1] (\"O1\").lane")
                 && e.contains("no lane 3")
-                && e.contains("line 33"),
+                && e.contains(&format!("line {o1_lane_line}:")),
             "{e}"
         );
         let e = bad("s = 560.0", "s = 5600.0");

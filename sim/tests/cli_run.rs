@@ -42,13 +42,13 @@ fn paper_scenario_passes_and_writes_its_audit() {
 fn an_actor_beyond_its_declared_bounds_is_reported() {
     let dir = tmp("adversarial");
     let text = std::fs::read_to_string(repo().join("scenarios/paper_overtake.toml")).unwrap();
-    // O2 (no V2X) suddenly accelerates at 2.5 m/s² to 12.5 m/s: beyond
-    // Table 1's 0.9 m/s² and the ±3 m/s envelope around its 8 m/s.
+    // O1 suddenly accelerates at 2.5 m/s² to 12.5 m/s at 20 s: beyond
+    // Table 1's 0.9 m/s² and the intent it broadcast.
     let text = text
         .replace("../vehicles", &repo().join("vehicles").display().to_string())
         .replace(
-            "s = 1400.0\nspeed_mps = 8.0",
-            "s = 1400.0\nspeed_mps = 8.0\nchanges = [{ at_time_s = 42.0, speed_mps = 12.5, accel_mps2 = 2.5 }]",
+            "changes = [{ at_time_s = 0.0, speed_mps = 10.0, accel_mps2 = 0.9 }]",
+            "changes = [{ at_time_s = 0.0, speed_mps = 10.0, accel_mps2 = 0.9 }, { at_time_s = 20.0, speed_mps = 12.5, accel_mps2 = 2.5 }]",
         );
     let file = dir.join("adversarial.toml");
     std::fs::write(&file, text).unwrap();
@@ -64,7 +64,7 @@ fn an_actor_beyond_its_declared_bounds_is_reported() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(1), "{stdout}");
     assert!(
-        stdout.contains("reachable-set violations (first: O2"),
+        stdout.contains("reachable-set violations (first: O1"),
         "{stdout}"
     );
     let audit: serde_json::Value =
@@ -72,7 +72,7 @@ fn an_actor_beyond_its_declared_bounds_is_reported() {
     let v = audit["audit"]["soundness"]["violations"]
         .as_array()
         .unwrap();
-    assert!(!v.is_empty() && v.iter().all(|x| x["actor"] == "O2"));
+    assert!(!v.is_empty() && v.iter().all(|x| x["actor"] == "O1"));
     std::fs::remove_dir_all(&dir).ok();
 }
 
