@@ -132,6 +132,8 @@ pub struct Audit {
 /// A prediction to check once its time comes.
 struct Pending {
     t_s: f64,
+    /// Registration order, so checks due at the same time run in it.
+    seq: usize,
     instance_t_s: f64,
     actor: String,
     s_min: f64,
@@ -145,7 +147,9 @@ struct Pending {
 #[derive(Default)]
 pub struct Auditor {
     pub audit: Audit,
+    /// Predictions not yet due, latest first.
     pending: Vec<Pending>,
+    seq: usize,
     accel_filtered: [f64; 2],
     last_accel_cmd: Option<f64>,
 }
@@ -192,7 +196,9 @@ impl Auditor {
         }
         for a in &tvapf.actors {
             for j in 1..a.zones.len() {
+                self.seq += 1;
                 self.pending.push(Pending {
+                    seq: self.seq,
                     t_s: t0 + j as f64 * dt,
                     instance_t_s: t0,
                     actor: a.id.clone(),
@@ -202,6 +208,9 @@ impl Auditor {
                 });
             }
         }
+        // Latest first, so the due checks pop off the end.
+        self.pending
+            .sort_by(|a, b| b.t_s.total_cmp(&a.t_s).then(b.seq.cmp(&a.seq)));
     }
 
     /// Checks the predictions due at `t`, given every actor's true centre
@@ -213,14 +222,8 @@ impl Auditor {
         actor_s: &[(String, f64)],
         ego_sd: (f64, f64),
     ) {
-        let due: Vec<Pending> = {
-            let (due, rest): (Vec<_>, Vec<_>) = std::mem::take(&mut self.pending)
-                .into_iter()
-                .partition(|p| p.t_s <= t + half_dt);
-            self.pending = rest;
-            due
-        };
-        for p in due {
+        while self.pending.last().is_some_and(|p| p.t_s <= t + half_dt) {
+            let p = self.pending.pop().expect("checked above");
             let Some(&(_, s)) = actor_s.iter().find(|(id, _)| *id == p.actor) else {
                 continue;
             };

@@ -142,7 +142,12 @@ impl<'a> Problem<'a> {
     pub fn terminal_set(&self, x_n: &State) -> TerminalSet {
         let n = self.steps();
         let r = self.step_road(n, x_n[0]);
-        let lane_half = 2.0;
+        let lane_half = 0.5
+            * self
+                .road
+                .cross_section(x_n[0].clamp(0.0, self.road.length()))
+                .lane_at(r.d_home)
+                .map_or(4.0, |l| l.width());
         let mut s_limit = self.road.length() - self.ego.front_m;
         for a in &self.tvapf.actors {
             if a.direction != Direction::Same {
