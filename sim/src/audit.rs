@@ -6,6 +6,49 @@ use planner::tvapf::Tvapf;
 use serde::Serialize;
 use vehicles::KinematicLimits;
 
+/// What an audit event is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum EventKind {
+    /// The ego's footprint touched an actor's.
+    Collision,
+    /// An actor outside the reachable set the planner used.
+    Soundness,
+    /// The executed ego inside a predicted TVAPF zone.
+    ZoneEntry,
+    /// An LTP instance that fell back to the Safe-Stop maneuver.
+    Fallback,
+    /// A Table 1 limit exceeded (beyond the 10 % margin of the verdict).
+    Limit,
+    /// The ego's footprint beyond a carriageway edge.
+    RoadDeparture,
+    /// The run stopped early (bad state, interrupted).
+    RunError,
+}
+
+impl EventKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            EventKind::Collision => "collision",
+            EventKind::Soundness => "soundness",
+            EventKind::ZoneEntry => "zone_entry",
+            EventKind::Fallback => "fallback",
+            EventKind::Limit => "limit",
+            EventKind::RoadDeparture => "road_departure",
+            EventKind::RunError => "run_error",
+        }
+    }
+}
+
+/// One finding of the audit at the moment it was made, for the recording.
+#[derive(Debug, Clone, Serialize)]
+pub struct AuditEvent {
+    pub t_s: f64,
+    pub kind: EventKind,
+    /// The actor involved, if any.
+    pub actor: Option<String>,
+    pub message: String,
+}
+
 /// A reachable-set prediction that reality broke.
 #[derive(Debug, Clone, Serialize)]
 pub struct SoundnessViolation {
@@ -129,6 +172,10 @@ pub struct Audit {
     pub real_time_factor: f64,
 }
 
+/// A Table 1 limit fails the verdict when exceeded by more than this
+/// factor: measured accelerations carry the plant's transients.
+const LIMIT_MARGIN: f64 = 1.1;
+
 /// A prediction to check once its time comes.
 struct Pending {
     t_s: f64,
@@ -152,6 +199,13 @@ pub struct Auditor {
     seq: usize,
     accel_filtered: [f64; 2],
     last_accel_cmd: Option<f64>,
+    /// Findings since the last `drain_events`.
+    events: Vec<AuditEvent>,
+    /// Actors in contact at the last step (an event per new contact).
+    in_contact: Vec<String>,
+    departed: bool,
+    /// Limits already reported as breached.
+    breached: Vec<&'static str>,
 }
 
 impl Auditor {
@@ -162,6 +216,34 @@ impl Auditor {
         a.audit.road.min_edge_margin_m = f64::INFINITY;
         a.audit.comfort.limits = Some(limits);
         a
+    }
+
+    /// The findings since the last call, oldest first.
+    pub fn drain_events(&mut self) -> Vec<AuditEvent> {
+        std::mem::take(&mut self.events)
+    }
+
+    fn event(&mut self, t_s: f64, kind: EventKind, actor: Option<&str>, message: String) {
+        self.events.push(AuditEvent {
+            t_s,
+            kind,
+            actor: actor.map(str::to_string),
+            message,
+        });
+    }
+
+    /// Reports the first breach of each Table 1 limit (with the verdict's
+    /// 10 % margin).
+    fn check_limit(&mut self, t_s: f64, name: &'static str, value: f64, limit: f64, unit: &str) {
+        if value.abs() > LIMIT_MARGIN * limit && !self.breached.contains(&name) {
+            self.breached.push(name);
+            self.event(
+                t_s,
+                EventKind::Limit,
+                None,
+                format!("{name} {value:.3} {unit} beyond Table 1's {limit:.3} {unit}"),
+            );
+        }
     }
 
     /// Registers an LTP instance's predictions (`tvapf` as the planner
@@ -185,9 +267,19 @@ impl Auditor {
             _ => {
                 s.ltp_fallbacks += 1;
                 self.audit.plan_safety.fallbacks += 1;
-                if plan.fallback_verified == Some(true) {
+                let verified = plan.fallback_verified == Some(true);
+                if verified {
                     self.audit.plan_safety.fallbacks_verified += 1;
                 }
+                self.event(
+                    t0,
+                    EventKind::Fallback,
+                    None,
+                    format!(
+                        "no feasible hypothesis: Safe-Stop fallback ({})",
+                        if verified { "verified" } else { "NOT verified" }
+                    ),
+                );
             }
         }
         if plan.status != planner::ltp::PlanStatus::Fallback {
@@ -232,6 +324,17 @@ impl Auditor {
             // The centre may lag the check time by up to half a physics step.
             let tol = 0.05;
             if s < p.s_min - tol || s > p.s_max + tol {
+                let message = format!(
+                    "{} at s = {s:.2} m, outside [{:.2}, {:.2}] m predicted at {:.1} s",
+                    p.actor, p.s_min, p.s_max, p.instance_t_s
+                );
+                self.events.push(AuditEvent {
+                    t_s: t,
+                    kind: EventKind::Soundness,
+                    actor: Some(p.actor.clone()),
+                    message,
+                });
+                let snd = &mut self.audit.soundness;
                 snd.violations.push(SoundnessViolation {
                     actor: p.actor.clone(),
                     instance_t_s: p.instance_t_s,
@@ -242,10 +345,18 @@ impl Auditor {
                 });
             }
             let Some(zone) = p.zone else { continue };
-            let ps = &mut self.audit.plan_safety;
-            ps.zone_checks += 1;
+            self.audit.plan_safety.zone_checks += 1;
             if zone.contains(ego_sd.0, ego_sd.1) {
-                ps.zone_entries.push(ZoneEntry {
+                self.event(
+                    t,
+                    EventKind::ZoneEntry,
+                    Some(&p.actor),
+                    format!(
+                        "ego inside the zone of {} predicted at {:.1} s",
+                        p.actor, p.instance_t_s
+                    ),
+                );
+                self.audit.plan_safety.zone_entries.push(ZoneEntry {
                     actor: p.actor,
                     instance_t_s: p.instance_t_s,
                     t_s: t,
@@ -267,6 +378,17 @@ impl Auditor {
                 c.first_contact_s = Some(t);
                 c.first_contact_actor = Some(actor.to_string());
             }
+            if !self.in_contact.iter().any(|a| a == actor) {
+                self.in_contact.push(actor.to_string());
+                self.event(
+                    t,
+                    EventKind::Collision,
+                    Some(actor),
+                    format!("footprint contact with {actor}"),
+                );
+            }
+        } else {
+            self.in_contact.retain(|a| a != actor);
         }
     }
 
@@ -284,19 +406,32 @@ impl Auditor {
         let f = &mut self.accel_filtered;
         f[0] += (state.accel_long_mps2 - f[0]) * dt / tau;
         f[1] += (state.accel_lat_mps2 - f[1]) * dt / tau;
+        let f = *f;
         let k = (t / dt).round() as u64;
         let r = &mut self.audit.road;
         if edge_margin_m < r.min_edge_margin_m {
             r.min_edge_margin_m = edge_margin_m;
         }
-        if edge_margin_m < 0.0 {
-            r.departure_steps += 1;
-            r.first_departure_s.get_or_insert(t);
-        }
         let per = |p: f64| (p / dt).round().max(1.0) as u64;
         if k.is_multiple_of(per(1.0)) {
             r.lane_occupancy.push((t, lane.unwrap_or(0)));
             self.audit.comfort.speed_profile.push([t, state.speed_mps]);
+        }
+        if edge_margin_m < 0.0 {
+            let r = &mut self.audit.road;
+            r.departure_steps += 1;
+            r.first_departure_s.get_or_insert(t);
+            if !self.departed {
+                self.departed = true;
+                self.event(
+                    t,
+                    EventKind::RoadDeparture,
+                    None,
+                    format!("footprint {:.2} m beyond the road edge", -edge_margin_m),
+                );
+            }
+        } else {
+            self.departed = false;
         }
         if !settled {
             return;
@@ -308,7 +443,20 @@ impl Auditor {
         c.max_abs_steer_rad = c.max_abs_steer_rad.max(state.steer_rad.abs());
         c.max_speed_mps = c.max_speed_mps.max(state.speed_mps);
         if k.is_multiple_of(per(0.1)) {
-            c.gg.push(*f);
+            c.gg.push(f);
+        }
+        if let Some(l) = c.limits {
+            let a_lim = l.accel_max_mps2.max(-l.accel_min_mps2);
+            self.check_limit(t, "longitudinal acceleration", f[0], a_lim, "m/s²");
+            self.check_limit(
+                t,
+                "yaw rate",
+                state.yaw_rate_rps,
+                l.yaw_rate_max_rps,
+                "rad/s",
+            );
+            self.check_limit(t, "steering angle", state.steer_rad, l.steer_max_rad, "rad");
+            self.check_limit(t, "speed", state.speed_mps, l.speed_max_mps, "m/s");
         }
     }
 
@@ -327,10 +475,14 @@ impl Auditor {
         tr.sum_sq += e * e;
         tr.n += 1;
         if let Some(prev) = self.last_accel_cmd {
+            let jerk = (out.input[0] - prev) / period_s;
             let c = &mut self.audit.comfort;
-            c.max_abs_jerk_mps3 = c
-                .max_abs_jerk_mps3
-                .max((out.input[0] - prev).abs() / period_s);
+            c.max_abs_jerk_mps3 = c.max_abs_jerk_mps3.max(jerk.abs());
+            if let Some(l) = c.limits {
+                let lim = l.jerk_max_mps3.max(-l.jerk_min_mps3);
+                let t = self.audit.solvers.nmpc_steps as f64 * period_s;
+                self.check_limit(t, "jerk", jerk, lim, "m/s³");
+            }
         }
         self.last_accel_cmd = Some(out.input[0]);
     }
@@ -390,7 +542,7 @@ impl Auditor {
         }
         if let Some(l) = a.comfort.limits {
             let c = &a.comfort;
-            let margin = 1.1;
+            let margin = LIMIT_MARGIN;
             for (name, v, lim) in [
                 (
                     "longitudinal acceleration",

@@ -19,7 +19,8 @@ use vehicles::plant::convert;
 use vehicles::plant::driver::{LaneKeepingDriver, Travel};
 use vehicles::{Command, Plant, PlantConfig, VehicleId, VehicleSpec};
 
-use crate::audit::{Audit, Auditor};
+use crate::audit::{Audit, AuditEvent, Auditor, EventKind};
+use crate::observer::{Frame, InstanceFrame, NoObserver, Observer, VehicleFrame};
 use crate::scenario::{Scenario, Trigger};
 
 /// One LTP instance as the loop saw it.
@@ -171,8 +172,40 @@ pub fn load_road(r: &planner::instance::RoadRef) -> Result<Road, String> {
 /// Runs a scenario to its end; `progress` prints the simulated time every
 /// 10 s to stderr.
 pub fn run(sc: &Scenario, progress: bool) -> Result<RunSummary, String> {
+    run_observed(sc, progress, &mut NoObserver)
+}
+
+/// [`run`], showing `observer` every frame, instance and audit finding.
+/// The observer hears how the run ended, failures included.
+pub fn run_observed(
+    sc: &Scenario,
+    progress: bool,
+    observer: &mut dyn Observer,
+) -> Result<RunSummary, String> {
+    let out = run_inner(sc, progress, observer);
+    match &out {
+        Ok(summary) => observer.on_finish(Ok(summary)),
+        Err(e) => {
+            observer.on_event(&AuditEvent {
+                t_s: f64::NAN,
+                kind: EventKind::RunError,
+                actor: None,
+                message: e.clone(),
+            });
+            observer.on_finish(Err(e));
+        }
+    }
+    out
+}
+
+fn run_inner(
+    sc: &Scenario,
+    progress: bool,
+    observer: &mut dyn Observer,
+) -> Result<RunSummary, String> {
     let wall = Instant::now();
     let road = load_road(&sc.road)?;
+    observer.on_start(&road, sc);
     let rates = sc.rates;
     let mut plant = Plant::new(
         &road,
@@ -243,6 +276,10 @@ pub fn run(sc: &Scenario, progress: bool) -> Result<RunSummary, String> {
     let steps = (sc.duration_s / dt).round() as usize;
     let nmpc_every = (rates.nmpc_period_s / dt).round().max(1.0) as usize;
     let ltp_every = (rates.ltp_period_s / dt).round().max(1.0) as usize;
+    let record_every = (rates.record_period_s / dt).round().max(1.0) as usize;
+    let mut nmpc_prediction: Vec<[f64; 5]> = Vec::new();
+    let mut jerk_cmd = 0.0;
+    let mut lateral_error = 0.0;
     let mut ego_s = sc.ego.s;
     let mut u_prev = [0.0, 0.0];
     let mut ltp_records = Vec::new();
@@ -253,6 +290,9 @@ pub fn run(sc: &Scenario, progress: bool) -> Result<RunSummary, String> {
     let ego_box = cuboid(&plant, ego);
     for k in 0..steps {
         let t = k as f64 * dt;
+        if observer.stop_requested() {
+            return Err(format!("interrupted at t = {t:.2} s"));
+        }
         let es = plant.state(ego);
         let ef = road
             .to_frenet_near(es.x, es.y, ego_s)
@@ -329,11 +369,24 @@ pub fn run(sc: &Scenario, progress: bool) -> Result<RunSummary, String> {
             let plan = ltp
                 .plan(&road, &input, &known, t)
                 .map_err(|e| format!("t = {t:.2} s: {e}"))?;
-            let predicted = ltp
+            let problem = ltp
                 .problem(&road, &input, &known)
-                .map_err(|e| format!("t = {t:.2} s: {e}"))?
-                .tvapf;
-            auditor.on_instance(t, sc.planner.dt_s, rates.ltp_period_s, &predicted, &plan);
+                .map_err(|e| format!("t = {t:.2} s: {e}"))?;
+            auditor.on_instance(
+                t,
+                sc.planner.dt_s,
+                rates.ltp_period_s,
+                &problem.tvapf,
+                &plan,
+            );
+            observer.on_instance(&InstanceFrame {
+                t_s: t,
+                road: &road,
+                plan: &plan,
+                problem: &problem,
+                known: &known,
+                ego: ego_frenet,
+            });
             ltp_records.push(LtpRecord {
                 t_s: t,
                 maneuver: plan.maneuver,
@@ -355,6 +408,9 @@ pub fn run(sc: &Scenario, progress: bool) -> Result<RunSummary, String> {
             {
                 let out = nmpc.step(es.chi(), &refs, u_prev);
                 auditor.on_nmpc(&out, rates.nmpc_period_s);
+                jerk_cmd = (out.input[0] - u_prev[0]) / rates.nmpc_period_s;
+                lateral_error = out.lateral_error_m;
+                nmpc_prediction.clone_from(&out.predicted);
                 u_prev = out.input;
                 plant.set_command(
                     ego,
@@ -424,6 +480,43 @@ pub fn run(sc: &Scenario, progress: bool) -> Result<RunSummary, String> {
             cs.lane_at(ef.d).map(|l| l.id),
             k > 100,
         );
+        for e in auditor.drain_events() {
+            observer.on_event(&e);
+        }
+        if (k + 1) % record_every == 0 || k + 1 == steps {
+            let limit = home
+                .or(cs.lane_at(ef.d).copied())
+                .map_or(ego_spec.limits.speed_max_mps, |l| l.speed_limit_mps);
+            let ego_frame = vehicle_frame(&road, &plant, ego, "ego", (ef.s, ef.d), Direction::Same);
+            let actor_frames = actors
+                .iter()
+                .map(|a| {
+                    let (fp, _) = plant.footprint(a.vehicle);
+                    let c = fp.translation.vector;
+                    let (s, d) = road
+                        .to_frenet_near(c.x, c.y, a.s_guess)
+                        .map_or((a.s_guess, f64::NAN), |f| (f.s, f.d));
+                    vehicle_frame(&road, &plant, a.vehicle, &a.id, (s, d), a.direction)
+                })
+                .collect();
+            observer.on_frame(&Frame {
+                t_s: t + dt,
+                ego: ego_frame,
+                actors: actor_frames,
+                accel_cmd_mps2: u_prev[0],
+                jerk_cmd_mps3: jerk_cmd,
+                ref_speed_mps: planner::ltp::problem::reference_speed_at(
+                    &road,
+                    &sc.planner,
+                    &ego_spec.limits,
+                    ef.s,
+                    limit,
+                ),
+                speed_limit_mps: limit,
+                lateral_error_m: lateral_error,
+                nmpc_prediction: &nmpc_prediction,
+            });
+        }
         if progress && k > 0 && k % (10.0 / dt).round() as usize == 0 {
             eprintln!("  {:>5.1} s of {:.0} s", t, sc.duration_s);
         }
@@ -453,6 +546,30 @@ pub fn run(sc: &Scenario, progress: bool) -> Result<RunSummary, String> {
         ],
         audit,
     })
+}
+
+fn vehicle_frame(
+    road: &Road,
+    plant: &Plant,
+    id: VehicleId,
+    name: &str,
+    (s_m, d_m): (f64, f64),
+    direction: Direction,
+) -> VehicleFrame {
+    let (footprint, half) = plant.footprint(id);
+    let state = plant.state(id);
+    VehicleFrame {
+        id: name.to_string(),
+        footprint,
+        half_extents_m: half,
+        psi_rad: roads::wrap_angle(
+            state.yaw_rad - road.path.heading(s_m.clamp(0.0, road.length())),
+        ),
+        state,
+        s_m,
+        d_m,
+        direction,
+    }
 }
 
 fn cuboid(plant: &Plant, id: VehicleId) -> Cuboid {

@@ -1,10 +1,13 @@
 //! `tvapf`: the command-line front end of the tvapf workspace.
 //!
 //! Exit codes: 0 success, 2 bad input (unreadable or invalid files,
-//! unknown names), 1 reserved for runs whose audit fails.
+//! unknown names), 1 for runs whose audit fails or that stop on an error,
+//! 130 for a run interrupted by Ctrl-C (its recording is closed).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 use clap::{Parser, Subcommand};
 
@@ -50,6 +53,29 @@ enum Command {
         /// Where to write the outputs (default: out/<scenario name>).
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
+        /// Also serve the run's topics on a Foxglove WebSocket server while
+        /// it runs, paced at real time (see --live-speed).
+        #[arg(long)]
+        live: bool,
+        /// Address for --live (loopback by default).
+        #[arg(
+            long,
+            value_name = "HOST",
+            default_value = "127.0.0.1",
+            requires = "live"
+        )]
+        live_host: String,
+        /// Port for --live (0 picks a free one).
+        #[arg(long, value_name = "PORT", default_value_t = 8765, requires = "live")]
+        live_port: u16,
+        /// Simulated seconds per wall second for --live.
+        #[arg(long, value_name = "FACTOR", default_value_t = 1.0, requires = "live")]
+        live_speed: f64,
+    },
+    /// Rebuild DIR/report.html from the recording DIR/run.mcap.
+    Report {
+        /// A run's output directory.
+        dir: PathBuf,
     },
 }
 
@@ -83,7 +109,31 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Run { scenario, out } => run(scenario, out),
+        Command::Run {
+            scenario,
+            out,
+            live,
+            live_host,
+            live_port,
+            live_speed,
+        } => {
+            let live = live.then_some(sim::record::LiveOptions {
+                host: live_host,
+                port: live_port,
+                speed: live_speed,
+            });
+            run(scenario, out, live)
+        }
+        Command::Report { dir } => match sim::report::write(&dir) {
+            Ok(path) => {
+                println!("report        {}", path.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("tvapf report: {e}");
+                ExitCode::from(2)
+            }
+        },
         Command::Plan { instance } => {
             let loaded = match planner::instance::Instance::load(&instance) {
                 Ok(l) => l,
@@ -117,7 +167,11 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(scenario: Option<PathBuf>, out: Option<PathBuf>) -> ExitCode {
+fn run(
+    scenario: Option<PathBuf>,
+    out: Option<PathBuf>,
+    live: Option<sim::record::LiveOptions>,
+) -> ExitCode {
     let path = scenario.unwrap_or_else(|| {
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper_overtake.toml")
     });
@@ -128,21 +182,56 @@ fn run(scenario: Option<PathBuf>, out: Option<PathBuf>) -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    if live
+        .as_ref()
+        .is_some_and(|l| !(l.speed.is_finite() && l.speed > 0.0))
+    {
+        eprintln!("tvapf run: --live-speed: must be positive");
+        return ExitCode::from(2);
+    }
     let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
     if let Err(e) = std::fs::create_dir_all(&dir) {
         eprintln!("tvapf run: {}: {e}", dir.display());
         return ExitCode::from(2);
     }
+    // Ctrl-C stops the loop at the next step; the recording is closed.
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        if let Err(e) = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed)) {
+            eprintln!("tvapf run: no Ctrl-C handler ({e}); an interrupt leaves run.mcap.part");
+        }
+    }
+    let mut recorder =
+        match sim::record::Recorder::create(&dir, &sc, Some(&path), live, stop.clone()) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("tvapf run: {e}");
+                return ExitCode::from(2);
+            }
+        };
     eprintln!(
         "tvapf run: {} ({} s simulated)",
         path.display(),
         sc.duration_s
     );
-    let summary = match sim::closed_loop::run(&sc, true) {
+    let result = sim::closed_loop::run_observed(&sc, true, &mut recorder);
+    let mcap = recorder.finish();
+    let summary = match result {
         Ok(s) => s,
         Err(e) => {
             eprintln!("tvapf run: {}: {e}", path.display());
-            return ExitCode::from(1);
+            if let Ok(m) = &mcap {
+                eprintln!("tvapf run: the recording up to there: {}", m.display());
+            }
+            return ExitCode::from(if stop.load(Ordering::Relaxed) { 130 } else { 1 });
+        }
+    };
+    let mcap = match mcap {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("tvapf run: {e}");
+            return ExitCode::from(2);
         }
     };
     // Written to a temporary name and renamed: never a half-written file.
@@ -153,8 +242,17 @@ fn run(scenario: Option<PathBuf>, out: Option<PathBuf>) -> ExitCode {
         eprintln!("tvapf run: {}: {e}", target.display());
         return ExitCode::from(2);
     }
+    let report = match sim::report::write(&dir) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("tvapf run: report: {e}");
+            return ExitCode::from(2);
+        }
+    };
     print!("{}", summary.one_screen());
     println!("audit         {}", target.display());
+    println!("recording     {}", mcap.display());
+    println!("report        {}", report.display());
     if summary.audit.pass {
         ExitCode::SUCCESS
     } else {

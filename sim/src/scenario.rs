@@ -58,6 +58,8 @@ pub struct Rates {
     pub physics_dt_s: f64,
     pub nmpc_period_s: f64,
     pub ltp_period_s: f64,
+    /// Period of the recorded frames (poses, states, scene) [s].
+    pub record_period_s: f64,
 }
 
 impl Default for Rates {
@@ -67,6 +69,7 @@ impl Default for Rates {
             physics_dt_s: 0.01,
             nmpc_period_s: 0.2,
             ltp_period_s: 5.0,
+            record_period_s: 0.05,
         }
     }
 }

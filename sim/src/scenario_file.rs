@@ -88,6 +88,12 @@ struct RatesFile {
     physics_dt_s: f64,
     nmpc_period_s: f64,
     ltp_period_s: f64,
+    #[serde(default = "default_record_period_s")]
+    record_period_s: f64,
+}
+
+fn default_record_period_s() -> f64 {
+    Rates::default().record_period_s
 }
 
 /// The shipped sedan, the default vehicle.
@@ -181,6 +187,7 @@ impl Scenario {
                     ("rates.physics_dt_s", r.physics_dt_s),
                     ("rates.nmpc_period_s", r.nmpc_period_s),
                     ("rates.ltp_period_s", r.ltp_period_s),
+                    ("rates.record_period_s", r.record_period_s),
                 ] {
                     if !(v.is_finite() && v > 0.0) {
                         return Err(format!("{field}: must be positive, got {v}"));
@@ -190,6 +197,7 @@ impl Scenario {
                     physics_dt_s: r.physics_dt_s,
                     nmpc_period_s: r.nmpc_period_s,
                     ltp_period_s: r.ltp_period_s,
+                    record_period_s: r.record_period_s,
                 }
             }
             None => Rates::default(),

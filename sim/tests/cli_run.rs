@@ -1,5 +1,6 @@
-//! `tvapf run` end to end: the paper's scenario passes its audit; an actor
-//! that breaks its declared bounds shows up as a soundness violation; bad
+//! `tvapf run` end to end: the paper's scenario passes its audit and leaves
+//! its recording and report; an actor that breaks its declared bounds shows
+//! up as soundness violations, in the audit and on `/audit/events`; bad
 //! scenario files exit 2 naming the file and field.
 
 use std::path::PathBuf;
@@ -35,6 +36,24 @@ fn paper_scenario_passes_and_writes_its_audit() {
     assert_eq!(audit["audit"]["pass"], true);
     assert!(audit["ltp"].as_array().unwrap().len() >= 12);
     assert!(!out.join("audit.json.part").exists());
+    // The recording and the report beside it, both complete.
+    for f in ["run.mcap", "report.html"] {
+        assert!(out.join(f).exists(), "{f}");
+        assert!(!out.join(format!("{f}.part")).exists(), "{f}.part");
+        assert!(stdout.contains(f), "{stdout}");
+    }
+    // `tvapf report` rebuilds the same page from the recording.
+    let first = std::fs::read_to_string(out.join("report.html")).unwrap();
+    std::fs::remove_file(out.join("report.html")).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_tvapf"))
+        .args(["report", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    assert_eq!(
+        std::fs::read_to_string(out.join("report.html")).unwrap(),
+        first
+    );
     std::fs::remove_dir_all(&out).ok();
 }
 
@@ -73,6 +92,18 @@ fn an_actor_beyond_its_declared_bounds_is_reported() {
         .as_array()
         .unwrap();
     assert!(!v.is_empty() && v.iter().all(|x| x["actor"] == "O1"));
+    // The same findings on /audit/events, as they were made.
+    let rec = sim::record::read::Recording::read(&dir.join("run.mcap")).unwrap();
+    let events = rec.topic(sim::record::topics::EVENTS);
+    let soundness: Vec<_> = events
+        .iter()
+        .filter(|e| e.msg.text("name") == "soundness")
+        .collect();
+    assert_eq!(soundness.len(), v.len());
+    assert!(soundness
+        .iter()
+        .all(|e| e.msg.text("file") == "O1" && e.t_s > 20.0));
+    assert_eq!(rec.metadata["outcome"]["status"], "fail");
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -122,20 +122,25 @@ impl<'a> Problem<'a> {
             edges,
             d_keep: keep,
             d_home: home.centre(),
-            // Also slow enough that following Π's curvature leaves room
-            // within the yaw-rate bound (Table 1 bounds the vehicle's yaw
-            // rate ω + κν, not only ω).
-            v_ref: apf::reference_speed(
-                self.config.desired_speed_mps,
-                home.speed_limit_mps.min(self.limits.speed_max_mps),
-                self.road.path.curvature(s),
-                self.config.lateral_accel_max_mps2,
-            )
-            .min(0.8 * self.limits.yaw_rate_max_rps / self.road.path.curvature(s).abs().max(1e-9)),
+            v_ref: reference_speed_at(
+                self.road,
+                self.config,
+                &self.limits,
+                s,
+                home.speed_limit_mps,
+            ),
             d_min: edges.d_right + half_w,
             d_max: edges.d_left - half_w,
             curvature: self.road.path.curvature(s),
         }
+    }
+
+    /// The potential the planner sees at step `j` at (s, d): the static
+    /// field (Eqs. 3–5) plus k_o times the TVAPF (Eq. 7), without the speed
+    /// and comfort terms, which depend on the motion, not the place.
+    pub fn potential(&self, j: usize, s: f64, d: f64) -> f64 {
+        let r = self.step_road(j, s);
+        self.field.at(d, &r.edges, r.d_keep).value + self.config.k_o * self.tvapf.total(j, s, d)
     }
 
     /// The terminal set of Eq. (17) seen from the iterate's final state.
@@ -245,4 +250,27 @@ impl<'a> Problem<'a> {
 /// Stopping distance and slope, re-exported for the QP builder.
 pub fn stop_distance(v: f64, config: &PlannerConfig) -> (f64, f64) {
     stopping_distance(v, config)
+}
+
+/// The effective reference speed v̄ at arc length `s` with the lane's speed
+/// limit `limit_mps` (Eqs. 1–2): the desired speed, capped by the limit, the
+/// vehicle's maximum and the lateral-acceleration bound on Π's curvature,
+/// and also slow enough that following that curvature leaves room within
+/// the yaw-rate bound (Table 1 bounds the vehicle's yaw rate ω + κν, not
+/// only ω). [m/s]
+pub fn reference_speed_at(
+    road: &Road,
+    config: &PlannerConfig,
+    limits: &KinematicLimits,
+    s: f64,
+    limit_mps: f64,
+) -> f64 {
+    let kappa = road.path.curvature(s);
+    apf::reference_speed(
+        config.desired_speed_mps,
+        limit_mps.min(limits.speed_max_mps),
+        kappa,
+        config.lateral_accel_max_mps2,
+    )
+    .min(0.8 * limits.yaw_rate_max_rps / kappa.abs().max(1e-9))
 }

@@ -1,0 +1,658 @@
+//! The run's recording: every topic of DESIGN.md §5 through the Foxglove
+//! SDK, into an MCAP file (`DIR/run.mcap`) and, with `--live`, onto a
+//! Foxglove WebSocket server on loopback, paced at real time. Log times are
+//! nanoseconds of simulation time.
+//!
+//! The file is written as `run.mcap.part` and renamed when closed, so a
+//! `run.mcap` is always complete; a failed or interrupted run is closed
+//! properly too, with an `outcome` metadata record saying why it ended.
+
+pub mod messages;
+pub mod read;
+pub mod scene;
+
+use std::collections::{BTreeMap, HashMap};
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use foxglove::schemas::{
+    log::Level, packed_element_field::NumericType, FrameTransform, Grid, Log, PackedElementField,
+    SceneEntityDeletion, SceneUpdate, Vector2,
+};
+use foxglove::{Channel, Context, McapAttachment, McapWriterHandle, WebSocketServerHandle};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use planner::reachable::Direction;
+use roads::Road;
+
+use crate::audit::AuditEvent;
+use crate::closed_loop::RunSummary;
+use crate::observer::{Frame, InstanceFrame, Observer, VehicleFrame};
+use crate::scenario::Scenario;
+use messages::{ActorState, EgoState, HypothesisSolve, Instance, PlanStep, ZoneStep};
+
+/// Topic names, shared with the reader, the report and the layout.
+pub mod topics {
+    pub const TF: &str = "/tf";
+    pub const SCENE: &str = "/scene";
+    pub const FIELD: &str = "/planner/potential_field";
+    pub const INSTANCE: &str = "/planner/instance";
+    pub const EGO: &str = "/ego/state";
+    pub const EVENTS: &str = "/audit/events";
+    /// `/actors/<id>/state`.
+    pub fn actor(id: &str) -> String {
+        format!("/actors/{id}/state")
+    }
+}
+
+/// The file name a run records into, inside its output directory.
+pub const MCAP_FILE: &str = "run.mcap";
+
+/// How often the road entity is sent again, so a viewer that seeks or
+/// joins late still draws it [s].
+const ROAD_EVERY_S: f64 = 5.0;
+/// Grid of the potential field around the ego: from this far behind to
+/// this far ahead, with cells of this size [m].
+pub const FIELD_BEHIND_M: f64 = 20.0;
+pub const FIELD_AHEAD_M: f64 = 100.0;
+/// Beyond the paved extent on either side [m].
+pub const FIELD_SIDE_MARGIN_M: f64 = 1.0;
+const FIELD_CELL_M: (f64, f64) = (1.0, 0.25);
+
+/// The `--live` server.
+#[derive(Debug, Clone)]
+pub struct LiveOptions {
+    /// Address to bind (loopback by default).
+    pub host: String,
+    /// 0 picks a free port.
+    pub port: u16,
+    /// Simulated seconds per wall second (1 = real time).
+    pub speed: f64,
+}
+
+impl Default for LiveOptions {
+    fn default() -> Self {
+        Self {
+            host: "127.0.0.1".into(),
+            port: 8765,
+            speed: 1.0,
+        }
+    }
+}
+
+struct Channels {
+    tf: Channel<FrameTransform>,
+    scene: Channel<SceneUpdate>,
+    field: Channel<Grid>,
+    instance: Channel<Instance>,
+    ego: Channel<EgoState>,
+    events: Channel<Log>,
+    actors: HashMap<String, Channel<ActorState>>,
+}
+
+/// Records a run; an [`Observer`] of the closed loop.
+pub struct Recorder {
+    ctx: Arc<Context>,
+    mcap: Option<McapWriterHandle<BufWriter<std::fs::File>>>,
+    part: PathBuf,
+    target: PathBuf,
+    ch: Channels,
+    road: Option<SceneEntityCache>,
+    last_road_s: f64,
+    zone_ids: Vec<String>,
+    horizon_s: f64,
+    live: Option<(WebSocketServerHandle, f64)>,
+    wall0: Instant,
+    stop: Arc<AtomicBool>,
+    /// The last simulated time logged [s].
+    last_t_s: f64,
+    messages: u64,
+    error: Option<String>,
+}
+
+struct SceneEntityCache(foxglove::schemas::SceneEntity);
+
+fn ns(t_s: f64) -> u64 {
+    (t_s.max(0.0) * 1e9).round() as u64
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> String {
+    format!("{}: {e}", path.display())
+}
+
+impl Recorder {
+    /// Opens `dir/run.mcap` (as `.part`) and, with `live`, the WebSocket
+    /// server. `scenario_file` is attached to the recording; `stop` is the
+    /// flag a Ctrl-C handler sets.
+    pub fn create(
+        dir: &Path,
+        scenario: &Scenario,
+        scenario_file: Option<&Path>,
+        live: Option<LiveOptions>,
+        stop: Arc<AtomicBool>,
+    ) -> Result<Self, String> {
+        let target = dir.join(MCAP_FILE);
+        let part = dir.join(format!("{MCAP_FILE}.part"));
+        let ctx = Context::new();
+        let options = foxglove::McapWriteOptions::default()
+            .library(format!("tvapf {}", env!("CARGO_PKG_VERSION")));
+        let mcap = ctx
+            .mcap_writer_with_options(options)
+            .create_new_buffered_file(&part)
+            .map_err(|e| io_err(&part, e))?;
+        let ch = Channels {
+            tf: ctx.channel_builder(topics::TF).build(),
+            scene: ctx.channel_builder(topics::SCENE).build(),
+            field: ctx.channel_builder(topics::FIELD).build(),
+            instance: ctx.channel_builder(topics::INSTANCE).build(),
+            ego: ctx.channel_builder(topics::EGO).build(),
+            events: ctx.channel_builder(topics::EVENTS).build(),
+            actors: HashMap::new(),
+        };
+        let mut meta = BTreeMap::new();
+        meta.insert("tool".into(), "tvapf".into());
+        meta.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+        meta.insert("scenario".into(), scenario.name.clone());
+        meta.insert(
+            "scenario_file".into(),
+            scenario_file.map_or("(built in)".into(), |p| p.display().to_string()),
+        );
+        meta.insert(
+            "planner_config".into(),
+            serde_json::to_string(&scenario.planner).expect("config serialises"),
+        );
+        meta.insert("duration_s".into(), scenario.duration_s.to_string());
+        mcap.write_metadata("tvapf", meta)
+            .map_err(|e| io_err(&part, e))?;
+        if let Some(path) = scenario_file {
+            if let Ok(text) = std::fs::read(path) {
+                mcap.attach(&McapAttachment {
+                    log_time: 0,
+                    create_time: 0,
+                    name: path
+                        .file_name()
+                        .map_or("scenario.toml".into(), |n| n.to_string_lossy().into()),
+                    media_type: "application/toml".into(),
+                    data: std::borrow::Cow::Owned(text),
+                })
+                .map_err(|e| io_err(&part, e))?;
+            }
+        }
+        let live = match live {
+            None => None,
+            Some(o) => {
+                let server = ctx
+                    .websocket_server()
+                    .name("tvapf")
+                    .bind(o.host.clone(), o.port)
+                    .start_blocking()
+                    .map_err(|e| format!("live server on {}:{}: {e}", o.host, o.port))?;
+                eprintln!(
+                    "tvapf run: live view on ws://{}:{} (Foxglove: Open connection → Foxglove WebSocket), {}x real time",
+                    o.host,
+                    server.port(),
+                    o.speed
+                );
+                Some((server, o.speed.max(1e-3)))
+            }
+        };
+        Ok(Self {
+            ctx,
+            mcap: Some(mcap),
+            part,
+            target,
+            ch,
+            road: None,
+            last_road_s: f64::NEG_INFINITY,
+            zone_ids: Vec::new(),
+            horizon_s: scenario.planner.dt_s * scenario.planner.steps as f64,
+            live,
+            wall0: Instant::now(),
+            stop,
+            last_t_s: 0.0,
+            messages: 0,
+            error: None,
+        })
+    }
+
+    /// The live server's port, if one runs.
+    pub fn live_port(&self) -> Option<u16> {
+        self.live.as_ref().map(|(s, _)| s.port())
+    }
+
+    /// Messages logged so far.
+    pub fn messages(&self) -> u64 {
+        self.messages
+    }
+
+    /// Closes the file and renames it to `run.mcap`; returns its path.
+    pub fn finish(mut self) -> Result<PathBuf, String> {
+        self.close()
+    }
+
+    fn close(&mut self) -> Result<PathBuf, String> {
+        if let Some((server, _)) = self.live.take() {
+            server.stop().wait_blocking();
+        }
+        let Some(mcap) = self.mcap.take() else {
+            return Ok(self.target.clone());
+        };
+        mcap.close().map_err(|e| io_err(&self.part, e))?;
+        if let Some(e) = self.error.take() {
+            return Err(io_err(&self.part, e));
+        }
+        std::fs::rename(&self.part, &self.target).map_err(|e| io_err(&self.target, e))?;
+        Ok(self.target.clone())
+    }
+
+    fn scene(&mut self, t_s: f64, update: SceneUpdate) {
+        self.ch.scene.log_with_time(&update, ns(t_s));
+        self.messages += 1;
+    }
+
+    fn actor_channel(&mut self, id: &str) -> &Channel<ActorState> {
+        let ctx = self.ctx.clone();
+        self.ch
+            .actors
+            .entry(id.to_string())
+            .or_insert_with(|| ctx.channel_builder(topics::actor(id)).build())
+    }
+
+    /// Sleeps until the wall clock catches up with simulated time.
+    fn pace(&self, t_s: f64) {
+        if let Some((_, speed)) = &self.live {
+            let due = Duration::from_secs_f64(t_s / speed);
+            if let Some(wait) = due.checked_sub(self.wall0.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+    }
+
+    fn transform(&mut self, t_s: f64, v: &VehicleFrame) {
+        let pose = scene::pose(&v.footprint);
+        let msg = FrameTransform {
+            timestamp: Some(scene::timestamp(t_s)),
+            parent_frame_id: scene::WORLD.into(),
+            child_frame_id: v.id.clone(),
+            translation: pose.position,
+            rotation: pose.orientation,
+        };
+        self.ch.tf.log_with_time(&msg, ns(t_s));
+        self.messages += 1;
+    }
+
+    /// The total potential (static field plus TVAPF, `Problem::potential`)
+    /// on a grid aligned with Π's heading at the ego, from behind to ahead.
+    fn potential_grid(&self, i: &InstanceFrame<'_>) -> Option<Grid> {
+        let road = i.road;
+        let s0 = i.ego[0];
+        let base = road.path.to_cartesian(s0, 0.0).ok()?;
+        let (lo, hi) = road.paved_extent(s0);
+        let (y_lo, y_hi) = (lo - FIELD_SIDE_MARGIN_M, hi + FIELD_SIDE_MARGIN_M);
+        let (cx, cy) = FIELD_CELL_M;
+        let cols = ((FIELD_BEHIND_M + FIELD_AHEAD_M) / cx).round() as usize;
+        let rows = ((y_hi - y_lo) / cy).ceil().max(1.0) as usize;
+        let frame = Isometry3::from_parts(
+            Translation3::new(base.x, base.y, road.height(s0, 0.0) + 0.01),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, base.heading),
+        );
+        let corner = frame * Translation3::new(-FIELD_BEHIND_M, y_lo, 0.0);
+        let mut data = Vec::with_capacity(rows * cols * 8);
+        for r in 0..rows {
+            let ly = y_lo + (r as f64 + 0.5) * cy;
+            let mut guess = s0 - FIELD_BEHIND_M;
+            for c in 0..cols {
+                let lx = -FIELD_BEHIND_M + (c as f64 + 0.5) * cx;
+                let w = frame * nalgebra::Point3::new(lx, ly, 0.0);
+                let value = match road.to_frenet_near(w.x, w.y, guess.max(0.0)) {
+                    Ok(f) => {
+                        guess = f.s;
+                        i.problem.potential(0, f.s, f.d)
+                    }
+                    Err(_) => f64::NAN,
+                };
+                data.extend_from_slice(&(value as f32).to_le_bytes());
+                data.extend_from_slice(&((1.0 + value.max(0.0)).log10() as f32).to_le_bytes());
+            }
+        }
+        Some(Grid {
+            timestamp: Some(scene::timestamp(i.t_s)),
+            frame_id: scene::WORLD.into(),
+            pose: Some(scene::pose(&corner)),
+            column_count: cols as u32,
+            cell_size: Some(Vector2 { x: cx, y: cy }),
+            row_stride: (cols * 8) as u32,
+            cell_stride: 8,
+            fields: vec![
+                PackedElementField {
+                    name: "potential".into(),
+                    offset: 0,
+                    r#type: NumericType::Float32 as i32,
+                },
+                PackedElementField {
+                    name: "log10_1p_potential".into(),
+                    offset: 4,
+                    r#type: NumericType::Float32 as i32,
+                },
+            ],
+            data: data.into(),
+        })
+    }
+}
+
+/// Every lane border's d at arc length `s`, right to left, without repeats.
+fn lane_borders(road: &Road, s: f64) -> Vec<f64> {
+    let mut d: Vec<f64> = road
+        .cross_section(s)
+        .lanes
+        .iter()
+        .flat_map(|l| [l.d_right, l.d_left])
+        .collect();
+    d.sort_by(f64::total_cmp);
+    d.dedup_by(|a, b| (*a - *b).abs() < 1e-6);
+    d
+}
+
+fn snake<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_value(v)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default()
+}
+
+fn direction_name(d: Direction) -> &'static str {
+    match d {
+        Direction::Same => "same",
+        Direction::Opposite => "opposite",
+        Direction::Both => "both",
+    }
+}
+
+impl Observer for Recorder {
+    fn on_start(&mut self, road: &Road, _scenario: &Scenario) {
+        self.road = Some(SceneEntityCache(scene::road_entity(road, 2.0)));
+        self.wall0 = Instant::now();
+    }
+
+    fn on_frame(&mut self, f: &Frame<'_>) {
+        let t = f.t_s;
+        self.last_t_s = t;
+        self.pace(t);
+        for v in std::iter::once(&f.ego).chain(&f.actors) {
+            self.transform(t, v);
+        }
+        let mut update = SceneUpdate::default();
+        if t - self.last_road_s >= ROAD_EVERY_S - 1e-9 {
+            if let Some(r) = &self.road {
+                let mut e = r.0.clone();
+                e.timestamp = Some(scene::timestamp(t));
+                update.entities.push(e);
+                self.last_road_s = t;
+            }
+        }
+        update.entities.push(scene::vehicle_entity(&f.ego, true, t));
+        for a in &f.actors {
+            update.entities.push(scene::vehicle_entity(a, false, t));
+        }
+        if !f.nmpc_prediction.is_empty() {
+            let z = f.ego.footprint.translation.vector.z;
+            let pts: Vec<_> = f
+                .nmpc_prediction
+                .iter()
+                .map(|c| (0.0, c[0], c[1], z + 0.15))
+                .collect();
+            update.entities.push(scene::path_entity(
+                scene::NMPC_ENTITY,
+                t,
+                &pts,
+                None,
+                (0.2, 1.0, 0.3),
+            ));
+        }
+        self.scene(t, update);
+
+        let e = &f.ego;
+        let st = &e.state;
+        let ego = EgoState {
+            t_s: t,
+            s_m: e.s_m,
+            d_m: e.d_m,
+            psi_rad: e.psi_rad,
+            x_m: st.x,
+            y_m: st.y,
+            yaw_rad: st.yaw_rad,
+            speed_mps: st.speed_mps,
+            accel_long_mps2: st.accel_long_mps2,
+            accel_lat_mps2: st.accel_lat_mps2,
+            yaw_rate_rps: st.yaw_rate_rps,
+            steer_rad: st.steer_rad,
+            accel_cmd_mps2: f.accel_cmd_mps2,
+            jerk_cmd_mps3: f.jerk_cmd_mps3,
+            ref_speed_mps: f.ref_speed_mps,
+            speed_limit_mps: f.speed_limit_mps,
+            lateral_error_m: f.lateral_error_m,
+        };
+        self.ch.ego.log_with_time(&ego, ns(t));
+        self.messages += 1;
+        for a in &f.actors {
+            let msg = ActorState {
+                t_s: t,
+                id: a.id.clone(),
+                direction: direction_name(a.direction).into(),
+                s_m: a.s_m,
+                d_m: a.d_m,
+                x_m: a.state.x,
+                y_m: a.state.y,
+                yaw_rad: a.state.yaw_rad,
+                speed_mps: a.state.speed_mps,
+                accel_long_mps2: a.state.accel_long_mps2,
+                gap_m: a.s_m - e.s_m,
+            };
+            self.actor_channel(&a.id).log_with_time(&msg, ns(t));
+            self.messages += 1;
+        }
+    }
+
+    fn on_instance(&mut self, i: &InstanceFrame<'_>) {
+        let t = i.t_s;
+        let plan = i.plan;
+        let road = i.road;
+        let tr = &plan.trajectory;
+        let steps: Vec<PlanStep> = tr
+            .xi
+            .iter()
+            .enumerate()
+            .map(|(j, x)| {
+                let (cx, cy) = road
+                    .path
+                    .to_cartesian(x[0].clamp(0.0, road.length()), x[1])
+                    .map_or((f64::NAN, f64::NAN), |c| (c.x, c.y));
+                let u = tr.lam.get(j).copied().unwrap_or([0.0, 0.0]);
+                PlanStep {
+                    t_s: plan.t0_s + j as f64 * plan.dt_s,
+                    s_m: x[0],
+                    d_m: x[1],
+                    psi_rad: x[2],
+                    speed_mps: x[3],
+                    x_m: cx,
+                    y_m: cy,
+                    accel_mps2: u[0],
+                    yaw_rate_rps: u[1],
+                }
+            })
+            .collect();
+        let dt = i.problem.config.dt_s;
+        let zones: Vec<ZoneStep> = i
+            .problem
+            .tvapf
+            .actors
+            .iter()
+            .flat_map(|a| {
+                a.zones.iter().enumerate().map(move |(j, z)| ZoneStep {
+                    actor: a.id.clone(),
+                    t_s: t + j as f64 * dt,
+                    s_min_m: a.reach.s_min[j],
+                    s_max_m: a.reach.s_max[j],
+                    s_lo_m: z.s_c - z.half_s,
+                    s_hi_m: z.s_c + z.half_s,
+                    d_lo_m: z.d_o - z.half_d,
+                    d_hi_m: z.d_o + z.half_d,
+                })
+            })
+            .collect();
+        let msg = Instance {
+            t_s: t,
+            maneuver: snake(&plan.maneuver),
+            winner: plan.winner.as_ref().map(snake).unwrap_or_default(),
+            status: snake(&plan.status),
+            cost: plan.cost,
+            max_violation: plan.max_violation,
+            iterations: plan.iterations as u32,
+            solve_time_s: plan.time_s,
+            known: i.known.iter().map(|a| a.id.clone()).collect(),
+            ego_s_m: i.ego[0],
+            ego_d_m: i.ego[1],
+            ego_speed_mps: i.ego[3],
+            lane_borders_d_m: lane_borders(road, i.ego[0]),
+            paved_right_d_m: road.paved_extent(i.ego[0]).0,
+            paved_left_d_m: road.paved_extent(i.ego[0]).1,
+            hypotheses: plan
+                .hypotheses
+                .iter()
+                .map(|h| HypothesisSolve {
+                    hypothesis: snake(&h.hypothesis),
+                    status: snake(&h.stats.status),
+                    cost: h.stats.cost,
+                    max_violation: h.stats.max_violation,
+                    iterations: h.stats.iterations as u32,
+                    time_s: h.stats.time_s,
+                })
+                .collect(),
+            plan: steps,
+            zones,
+        };
+
+        // The scene: the plan coloured by time, each actor's zones, and
+        // deletions for actors no longer known.
+        let mut update = SceneUpdate::default();
+        let z0 = road.height(i.ego[0], i.ego[1]) + 0.1;
+        let pts: Vec<_> = msg
+            .plan
+            .iter()
+            .filter(|p| p.x_m.is_finite())
+            .map(|p| (p.t_s - t, p.x_m, p.y_m, z0))
+            .collect();
+        update.entities.push(scene::path_entity(
+            scene::PLAN_ENTITY,
+            t,
+            &pts,
+            Some(self.horizon_s),
+            (1.0, 1.0, 1.0),
+        ));
+        let every = (scene::ZONE_EVERY_S / dt).round().max(1.0) as usize;
+        let mut ids = Vec::new();
+        for a in &i.problem.tvapf.actors {
+            let zones = a.zones.iter().enumerate().step_by(every).map(|(j, z)| {
+                (
+                    j as f64 * dt,
+                    (z.s_c - z.half_s, z.s_c + z.half_s),
+                    (z.d_o - z.half_d, z.d_o + z.half_d),
+                )
+            });
+            let e = scene::zone_entity(road, &a.id, t, self.horizon_s, zones);
+            ids.push(e.id.clone());
+            update.entities.push(e);
+        }
+        for old in self.zone_ids.drain(..) {
+            if !ids.contains(&old) {
+                update.deletions.push(SceneEntityDeletion {
+                    timestamp: Some(scene::timestamp(t)),
+                    r#type: foxglove::schemas::scene_entity_deletion::Type::MatchingId as i32,
+                    id: old,
+                });
+            }
+        }
+        self.zone_ids = ids;
+        self.scene(t, update);
+        self.ch.instance.log_with_time(&msg, ns(t));
+        self.messages += 1;
+        if let Some(grid) = self.potential_grid(i) {
+            self.ch.field.log_with_time(&grid, ns(t));
+            self.messages += 1;
+        }
+    }
+
+    fn on_event(&mut self, e: &AuditEvent) {
+        let t = if e.t_s.is_finite() {
+            e.t_s
+        } else {
+            self.last_t_s
+        };
+        let msg = Log {
+            timestamp: Some(scene::timestamp(t)),
+            level: match e.kind {
+                crate::audit::EventKind::Fallback | crate::audit::EventKind::Limit => {
+                    Level::Warning as i32
+                }
+                _ => Level::Error as i32,
+            },
+            message: e.message.clone(),
+            name: e.kind.name().into(),
+            file: e.actor.clone().unwrap_or_default(),
+            line: 0,
+        };
+        self.ch.events.log_with_time(&msg, ns(t));
+        self.messages += 1;
+    }
+
+    fn on_finish(&mut self, outcome: Result<&RunSummary, &str>) {
+        let Some(mcap) = &self.mcap else { return };
+        let mut meta = BTreeMap::new();
+        match outcome {
+            Ok(summary) => {
+                meta.insert(
+                    "status".into(),
+                    if summary.audit.pass { "pass" } else { "fail" }.into(),
+                );
+                meta.insert("failures".into(), summary.audit.failures.join("; "));
+                let json = serde_json::to_vec_pretty(summary).expect("summary serialises");
+                if let Err(e) = mcap.attach(&McapAttachment {
+                    log_time: ns(self.last_t_s),
+                    create_time: ns(self.last_t_s),
+                    name: "audit.json".into(),
+                    media_type: "application/json".into(),
+                    data: std::borrow::Cow::Owned(json),
+                }) {
+                    self.error = Some(e.to_string());
+                }
+            }
+            Err(e) => {
+                let interrupted = self.stop.load(Ordering::Relaxed);
+                meta.insert(
+                    "status".into(),
+                    if interrupted { "interrupted" } else { "error" }.into(),
+                );
+                meta.insert("failures".into(), e.to_string());
+            }
+        }
+        meta.insert("simulated_s".into(), format!("{:.3}", self.last_t_s));
+        if let Err(e) = mcap.write_metadata("outcome", meta) {
+            self.error = Some(e.to_string());
+        }
+    }
+
+    fn stop_requested(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+}
+
+impl Drop for Recorder {
+    /// A recorder dropped on an error path still closes its file.
+    fn drop(&mut self) {
+        if let Err(e) = self.close() {
+            eprintln!("tvapf: closing the recording: {e}");
+        }
+    }
+}

@@ -1,0 +1,636 @@
+//! `DIR/report.html`: one self-contained page (inline SVG, no scripts, no
+//! network) rebuilt from the recording alone: the audit verdict and its
+//! figures, the maneuver timeline, and the paper's plots: the speed
+//! profile (Fig. 5A), the g-g diagram (Fig. 5B), the control inputs
+//! (Fig. 5C), the road from above with the driven path and every
+//! instance's plan (Fig. 4), and TVAPF snapshots over the horizon with the
+//! potential field at chosen instances (Fig. 3).
+
+pub mod plots;
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use plots::{MapPlot, Rect, Series, BLUE_, GREEN_, GREY, ORANGE, PALETTE, RED_};
+use serde_json::Value as Json;
+
+use crate::record::read::{Msg, Recording, Stamped};
+use crate::record::{topics, MCAP_FILE};
+
+/// The report's file name in a run's directory.
+pub const REPORT_FILE: &str = "report.html";
+/// At most this many Fig. 3 snapshots.
+const MAX_SNAPSHOTS: usize = 4;
+
+/// Reads `dir/run.mcap` and writes `dir/report.html` (through a temporary
+/// file, so a failure leaves no half-written report).
+pub fn write(dir: &Path) -> Result<PathBuf, String> {
+    // The report needs no transforms, and of the scene only the first
+    // message, which carries the road.
+    let rec = Recording::read_selected(&dir.join(MCAP_FILE), |topic, k| {
+        topic != topics::TF && (topic != topics::SCENE || k == 0)
+    })?;
+    let html = render(&rec)?;
+    let target = dir.join(REPORT_FILE);
+    let tmp = dir.join(format!("{REPORT_FILE}.part"));
+    std::fs::write(&tmp, html)
+        .and_then(|_| std::fs::rename(&tmp, &target))
+        .map_err(|e| format!("{}: {e}", target.display()))?;
+    Ok(target)
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+fn series(msgs: &[Stamped], f: impl Fn(&Msg) -> f64) -> Vec<(f64, f64)> {
+    msgs.iter().map(|m| (m.t_s, f(&m.msg))).collect()
+}
+
+/// First-order low-pass with time constant `tau` [s], as the audit filters
+/// measured accelerations.
+fn filtered(points: &[(f64, f64)], tau: f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(points.len());
+    let mut y = None;
+    let mut last_t = 0.0;
+    for &(t, v) in points {
+        let next = match y {
+            None => v,
+            Some(prev) => {
+                let a = ((t - last_t) / tau).min(1.0);
+                prev + (v - prev) * a
+            }
+        };
+        y = Some(next);
+        last_t = t;
+        out.push((t, next));
+    }
+    out
+}
+
+/// The run's limits: Table 1's from the audit, the lateral comfort bound
+/// from the planner config.
+struct Limits {
+    accel: f64,
+    jerk: f64,
+    yaw_rate: f64,
+    steer: f64,
+    lateral: f64,
+}
+
+fn limits(audit: Option<&Json>, config: Option<&Json>) -> Limits {
+    let l = audit.and_then(|a| a.pointer("/audit/comfort/limits"));
+    let get = |v: Option<&Json>, k: &str, d: f64| {
+        v.and_then(|v| v.get(k)).and_then(Json::as_f64).unwrap_or(d)
+    };
+    Limits {
+        accel: get(l, "accel_max_mps2", 0.9),
+        jerk: get(l, "jerk_max_mps3", 0.9),
+        yaw_rate: get(l, "yaw_rate_max_rps", 4.44f64.to_radians()),
+        steer: get(l, "steer_max_rad", 24.5f64.to_radians()),
+        lateral: get(config, "lateral_accel_max_mps2", 1.0),
+    }
+}
+
+/// The whole page.
+pub fn render(rec: &Recording) -> Result<String, String> {
+    let audit: Option<Json> = rec
+        .attachments
+        .get("audit.json")
+        .and_then(|b| serde_json::from_slice(b).ok());
+    let meta = rec.metadata.get("tvapf").cloned().unwrap_or_default();
+    let outcome = rec.metadata.get("outcome").cloned().unwrap_or_default();
+    let config: Option<Json> = meta
+        .get("planner_config")
+        .and_then(|c| serde_json::from_str(c).ok());
+    let lim = limits(audit.as_ref(), config.as_ref());
+    let horizon_s = config
+        .as_ref()
+        .map(|c| c["dt_s"].as_f64().unwrap_or(0.5) * c["steps"].as_f64().unwrap_or(70.0))
+        .unwrap_or(35.0);
+    let ego = rec.topic(topics::EGO);
+    let instances = rec.topic(topics::INSTANCE);
+
+    let mut h = String::new();
+    let name = meta.get("scenario").cloned().unwrap_or_default();
+    let status = outcome.get("status").cloned().unwrap_or("unknown".into());
+    let _ = write!(
+        h,
+        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>tvapf report: {}</title><style>{}</style></head><body>",
+        esc(&name),
+        CSS
+    );
+    let _ = write!(
+        h,
+        "<h1>tvapf run: {}</h1><p class=\"verdict {}\">{}</p>",
+        esc(&name),
+        if status == "pass" { "pass" } else { "fail" },
+        esc(&status.to_uppercase())
+    );
+    let failures = outcome.get("failures").cloned().unwrap_or_default();
+    if !failures.is_empty() {
+        let _ = write!(h, "<ul class=\"failures\">");
+        for f in failures.split("; ") {
+            let _ = write!(h, "<li>{}</li>", esc(f));
+        }
+        let _ = write!(h, "</ul>");
+    }
+    let _ = write!(
+        h,
+        "<p class=\"meta\">scenario file {} · tvapf {} · {} s simulated</p>",
+        esc(meta.get("scenario_file").map_or("", |s| s)),
+        esc(meta.get("version").map_or("", |s| s)),
+        esc(outcome.get("simulated_s").map_or("?", |s| s))
+    );
+    if let Some(a) = &audit {
+        audit_table(&mut h, a);
+    }
+    timeline(&mut h, instances);
+    events(&mut h, rec);
+
+    let size = (900, 340);
+    // Fig. 5A.
+    let speed = series(ego, |m| m.num("speed_mps"));
+    let svg = plots::lines(
+        "Speed profile (Fig. 5A)",
+        "t [s]",
+        "speed [m/s]",
+        &[
+            Series::new("speed", speed, BLUE_),
+            Series::new(
+                "reference v̄",
+                series(ego, |m| m.num("ref_speed_mps")),
+                GREEN_,
+            )
+            .dashed(),
+            Series::new(
+                "speed limit",
+                series(ego, |m| m.num("speed_limit_mps")),
+                RED_,
+            )
+            .dashed(),
+        ],
+        size,
+    )?;
+    figure(&mut h, "fig5a", &svg, "The ego's speed with the effective reference speed v̄ (Eqs. 1–2) and the lane's speed limit.");
+    // Fig. 5B.
+    let along = filtered(&series(ego, |m| m.num("accel_long_mps2")), 0.2);
+    let alat = filtered(&series(ego, |m| m.num("accel_lat_mps2")), 0.2);
+    let settled = |t: f64| t > 1.0;
+    let gg: Vec<(f64, f64)> = along
+        .iter()
+        .zip(&alat)
+        .filter(|(a, _)| settled(a.0))
+        .map(|(a, l)| (l.1, a.1))
+        .collect();
+    let svg = plots::gg(&gg, lim.accel, lim.lateral, (520, 480))?;
+    figure(&mut h, "fig5b", &svg, "Measured accelerations of the plant's centre of mass (first-order filter, 0.2 s, as the audit) against Table 1's longitudinal limit and the planner's lateral comfort bound.");
+    // Fig. 5C.
+    let band = |pts: &[(f64, f64)], l: f64| -> Vec<Series> {
+        let (t0, t1) = plots::range(pts.iter().map(|p| p.0), 0.0);
+        vec![
+            Series::new("limit", vec![(t0, l), (t1, l)], RED_).dashed(),
+            Series::new("", vec![(t0, -l), (t1, -l)], RED_).dashed(),
+        ]
+    };
+    let acc = series(ego, |m| m.num("accel_cmd_mps2"));
+    let jerk = series(ego, |m| m.num("jerk_cmd_mps3"));
+    let yaw: Vec<_> = series(ego, |m| m.num("yaw_rate_rps").to_degrees());
+    let steer: Vec<_> = series(ego, |m| m.num("steer_rad").to_degrees());
+    let panel = |title: &str, y: &str, pts: Vec<(f64, f64)>, l: f64, c| {
+        let mut s = vec![Series::new(title, pts.clone(), c)];
+        s.extend(band(&pts, l));
+        (title.to_string(), y.to_string(), s)
+    };
+    let svg = plots::stacked(
+        "t [s]",
+        &[
+            panel("acceleration command", "[m/s²]", acc, lim.accel, BLUE_),
+            panel("jerk of the command", "[m/s³]", jerk, lim.jerk, ORANGE),
+            panel(
+                "yaw rate (measured)",
+                "[°/s]",
+                yaw,
+                lim.yaw_rate.to_degrees(),
+                GREEN_,
+            ),
+            panel(
+                "steering angle (measured)",
+                "[°]",
+                steer,
+                lim.steer.to_degrees(),
+                plots::PURPLE,
+            ),
+        ],
+        (900, 880),
+    )?;
+    figure(&mut h, "fig5c", &svg, "Control inputs (Fig. 5C): the NMPC's acceleration command and its rate, and the plant's yaw rate and steering angle, against Table 1.");
+    // Fig. 4.
+    let svg = top_view(rec, instances)?;
+    figure(&mut h, "fig4", &svg, "The road from above: lane borders, the ego's driven path, the actors' paths, and the plan of every LTP instance (thin) with the positions at each instance (dots, labelled by time). The lateral axis is stretched.");
+    // Fig. 3.
+    let _ = write!(h, "<h2>TVAPF snapshots (Fig. 3)</h2>");
+    for (k, inst) in snapshot_instances(instances).into_iter().enumerate() {
+        let svg = snapshot(inst, horizon_s)?;
+        let caption = format!(
+            "t = {:.1} s, decision {} ({}): the safety zones of every known actor over the horizon, every 2 s, coloured by prediction time (blue now, red at {:.0} s), with the plan's points in the same colours.",
+            inst.t_s,
+            inst.msg.text("maneuver"),
+            inst.msg.text("winner"),
+            horizon_s
+        );
+        figure(&mut h, &format!("fig3-{k}"), &svg, &caption);
+        if let Some(g) = grid_at(rec, inst) {
+            let g = g.coarsened(2);
+            let svg = plots::heat(&g.heat(inst), (900, 300))?;
+            figure(&mut h, &format!("field-{k}"), &svg, "The potential the planner sees at this instance (static field plus k_o·TVAPF at step 0, log₁₀(1 + W)), on the grid recorded on /planner/potential_field, with the plan over it.");
+        }
+    }
+    let _ = write!(h, "</body></html>");
+    Ok(h)
+}
+
+const CSS: &str = "body{font-family:sans-serif;max-width:960px;margin:2em auto;color:#222}\
+h1{font-size:1.5em}h2{font-size:1.2em;margin-top:1.6em}\
+.verdict{font-size:1.4em;font-weight:bold;padding:.3em .6em;display:inline-block;border-radius:4px}\
+.pass{background:#d4f4d4;color:#125c12}.fail{background:#f8d7d7;color:#8a1111}\
+.meta{color:#666;font-size:.9em}table{border-collapse:collapse;margin:.5em 0;font-size:.9em}\
+td,th{border:1px solid #ccc;padding:.2em .5em;text-align:left}th{background:#f2f2f2}\
+figure{margin:1em 0}figcaption{font-size:.85em;color:#444;max-width:900px}";
+
+fn figure(h: &mut String, id: &str, svg: &str, caption: &str) {
+    let _ = write!(
+        h,
+        "<figure id=\"{id}\">{svg}<figcaption>{}</figcaption></figure>",
+        esc(caption)
+    );
+}
+
+fn audit_table(h: &mut String, s: &Json) {
+    let a = &s["audit"];
+    let f = |p: &str| a.pointer(p).and_then(Json::as_f64).unwrap_or(f64::NAN);
+    let n = |p: &str| a.pointer(p).and_then(Json::as_u64).unwrap_or(0);
+    let len = |p: &str| a.pointer(p).and_then(Json::as_array).map_or(0, Vec::len);
+    let rows = [
+        ("collisions", format!("{} contact steps; minimum clearance {:.2} m to {} at {:.1} s", n("/collisions/contacts"), f("/collisions/min_clearance_m"), a.pointer("/collisions/min_clearance_actor").and_then(Json::as_str).unwrap_or("-"), f("/collisions/min_clearance_t_s"))),
+        ("reachable-set soundness", format!("{} checks, {} violations", n("/soundness/checks"), len("/soundness/violations"))),
+        ("plan safety", format!("max plan violation {:.2e}; {} zone checks, {} entries; {} fallbacks ({} verified)", f("/plan_safety/max_plan_violation"), n("/plan_safety/zone_checks"), len("/plan_safety/zone_entries"), n("/plan_safety/fallbacks"), n("/plan_safety/fallbacks_verified"))),
+        ("road", format!("min edge margin {:.2} m, {} departure steps", f("/road/min_edge_margin_m"), n("/road/departure_steps"))),
+        ("comfort and limits", format!("|a_long| {:.2} m/s², |a_lat| {:.2} m/s², |jerk| {:.2} m/s³, |yaw rate| {:.2} °/s, |δ| {:.1}°, max speed {:.2} m/s", f("/comfort/max_abs_accel_long_mps2"), f("/comfort/max_abs_accel_lat_mps2"), f("/comfort/max_abs_jerk_mps3"), f("/comfort/max_abs_yaw_rate_rps").to_degrees(), f("/comfort/max_abs_steer_rad").to_degrees(), f("/comfort/max_speed_mps"))),
+        ("tracking", format!("lateral error max {:.3} m, rms {:.3} m", f("/tracking/max_lateral_error_m"), f("/tracking/rms_lateral_error_m"))),
+        ("LTP", format!("{} instances, {} not converged, {} fallbacks; median {:.1} ms, max {:.1} ms", n("/solvers/ltp_instances"), n("/solvers/ltp_not_converged"), n("/solvers/ltp_fallbacks"), 1e3 * f("/solvers/ltp_median_s"), 1e3 * f("/solvers/ltp_max_s"))),
+        ("NMPC", format!("{} steps, {} fallbacks; median {:.2} ms, max {:.2} ms", n("/solvers/nmpc_steps"), n("/solvers/nmpc_fallbacks"), 1e3 * f("/solvers/nmpc_median_s"), 1e3 * f("/solvers/nmpc_max_s"))),
+        ("overtake", format!("left the lane at {}, back at {}; passed {}", s["left_lane_s"].as_f64().map_or("-".into(), |t| format!("{t:.1} s")), s["returned_s"].as_f64().map_or("-".into(), |t| format!("{t:.1} s")), s["passed"].as_array().map_or(String::new(), |p| p.iter().filter_map(Json::as_str).collect::<Vec<_>>().join(", ")))),
+        ("time", format!("{:.1} s simulated in {:.2} s wall ({:.0}× real time)", f("/sim_time_s"), f("/wall_time_s"), f("/real_time_factor"))),
+    ];
+    let _ = write!(h, "<h2>Audit</h2><table>");
+    for (k, v) in rows {
+        let _ = write!(h, "<tr><th>{}</th><td>{}</td></tr>", esc(k), esc(&v));
+    }
+    let _ = write!(h, "</table>");
+}
+
+fn timeline(h: &mut String, instances: &[Stamped]) {
+    let _ = write!(h, "<h2>LTP instances</h2><table><tr><th>t [s]</th><th>decision</th><th>winner</th><th>status</th><th>cost</th><th>solve [ms]</th><th>known actors</th></tr>");
+    for i in instances {
+        let m = &i.msg;
+        let _ = write!(
+            h,
+            "<tr><td>{:.1}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td>{:.1}</td><td>{}</td></tr>",
+            i.t_s,
+            esc(m.text("maneuver")),
+            esc(m.text("winner")),
+            esc(m.text("status")),
+            m.num("cost"),
+            1e3 * m.num("solve_time_s"),
+            esc(&m.texts("known").collect::<Vec<_>>().join(", "))
+        );
+    }
+    let _ = write!(h, "</table>");
+}
+
+fn events(h: &mut String, rec: &Recording) {
+    let ev = rec.topic(topics::EVENTS);
+    let _ = write!(h, "<h2>Audit events</h2>");
+    if ev.is_empty() {
+        let _ = write!(h, "<p>None: no collision, soundness violation, zone entry, fallback, limit breach or road departure was found.</p>");
+        return;
+    }
+    let _ = write!(
+        h,
+        "<table><tr><th>t [s]</th><th>kind</th><th>message</th></tr>"
+    );
+    for e in ev.iter().take(200) {
+        let _ = write!(
+            h,
+            "<tr><td>{:.2}</td><td>{}</td><td>{}</td></tr>",
+            e.t_s,
+            esc(e.msg.text("name")),
+            esc(e.msg.text("message"))
+        );
+    }
+    if ev.len() > 200 {
+        let _ = write!(
+            h,
+            "<tr><td colspan=\"3\">… {} more in /audit/events</td></tr>",
+            ev.len() - 200
+        );
+    }
+    let _ = write!(h, "</table>");
+}
+
+/// The road from above (Fig. 4).
+fn top_view(rec: &Recording, instances: &[Stamped]) -> Result<String, String> {
+    let ego = rec.topic(topics::EGO);
+    let ego_xy: Vec<(f64, f64)> = ego
+        .iter()
+        .map(|m| (m.msg.num("x_m"), m.msg.num("y_m")))
+        .collect();
+    let mut series_v = vec![Series::new("ego", ego_xy.clone(), BLUE_)];
+    let mut all: Vec<(f64, f64)> = ego_xy.clone();
+    let mut labels = Vec::new();
+    let mut dots = Vec::new();
+    for (k, id) in rec.actor_ids().iter().enumerate() {
+        let msgs = rec.topic(&topics::actor(id));
+        let xy: Vec<_> = msgs
+            .iter()
+            .map(|m| (m.msg.num("x_m"), m.msg.num("y_m")))
+            .collect();
+        let opposite = msgs
+            .first()
+            .is_some_and(|m| m.msg.text("direction") == "opposite");
+        let c = if opposite {
+            RED_
+        } else {
+            PALETTE[(k + 1) % PALETTE.len()]
+        };
+        all.extend(xy.iter().copied());
+        for i in instances {
+            if let Some(m) = nearest(msgs, i.t_s) {
+                let p = (m.msg.num("x_m"), m.msg.num("y_m"));
+                dots.push((p, c));
+            }
+        }
+        if let Some(p) = xy.first() {
+            labels.push((*p, id.clone()));
+        }
+        series_v.push(Series::new(id, xy, c));
+    }
+    for i in instances {
+        let plan: Vec<(f64, f64)> = i
+            .msg
+            .msgs("plan")
+            .map(|p| (p.num("x_m"), p.num("y_m")))
+            .filter(|p| p.0.is_finite())
+            .collect();
+        series_v.push(Series::new("", plan, GREY).dashed());
+        if let Some(m) = nearest(ego, i.t_s) {
+            let p = (m.msg.num("x_m"), m.msg.num("y_m"));
+            dots.push((p, BLUE_));
+            labels.push((p, format!("{:.0}s", i.t_s)));
+        }
+    }
+    let xr = plots::range(all.iter().map(|p| p.0), 0.03);
+    let road = rec.road_lines();
+    // The lateral range: the road near the driven part, at least 10 m.
+    let near: Vec<f64> = road
+        .iter()
+        .flatten()
+        .filter(|p| p[0] >= xr.0 && p[0] <= xr.1)
+        .map(|p| p[1])
+        .chain(all.iter().map(|p| p.1))
+        .collect();
+    let mut yr = plots::range(near.into_iter(), 0.1);
+    if yr.1 - yr.0 < 10.0 {
+        let c = 0.5 * (yr.0 + yr.1);
+        yr = (c - 5.0, c + 5.0);
+    }
+    let p = MapPlot {
+        title: "The road from above, the driven paths and the plans (Fig. 4)",
+        x_desc: "x [m]",
+        y_desc: "y [m]",
+        x_range: xr,
+        y_range: yr,
+        background: road
+            .into_iter()
+            .map(|l| l.into_iter().map(|p| (p[0], p[1])).collect())
+            .collect(),
+        rects: Vec::new(),
+        series: series_v,
+        dots,
+        labels,
+    };
+    plots::map(&p, (900, 380))
+}
+
+fn nearest(msgs: &[Stamped], t: f64) -> Option<&Stamped> {
+    let k = msgs.partition_point(|m| m.t_s < t);
+    [k.checked_sub(1), Some(k)]
+        .into_iter()
+        .flatten()
+        .filter_map(|k| msgs.get(k))
+        .min_by(|a, b| (a.t_s - t).abs().total_cmp(&(b.t_s - t).abs()))
+}
+
+/// The instances where the decision changed (the first with actors known
+/// included), at most [`MAX_SNAPSHOTS`].
+fn snapshot_instances(instances: &[Stamped]) -> Vec<&Stamped> {
+    let mut out: Vec<&Stamped> = Vec::new();
+    let mut last = "";
+    for i in instances {
+        let m = i.msg.text("maneuver");
+        let has_actors = i.msg.texts("known").next().is_some();
+        if has_actors && (m != last || out.is_empty()) {
+            out.push(i);
+        }
+        last = m;
+    }
+    if out.is_empty() {
+        out.extend(instances.first());
+    }
+    out.truncate(MAX_SNAPSHOTS);
+    out
+}
+
+/// One Fig. 3 snapshot in Frenet coordinates.
+fn snapshot(inst: &Stamped, horizon_s: f64) -> Result<String, String> {
+    let m = &inst.msg;
+    let t0 = inst.t_s;
+    let every = 2.0;
+    let mut rects = Vec::new();
+    for z in m.msgs("zones") {
+        let tau = z.num("t_s") - t0;
+        if (tau / every - (tau / every).round()).abs() > 1e-6 {
+            continue;
+        }
+        rects.push(Rect {
+            x: (z.num("s_lo_m"), z.num("s_hi_m")),
+            y: (z.num("d_lo_m"), z.num("d_hi_m")),
+            color: plots::time_color(tau, horizon_s),
+            alpha: 0.18,
+        });
+    }
+    let plan: Vec<&Msg> = m.msgs("plan").collect();
+    let dots = plan
+        .iter()
+        .map(|p| {
+            (
+                (p.num("s_m"), p.num("d_m")),
+                plots::time_color(p.num("t_s") - t0, horizon_s),
+            )
+        })
+        .collect();
+    let s0 = m.num("ego_s_m");
+    let s_end = plan.last().map_or(s0 + 100.0, |p| p.num("s_m"));
+    let xr = (s0 - 30.0, s_end.max(s0 + 50.0) + 30.0);
+    let borders: Vec<f64> = m
+        .fields
+        .get("lane_borders_d_m")
+        .into_iter()
+        .flatten()
+        .filter_map(|v| match v {
+            crate::record::read::Value::Num(x) => Some(*x),
+            _ => None,
+        })
+        .collect();
+    let yr = if borders.is_empty() {
+        (-6.0, 6.0)
+    } else {
+        plots::range(borders.iter().copied(), 0.1)
+    };
+    let mut labels: Vec<((f64, f64), String)> = Vec::new();
+    for z in m.msgs("zones") {
+        if (z.num("t_s") - t0).abs() < 1e-6 {
+            labels.push((
+                (z.num("s_hi_m"), z.num("d_hi_m")),
+                z.text("actor").to_string(),
+            ));
+        }
+    }
+    let p = MapPlot {
+        title: &format!("TVAPF safety zones over the horizon at t = {t0:.1} s"),
+        x_desc: "s [m]",
+        y_desc: "d [m]",
+        x_range: xr,
+        y_range: yr,
+        background: borders
+            .iter()
+            .map(|&d| vec![(xr.0, d), (xr.1, d)])
+            .collect(),
+        rects,
+        series: vec![Series::new(
+            "plan",
+            plan.iter().map(|p| (p.num("s_m"), p.num("d_m"))).collect(),
+            BLUE_,
+        )],
+        dots,
+        labels,
+    };
+    plots::map(&p, (900, 320))
+}
+
+/// A `/planner/potential_field` grid, decoded.
+struct GridData {
+    x0: f64,
+    y0: f64,
+    cell: (f64, f64),
+    cols: usize,
+    values: Vec<f64>,
+}
+
+impl GridData {
+    /// Averages `k` × `k` cells into one (NaN cells left out), so the
+    /// report's SVG stays small.
+    fn coarsened(&self, k: usize) -> GridData {
+        let rows = self.values.len() / self.cols.max(1);
+        let (cols, rows_out) = (self.cols.div_ceil(k), rows.div_ceil(k));
+        let mut values = Vec::with_capacity(cols * rows_out);
+        for r in 0..rows_out {
+            for c in 0..cols {
+                let (mut sum, mut n) = (0.0, 0);
+                for rr in r * k..((r + 1) * k).min(rows) {
+                    for cc in c * k..((c + 1) * k).min(self.cols) {
+                        let v = self.values[rr * self.cols + cc];
+                        if v.is_finite() {
+                            sum += v;
+                            n += 1;
+                        }
+                    }
+                }
+                values.push(if n > 0 { sum / n as f64 } else { f64::NAN });
+            }
+        }
+        GridData {
+            x0: self.x0,
+            y0: self.y0,
+            cell: (self.cell.0 * k as f64, self.cell.1 * k as f64),
+            cols,
+            values,
+        }
+    }
+
+    fn heat<'a>(&'a self, inst: &Stamped) -> plots::Heat<'a> {
+        let finite = self.values.iter().copied().filter(|v| v.is_finite());
+        let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+        let s0 = inst.msg.num("ego_s_m");
+        let x1 = self.x0 + self.cols as f64 * self.cell.0;
+        // The plan drawn in the grid's frame: straight-road approximation
+        // (s − s_ego ahead, d across), exact on straight roads.
+        let plan = inst
+            .msg
+            .msgs("plan")
+            .map(|p| (p.num("s_m") - s0, p.num("d_m")))
+            .filter(|p| p.0 >= self.x0 && p.0 <= x1)
+            .collect();
+        plots::Heat {
+            title: "Potential field at the instance (log₁₀(1 + W))",
+            x0: self.x0,
+            y0: self.y0,
+            cell: self.cell,
+            cols: self.cols,
+            values: &self.values,
+            lo: if lo.is_finite() { lo } else { 0.0 },
+            hi: if hi.is_finite() { hi } else { 1.0 },
+            overlay: vec![Series::new("plan", plan, RED_)],
+        }
+    }
+}
+
+fn grid_at(rec: &Recording, inst: &Stamped) -> Option<GridData> {
+    let g = rec
+        .topic(topics::FIELD)
+        .iter()
+        .find(|g| (g.t_s - inst.t_s).abs() < 1e-6)?;
+    let m = &g.msg;
+    let cols = m.num("column_count") as usize;
+    let stride = m.num("cell_stride") as usize;
+    let field = m
+        .msgs("fields")
+        .find(|f| f.text("name") == "log10_1p_potential")?;
+    let offset = field.num("offset") as usize;
+    let data = m.bytes("data");
+    if cols == 0 || stride < offset + 4 {
+        return None;
+    }
+    let values = data
+        .chunks_exact(stride)
+        .map(|c| f32::from_le_bytes(c[offset..offset + 4].try_into().expect("4 bytes")) as f64)
+        .collect();
+    let cell = m
+        .msg("cell_size")
+        .map_or((1.0, 1.0), |c| (c.num("x"), c.num("y")));
+    // The grid's corner in the frame at the ego's foot point on Π, as the
+    // recorder lays it out.
+    Some(GridData {
+        x0: -crate::record::FIELD_BEHIND_M,
+        y0: inst.msg.num("paved_right_d_m") - crate::record::FIELD_SIDE_MARGIN_M,
+        cell,
+        cols,
+        values,
+    })
+}

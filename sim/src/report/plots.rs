@@ -1,0 +1,421 @@
+//! The report's figures as SVG strings (plotters' SVG backend: text stays
+//! text, so no font is embedded or needed). Each function takes plain
+//! series and returns the SVG; the data comes from the recording.
+
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// A named series of (x, y) points with its colour; dashed for references
+/// and limits.
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    pub color: RGBColor,
+    pub dashed: bool,
+}
+
+impl Series {
+    pub fn new(label: &str, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
+        Self {
+            label: label.into(),
+            points,
+            color,
+            dashed: false,
+        }
+    }
+
+    pub fn dashed(mut self) -> Self {
+        self.dashed = true;
+        self
+    }
+}
+
+pub const BLUE_: RGBColor = RGBColor(31, 119, 180);
+pub const ORANGE: RGBColor = RGBColor(255, 127, 14);
+pub const GREEN_: RGBColor = RGBColor(44, 160, 44);
+pub const RED_: RGBColor = RGBColor(214, 39, 40);
+pub const PURPLE: RGBColor = RGBColor(148, 103, 189);
+pub const GREY: RGBColor = RGBColor(127, 127, 127);
+pub const PALETTE: [RGBColor; 6] = [BLUE_, ORANGE, GREEN_, RED_, PURPLE, GREY];
+
+/// Prediction time τ over the horizon as a colour, blue (now) to red.
+pub fn time_color(tau_s: f64, horizon_s: f64) -> RGBColor {
+    let u = (tau_s / horizon_s.max(1e-9)).clamp(0.0, 1.0);
+    let mid = 1.0 - (2.0 * u - 1.0).abs();
+    RGBColor(
+        (255.0 * (0.15 + 0.85 * u)) as u8,
+        (255.0 * (0.35 + 0.3 * mid)) as u8,
+        (255.0 * (1.0 - 0.85 * u)) as u8,
+    )
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    format!("plot: {e}")
+}
+
+/// The range of finite values, padded; a flat range is widened.
+pub fn range(values: impl Iterator<Item = f64>, pad_frac: f64) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * pad_frac).max(1e-3);
+    (lo - pad, hi + pad)
+}
+
+type Coords = Cartesian2d<RangedCoordf64, RangedCoordf64>;
+
+fn draw_lines<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Coords>,
+    series: &[Series],
+) -> Result<(), String> {
+    for s in series {
+        let style = ShapeStyle::from(&s.color).stroke_width(if s.dashed { 1 } else { 2 });
+        let pts = s
+            .points
+            .iter()
+            .copied()
+            .filter(|(x, y)| x.is_finite() && y.is_finite());
+        let anno = if s.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(pts, 6, 4, style))
+                .map_err(err)?
+        } else {
+            chart
+                .draw_series(LineSeries::new(pts, style))
+                .map_err(err)?
+        };
+        if !s.label.is_empty() {
+            let c = s.color;
+            anno.label(s.label.as_str()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+            });
+        }
+    }
+    Ok(())
+}
+
+fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Coords>,
+) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font(("sans-serif", 12))
+        .draw()
+        .map_err(err)
+}
+
+/// Line plot panel on an area.
+fn line_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: &[Series],
+    y_range: Option<(f64, f64)>,
+) -> Result<(), String> {
+    let xr = range(
+        series.iter().flat_map(|s| s.points.iter().map(|p| p.0)),
+        0.0,
+    );
+    let yr = y_range.unwrap_or_else(|| {
+        range(
+            series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
+            0.08,
+        )
+    });
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 15))
+        .margin(8)
+        .x_label_area_size(32)
+        .y_label_area_size(52)
+        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .light_line_style(BLACK.mix(0.05))
+        .draw()
+        .map_err(err)?;
+    draw_lines(&mut chart, series)?;
+    legend(&mut chart)
+}
+
+/// One line chart.
+pub fn lines(
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: &[Series],
+    size: (u32, u32),
+) -> Result<String, String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        line_panel(&root, title, x_desc, y_desc, series, None)?;
+        root.present().map_err(err)?;
+    }
+    Ok(svg)
+}
+
+/// Panels stacked vertically over a shared x axis: (title, y label,
+/// series).
+pub fn stacked(
+    x_desc: &str,
+    panels: &[(String, String, Vec<Series>)],
+    size: (u32, u32),
+) -> Result<String, String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let areas = root.split_evenly((panels.len().max(1), 1));
+        for (area, (title, y, series)) in areas.iter().zip(panels) {
+            line_panel(area, title, x_desc, y, series, None)?;
+        }
+        root.present().map_err(err)?;
+    }
+    Ok(svg)
+}
+
+/// The g-g diagram: measured (a_lat, a_long) samples with the comfort box.
+pub fn gg(
+    samples: &[(f64, f64)],
+    a_long_max: f64,
+    a_lat_max: f64,
+    size: (u32, u32),
+) -> Result<String, String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let m = 1.4
+            * a_long_max.max(a_lat_max).max(
+                samples
+                    .iter()
+                    .map(|p| p.0.abs().max(p.1.abs()))
+                    .fold(0.0, f64::max),
+            );
+        let mut chart = ChartBuilder::on(&root)
+            .caption("g-g diagram (Fig. 5B)", ("sans-serif", 15))
+            .margin(8)
+            .x_label_area_size(32)
+            .y_label_area_size(52)
+            .build_cartesian_2d(-m..m, -m..m)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("lateral acceleration [m/s²]")
+            .y_desc("longitudinal acceleration [m/s²]")
+            .light_line_style(BLACK.mix(0.05))
+            .draw()
+            .map_err(err)?;
+        chart
+            .draw_series(
+                samples
+                    .iter()
+                    .filter(|p| p.0.is_finite() && p.1.is_finite())
+                    .map(|&p| Circle::new(p, 2, BLUE_.mix(0.5).filled())),
+            )
+            .map_err(err)?
+            .label("measured (0.2 s filter)")
+            .legend(|(x, y)| Circle::new((x + 9, y), 3, BLUE_.filled()));
+        let bx = vec![
+            (-a_lat_max, -a_long_max),
+            (a_lat_max, -a_long_max),
+            (a_lat_max, a_long_max),
+            (-a_lat_max, a_long_max),
+            (-a_lat_max, -a_long_max),
+        ];
+        chart
+            .draw_series(DashedLineSeries::new(bx, 6, 4, RED_.stroke_width(2)))
+            .map_err(err)?
+            .label("comfort limits")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED_.stroke_width(2)));
+        legend(&mut chart)?;
+        root.present().map_err(err)?;
+    }
+    Ok(svg)
+}
+
+/// An axis-aligned rectangle with a fill colour and opacity.
+pub struct Rect {
+    pub x: (f64, f64),
+    pub y: (f64, f64),
+    pub color: RGBColor,
+    pub alpha: f64,
+}
+
+/// A planar map: polylines (road, paths), rectangles (zones, vehicles)
+/// and labelled points; axis ranges given.
+pub struct MapPlot<'a> {
+    pub title: &'a str,
+    pub x_desc: &'a str,
+    pub y_desc: &'a str,
+    pub x_range: (f64, f64),
+    pub y_range: (f64, f64),
+    /// Drawn first, thin grey, no legend.
+    pub background: Vec<Vec<(f64, f64)>>,
+    pub rects: Vec<Rect>,
+    pub series: Vec<Series>,
+    /// Points coloured individually (e.g. by prediction time).
+    pub dots: Vec<((f64, f64), RGBColor)>,
+    pub labels: Vec<((f64, f64), String)>,
+}
+
+pub fn map(p: &MapPlot<'_>, size: (u32, u32)) -> Result<String, String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(p.title, ("sans-serif", 15))
+            .margin(8)
+            .x_label_area_size(32)
+            .y_label_area_size(52)
+            .build_cartesian_2d(p.x_range.0..p.x_range.1, p.y_range.0..p.y_range.1)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc(p.x_desc)
+            .y_desc(p.y_desc)
+            .light_line_style(BLACK.mix(0.04))
+            .draw()
+            .map_err(err)?;
+        for line in &p.background {
+            chart
+                .draw_series(LineSeries::new(line.iter().copied(), BLACK.mix(0.45)))
+                .map_err(err)?;
+        }
+        chart
+            .draw_series(p.rects.iter().map(|r| {
+                Rectangle::new(
+                    [(r.x.0, r.y.0), (r.x.1, r.y.1)],
+                    r.color.mix(r.alpha).filled(),
+                )
+            }))
+            .map_err(err)?;
+        draw_lines(&mut chart, &p.series)?;
+        chart
+            .draw_series(p.dots.iter().map(|&(xy, c)| Circle::new(xy, 2, c.filled())))
+            .map_err(err)?;
+        chart
+            .draw_series(p.labels.iter().map(|(xy, text)| {
+                Text::new(
+                    text.clone(),
+                    *xy,
+                    ("sans-serif", 11).into_font().color(&BLACK),
+                )
+            }))
+            .map_err(err)?;
+        if p.series.iter().any(|s| !s.label.is_empty()) {
+            legend(&mut chart)?;
+        }
+        root.present().map_err(err)?;
+    }
+    Ok(svg)
+}
+
+/// A heat map of `values` (row-major, rows along y) over the given cell
+/// grid, with a colour bar scale from `lo` to `hi`.
+pub struct Heat<'a> {
+    pub title: &'a str,
+    pub x0: f64,
+    pub y0: f64,
+    pub cell: (f64, f64),
+    pub cols: usize,
+    pub values: &'a [f64],
+    pub lo: f64,
+    pub hi: f64,
+    pub overlay: Vec<Series>,
+}
+
+pub fn heat(h: &Heat<'_>, size: (u32, u32)) -> Result<String, String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let rows = h.values.len() / h.cols.max(1);
+        let x1 = h.x0 + h.cols as f64 * h.cell.0;
+        let y1 = h.y0 + rows as f64 * h.cell.1;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(h.title, ("sans-serif", 15))
+            .margin(8)
+            .x_label_area_size(32)
+            .y_label_area_size(52)
+            .build_cartesian_2d(h.x0..x1, h.y0..y1)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("ahead of the ego along Π's heading [m]")
+            .y_desc("lateral [m]")
+            .disable_mesh()
+            .draw()
+            .map_err(err)?;
+        let span = (h.hi - h.lo).max(1e-12);
+        chart
+            .draw_series(
+                h.values
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, v)| v.is_finite())
+                    .map(|(k, v)| {
+                        let (r, c) = (k / h.cols, k % h.cols);
+                        let x = h.x0 + c as f64 * h.cell.0;
+                        let y = h.y0 + r as f64 * h.cell.1;
+                        let u = ((v - h.lo) / span).clamp(0.0, 1.0);
+                        let color = ViridisRGB::get_color(u);
+                        Rectangle::new([(x, y), (x + h.cell.0, y + h.cell.1)], color.filled())
+                    }),
+            )
+            .map_err(err)?;
+        draw_lines(&mut chart, &h.overlay)?;
+        if h.overlay.iter().any(|s| !s.label.is_empty()) {
+            legend(&mut chart)?;
+        }
+        root.present().map_err(err)?;
+    }
+    Ok(svg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_line_chart_is_an_svg_with_its_labels() {
+        let svg = lines(
+            "speed",
+            "t [s]",
+            "v [m/s]",
+            &[Series::new("v", vec![(0.0, 1.0), (1.0, 2.0)], BLUE_)],
+            (400, 300),
+        )
+        .unwrap();
+        assert!(svg.starts_with("<svg"));
+        assert!(svg.contains("speed") && svg.contains("v [m/s]"));
+    }
+
+    #[test]
+    fn empty_and_non_finite_data_still_plot() {
+        let svg = lines(
+            "empty",
+            "x",
+            "y",
+            &[Series::new("", vec![(f64::NAN, 1.0)], RED_)],
+            (200, 150),
+        );
+        assert!(svg.is_ok());
+        assert_eq!(range(std::iter::empty(), 0.1), (0.0, 1.0));
+    }
+}

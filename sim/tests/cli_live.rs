@@ -1,0 +1,87 @@
+//! `tvapf run --live`: the run's topics on a Foxglove WebSocket server on
+//! loopback while it proceeds, paced against the wall clock; a client sees
+//! the channels advertised and receives messages; the run still leaves its
+//! recording and audit.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use tungstenite::client::IntoClientRequest;
+use tungstenite::Message;
+
+#[test]
+fn a_live_run_serves_its_topics_paced_at_the_given_speed() {
+    let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = std::env::temp_dir().join(format!("tvapf-live-{}", std::process::id()));
+    let speed = 20.0;
+    let start = Instant::now();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tvapf"))
+        .args(["run"])
+        .arg(repo.join("scenarios/fig3_overtake.toml"))
+        .args(["--out", out.to_str().unwrap(), "--live", "--live-port", "0"])
+        .args(["--live-speed", &speed.to_string()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let mut url = None;
+    let mut line = String::new();
+    while stderr.read_line(&mut line).unwrap() > 0 {
+        if let Some(k) = line.find("ws://") {
+            url = Some(line[k..].split_whitespace().next().unwrap().to_string());
+            break;
+        }
+        line.clear();
+    }
+    let url = url.expect("the server's address on stderr");
+    assert!(url.starts_with("ws://127.0.0.1:"), "{url}");
+
+    let mut req = url.as_str().into_client_request().unwrap();
+    req.headers_mut()
+        .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let (mut ws, _) = tungstenite::connect(req).unwrap();
+    // Wait for /ego/state to be advertised, subscribe, receive data.
+    let mut ego_channel = None;
+    let mut binary = 0;
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while Instant::now() < deadline && binary < 5 {
+        match ws.read() {
+            Ok(Message::Text(t)) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+                if v["op"] == "advertise" && ego_channel.is_none() {
+                    for c in v["channels"].as_array().unwrap() {
+                        if c["topic"] == "/ego/state" {
+                            let id = c["id"].as_u64().unwrap();
+                            ego_channel = Some(id);
+                            let sub = serde_json::json!({
+                                "op": "subscribe",
+                                "subscriptions": [{"id": 1, "channelId": id}]
+                            });
+                            ws.send(Message::Text(sub.to_string().into())).unwrap();
+                        }
+                    }
+                }
+            }
+            Ok(Message::Binary(b)) => {
+                // Opcode 1: a message data frame for our subscription.
+                if b.first() == Some(&1) {
+                    binary += 1;
+                }
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    assert!(ego_channel.is_some(), "/ego/state never advertised");
+    assert!(binary >= 5, "only {binary} messages received");
+    drop(ws);
+    let status = child.wait().unwrap();
+    let wall = start.elapsed().as_secs_f64();
+    assert_eq!(status.code(), Some(0));
+    // Paced: 40 s simulated at 20x takes at least 2 s of wall time.
+    assert!(wall >= 0.95 * 40.0 / speed, "ran in {wall:.2} s");
+    assert!(out.join("run.mcap").exists() && out.join("audit.json").exists());
+    std::fs::remove_dir_all(&out).ok();
+}
