@@ -85,3 +85,37 @@ fn a_live_run_serves_its_topics_paced_at_the_given_speed() {
     assert!(out.join("run.mcap").exists() && out.join("audit.json").exists());
     std::fs::remove_dir_all(&out).ok();
 }
+
+#[test]
+fn ctrl_c_stops_a_run_and_closes_its_recording() {
+    let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = std::env::temp_dir().join(format!("tvapf-sigint-{}", std::process::id()));
+    // Paced (--live at 4x), so the run is still going when the signal comes.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tvapf"))
+        .args(["run"])
+        .arg(repo.join("scenarios/fig3_overtake.toml"))
+        .args(["--out", out.to_str().unwrap(), "--live", "--live-port", "0"])
+        .args(["--live-speed", "4"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while stderr.read_line(&mut line).unwrap() > 0 && !line.contains("10.0 s of") {
+        line.clear();
+    }
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let rec = sim::record::read::Recording::read(&out.join("run.mcap")).unwrap();
+    assert_eq!(rec.metadata["outcome"]["status"], "interrupted");
+    let simulated: f64 = rec.metadata["outcome"]["simulated_s"].parse().unwrap();
+    assert!((10.0..40.0).contains(&simulated), "{simulated}");
+    assert!(!out.join("run.mcap.part").exists() && !out.join("audit.json").exists());
+    std::fs::remove_dir_all(&out).ok();
+}
