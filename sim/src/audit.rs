@@ -176,6 +176,11 @@ pub struct Audit {
 /// factor: measured accelerations carry the plant's transients.
 const LIMIT_MARGIN: f64 = 1.1;
 
+/// Footprints closer than this are in contact [m]: Rapier's contact
+/// solver keeps touching bodies a hair apart (a crash reads as a clearance
+/// of a few µm, never as an overlap).
+pub const CONTACT_TOLERANCE_M: f64 = 0.01;
+
 /// A prediction to check once its time comes.
 struct Pending {
     t_s: f64,
@@ -372,7 +377,7 @@ impl Auditor {
             c.min_clearance_t_s = t;
             c.min_clearance_actor = actor.to_string();
         }
-        if dist <= 0.0 {
+        if dist <= CONTACT_TOLERANCE_M {
             c.contacts += 1;
             if c.first_contact_s.is_none() {
                 c.first_contact_s = Some(t);
@@ -566,5 +571,27 @@ impl Auditor {
         a.pass = fail.is_empty();
         a.failures = fail;
         self.audit
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn touching_bodies_count_as_a_contact() {
+        let mut a = Auditor::new("t", vehicles::KinematicLimits::paper());
+        a.on_clearance(1.0, "A", 0.5);
+        a.on_clearance(2.0, "A", 3e-5);
+        a.on_clearance(2.01, "A", 2e-5);
+        a.on_clearance(3.0, "A", 0.2);
+        a.on_clearance(4.0, "A", 0.0);
+        let c = &a.audit.collisions;
+        assert_eq!(c.contacts, 3);
+        assert_eq!(c.first_contact_s, Some(2.0));
+        // One event per contact episode.
+        let events = a.drain_events();
+        assert_eq!(events.len(), 2);
+        assert!(events.iter().all(|e| e.kind == EventKind::Collision));
     }
 }

@@ -35,6 +35,9 @@ pub struct LtpRecord {
     pub known: Vec<String>,
     /// Ego state at the instance: [s, d, ψ, ν].
     pub ego: [f64; 4],
+    /// When the plan first leaves the ego's own lane, from the instance
+    /// [s]: a delayed overtake plans its lane change for later.
+    pub lane_change_in_s: Option<f64>,
 }
 
 /// What a run produced: the maneuver timeline, the audit, and the final
@@ -123,7 +126,12 @@ impl RunSummary {
         let timeline: Vec<String> = self
             .ltp
             .iter()
-            .map(|r| format!("{:.0}s {:?}", r.t_s, r.maneuver))
+            .map(|r| match (r.maneuver, r.lane_change_in_s) {
+                (Maneuver::Overtake, Some(dt)) if dt > 0.0 => {
+                    format!("{:.0}s Overtake (lane change in {dt:.1} s)", r.t_s)
+                }
+                (m, _) => format!("{:.0}s {m:?}", r.t_s),
+            })
             .collect();
         let _ = writeln!(out, "timeline      {}", timeline.join(", "));
         let _ = writeln!(
@@ -395,6 +403,7 @@ fn run_inner(
                 solve_time_s: plan.time_s,
                 known: known.iter().map(|a| a.id.clone()).collect(),
                 ego: ego_frenet,
+                lane_change_in_s: lane_change_in(&road, &plan),
             });
             track.push(plan);
             track.prune(t);
@@ -546,6 +555,21 @@ fn run_inner(
         ],
         audit,
     })
+}
+
+/// When `plan` first leaves the ego's own lane (the rightmost lane of its
+/// direction at the plan's start), from its start [s]; `None` when it
+/// stays in it.
+pub fn lane_change_in(road: &Road, plan: &planner::ltp::Plan) -> Option<f64> {
+    let xi = &plan.trajectory.xi;
+    let x0 = xi.first()?;
+    let home = road
+        .cross_section(x0[0])
+        .rightmost_lane(Direction::Same, |_| true)
+        .copied()?;
+    xi.iter()
+        .position(|x| !home.contains(x[1]))
+        .map(|j| j as f64 * plan.dt_s)
 }
 
 fn vehicle_frame(

@@ -277,7 +277,7 @@ mod tests {
 
     fn shipped() -> String {
         std::fs::read_to_string(
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper_overtake.toml"),
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper_overtake_v2x.toml"),
         )
         .unwrap()
     }
@@ -288,6 +288,14 @@ mod tests {
 
     #[test]
     fn the_shipped_file_is_the_paper_scenario() {
+        let s = Scenario::paper_overtake();
+        assert_eq!(s.actors.len(), 3);
+        assert_eq!(s.sensor_range_m, 200.0);
+        assert!(
+            s.actors.iter().all(|a| !a.broadcasts_intent),
+            "no V2X, as in the paper"
+        );
+        assert_eq!(s.planner.envelope_speed_dev_mps, 4.0);
         let s = Scenario::parse(&shipped(), &base()).unwrap();
         assert_eq!(s.actors.len(), 3);
         assert_eq!(s.actors[1].direction, Direction::Opposite);

@@ -62,12 +62,15 @@ fn an_actor_beyond_its_declared_bounds_is_reported() {
     let dir = tmp("adversarial");
     let text = std::fs::read_to_string(repo().join("scenarios/paper_overtake.toml")).unwrap();
     // O1 suddenly accelerates at 2.5 m/s² to 12.5 m/s at 20 s: beyond
-    // Table 1's 0.9 m/s² and the intent it broadcast.
+    // Table 1's 0.9 m/s² and the ±4 m/s envelope the planner assumes.
     let text = text
-        .replace("../vehicles", &repo().join("vehicles").display().to_string())
         .replace(
-            "changes = [{ at_time_s = 0.0, speed_mps = 10.0, accel_mps2 = 0.9 }]",
-            "changes = [{ at_time_s = 0.0, speed_mps = 10.0, accel_mps2 = 0.9 }, { at_time_s = 20.0, speed_mps = 12.5, accel_mps2 = 2.5 }]",
+            "../vehicles",
+            &repo().join("vehicles").display().to_string(),
+        )
+        .replace(
+            "changes = [{ when_ego_within_m = 150.0, speed_mps = 10.0, accel_mps2 = 0.9 }]",
+            "changes = [{ at_time_s = 20.0, speed_mps = 12.5, accel_mps2 = 2.5 }]",
         );
     let file = dir.join("adversarial.toml");
     std::fs::write(&file, text).unwrap();
@@ -91,7 +94,9 @@ fn an_actor_beyond_its_declared_bounds_is_reported() {
     let v = audit["audit"]["soundness"]["violations"]
         .as_array()
         .unwrap();
-    assert!(!v.is_empty() && v.iter().all(|x| x["actor"] == "O1"));
+    // O1 first; what follows may break other predictions too (here the ego
+    // is caught in the left lane and O2 runs into it).
+    assert!(!v.is_empty() && v[0]["actor"] == "O1");
     // The same findings on /audit/events, as they were made.
     let rec = sim::record::read::Recording::read(&dir.join("run.mcap")).unwrap();
     let events = rec.topic(sim::record::topics::EVENTS);
@@ -100,9 +105,8 @@ fn an_actor_beyond_its_declared_bounds_is_reported() {
         .filter(|e| e.msg.text("name") == "soundness")
         .collect();
     assert_eq!(soundness.len(), v.len());
-    assert!(soundness
-        .iter()
-        .all(|e| e.msg.text("file") == "O1" && e.t_s > 20.0));
+    assert!(soundness.iter().all(|e| e.t_s > 20.0));
+    assert_eq!(soundness[0].msg.text("file"), "O1");
     assert_eq!(rec.metadata["outcome"]["status"], "fail");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -53,21 +53,64 @@ fn paper_overtake_closed_loop() {
         );
     }
     assert_eq!(a.solvers.nmpc_fallbacks, 0);
-    // The overtake waits for O1: the ego leaves its lane only after O1 has
-    // passed it, then passes L1 and ends back in its lane near the
-    // reference speed.
-    let o1_met = summary
-        .met
+    // The paper's narrative (Section 6). The LTP learns of L1 and O1 at
+    // 15 s (200 m range, no V2X).
+    let first_known = |id: &str| {
+        summary
+            .ltp
+            .iter()
+            .find(|r| r.known.iter().any(|k| k == id))
+            .map(|r| r.t_s)
+    };
+    assert_eq!(first_known("L1"), Some(15.0));
+    assert_eq!(first_known("O1"), Some(15.0));
+    // At 20, 25 and 30 s it delays the overtake: each plan stays in lane
+    // for at least this instance's 5 s (following, or a lane change
+    // planned for later).
+    for r in summary
+        .ltp
         .iter()
-        .find(|(id, _)| id == "O1")
-        .expect("O1 met the ego")
-        .1;
+        .filter(|r| (20.0..=30.0).contains(&r.t_s))
+    {
+        assert!(
+            r.lane_change_in_s.is_none_or(|dt| dt >= 5.0),
+            "at {} s the plan changes lane in {:?} s",
+            r.t_s,
+            r.lane_change_in_s
+        );
+    }
+    // It slows behind L1 meanwhile (the paper: to 8.6 m/s).
     let left = summary.left_lane_s.expect("the ego overtook");
+    let v_min = a
+        .comfort
+        .speed_profile
+        .iter()
+        .filter(|[t, _]| (15.0..left).contains(t))
+        .map(|p| p[1])
+        .fold(f64::INFINITY, f64::min);
+    assert!((6.0..10.0).contains(&v_min), "slowed to {v_min} m/s");
+    // It leaves its lane only after O1 has passed, passes L1, and is back
+    // in its lane by 55 s; O2 is known during the overtake and passes the
+    // ego after it is back.
+    let met = |id: &str| {
+        summary
+            .met
+            .iter()
+            .find(|(a, _)| a == id)
+            .unwrap_or_else(|| panic!("{id} never met the ego"))
+            .1
+    };
     assert!(
-        left > o1_met,
-        "left its lane at {left} s, before O1 passed at {o1_met} s"
+        left > met("O1"),
+        "left its lane at {left} s, before O1 passed"
     );
-    assert!(summary.returned_s.is_some_and(|r| r > left));
+    let back = summary.returned_s.expect("back in its lane");
+    assert!(back > left && back <= 55.0, "back at {back} s");
+    assert!(summary
+        .ltp
+        .iter()
+        .any(|r| r.t_s < back && r.t_s > left - 5.0 && r.known.iter().any(|k| k == "O2")));
+    assert!(met("O2") > back, "O2 passed at {} s", met("O2"));
     assert_eq!(summary.passed, vec!["L1".to_string()]);
     let [_, d, _, v] = summary.final_ego;
     assert!((d + 2.0).abs() < 0.5, "ended at d = {d}");

@@ -47,6 +47,15 @@ fn fig3_overtakes_when_b_is_far_behind() {
 }
 
 #[test]
+fn paper_road_with_v2x_overtakes_once_o1_has_passed() {
+    let s = run("paper_overtake_v2x");
+    let left = s.left_lane_s.expect("overtook");
+    assert!(left > met(&s, "O1"), "left at {left} s, before O1 passed");
+    assert!(s.passed.contains(&"L1".to_string()));
+    assert!(s.returned_s.is_some_and(|r| r > left));
+}
+
+#[test]
 fn fig3_waits_for_b_when_it_is_close() {
     let s = run("fig3_keep_lane");
     let b = met(&s, "B");

@@ -133,12 +133,18 @@ fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: &[Input]) -> Trajectory
     Trajectory::rollout(pb.x0, lam, dt)
 }
 
+/// Largest violation (Eq. 15's units: metres, the TVAPF's normalised
+/// distance) of the shifted previous plan for it to stand in for the fresh
+/// hypothesis of its maneuver.
+const PREVIOUS_PLAN_MAX_VIOLATION: f64 = 0.5;
+
 /// The hypotheses worth solving for this instance. `previous` is the last
 /// plan's inputs from now on and the maneuver it expressed: a previous
 /// plan that stayed in lane already is the keep-lane hypothesis (warm), one
 /// that overtook already is the overtake hypothesis, so the fresh rollout
-/// of the same intent is left out; the other intent is always solved, so
-/// the decision can still change.
+/// of the same intent is left out while the previous plan is still
+/// feasible; the other intent is always solved, so the decision can still
+/// change.
 pub fn initial_guesses(
     pb: &Problem,
     previous: Option<(&[Input], super::Maneuver)>,
@@ -147,12 +153,16 @@ pub fn initial_guesses(
     let mut out = Vec::new();
     let (mut keep_covered, mut overtake_covered) = (false, false);
     if let Some((prev, maneuver)) = previous {
-        out.push((
-            Hypothesis::PreviousPlan,
-            rollout_policy(pb, Lateral::Home, prev),
-        ));
-        keep_covered = matches!(maneuver, Maneuver::KeepLane | Maneuver::Follow);
-        overtake_covered = maneuver == Maneuver::Overtake;
+        let guess = rollout_policy(pb, Lateral::Home, prev);
+        // Only a previous plan that the new information left feasible is a
+        // warm start for its intent: one that now runs into a zone (an
+        // actor just seen, a worse prediction) is a poor start, and the
+        // fresh rollout of the same intent is solved beside it.
+        let (viol, _) = pb.violation(&guess, &pb.road_data(&guess));
+        let still_valid = viol <= PREVIOUS_PLAN_MAX_VIOLATION;
+        keep_covered = still_valid && matches!(maneuver, Maneuver::KeepLane | Maneuver::Follow);
+        overtake_covered = still_valid && maneuver == Maneuver::Overtake;
+        out.push((Hypothesis::PreviousPlan, guess));
     }
     if !keep_covered {
         out.push((Hypothesis::KeepLane, rollout_policy(pb, Lateral::Home, &[])));

@@ -120,4 +120,7 @@ pub struct Instance {
     pub lane_borders_d_m: Vec<f64>,
     pub paved_right_d_m: f64,
     pub paved_left_d_m: f64,
+    /// When the plan first leaves the ego's lane, from the instance; −1
+    /// when it stays in it [s].
+    pub lane_change_in_s: f64,
 }

@@ -518,6 +518,7 @@ impl Observer for Recorder {
             lane_borders_d_m: lane_borders(road, i.ego[0]),
             paved_right_d_m: road.paved_extent(i.ego[0]).0,
             paved_left_d_m: road.paved_extent(i.ego[0]).1,
+            lane_change_in_s: crate::closed_loop::lane_change_in(road, plan).unwrap_or(-1.0),
             hypotheses: plan
                 .hypotheses
                 .iter()

@@ -294,16 +294,20 @@ fn audit_table(h: &mut String, s: &Json) {
 }
 
 fn timeline(h: &mut String, instances: &[Stamped]) {
-    let _ = write!(h, "<h2>LTP instances</h2><table><tr><th>t [s]</th><th>decision</th><th>winner</th><th>status</th><th>cost</th><th>solve [ms]</th><th>known actors</th></tr>");
+    let _ = write!(h, "<h2>LTP instances</h2><table><tr><th>t [s]</th><th>decision</th><th>winner</th><th>status</th><th>lane change in [s]</th><th>cost</th><th>solve [ms]</th><th>known actors</th></tr>");
     for i in instances {
         let m = &i.msg;
         let _ = write!(
             h,
-            "<tr><td>{:.1}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td>{:.1}</td><td>{}</td></tr>",
+            "<tr><td>{:.1}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td>{:.1}</td><td>{}</td></tr>",
             i.t_s,
             esc(m.text("maneuver")),
             esc(m.text("winner")),
             esc(m.text("status")),
+            match m.num("lane_change_in_s") {
+                x if x < 0.0 => "-".to_string(),
+                x => format!("{x:.1}"),
+            },
             m.num("cost"),
             1e3 * m.num("solve_time_s"),
             esc(&m.texts("known").collect::<Vec<_>>().join(", "))
