@@ -72,6 +72,31 @@ fn policy(
     [accel, omega]
 }
 
+/// The previous plan's input `u_ref` at a step, corrected towards its
+/// state `x_ref` from the actual `x`, within the input and rate bounds.
+fn track(pb: &Problem, x: &State, prev: &Input, u_ref: Input, x_ref: &State) -> Input {
+    let c = pb.config;
+    let l = &pb.limits;
+    let dt = c.dt_s;
+    let accel = (u_ref[0] + 0.05 * (x_ref[0] - x[0]) + 0.3 * (x_ref[3] - x[3]))
+        .clamp(l.accel_min_mps2, l.accel_max_mps2)
+        .clamp(
+            prev[0] + l.jerk_min_mps3 * dt,
+            prev[0] + l.jerk_max_mps3 * dt,
+        );
+    let v = x[3].max(1.0);
+    let psi_wanted = x_ref[2] + (0.2 * (x_ref[1] - x[1]) / v).clamp(-0.05, 0.05);
+    let kappa = pb.road.path.curvature(x[0].clamp(0.0, pb.road.length()));
+    let turn = kappa * x[3].max(0.0);
+    let omega = (u_ref[1] + 0.5 * (psi_wanted - x[2]))
+        .clamp(-l.yaw_rate_max_rps - turn, l.yaw_rate_max_rps - turn)
+        .clamp(
+            prev[1] - c.yaw_accel_max_rps2 * dt,
+            prev[1] + c.yaw_accel_max_rps2 * dt,
+        );
+    [accel, omega]
+}
+
 /// The worst-case rear (zone rear) and speed at step j of the nearest
 /// same-direction actor ahead of `s` in the lane around `d_lane`.
 fn leader_at(pb: &Problem, j: usize, s: f64, d_lane: f64) -> Option<(f64, f64)> {
@@ -94,9 +119,21 @@ fn leader_at(pb: &Problem, j: usize, s: f64, d_lane: f64) -> Option<(f64, f64)> 
         .min_by(|a, b| a.0.total_cmp(&b.0))
 }
 
-/// Rolls out a policy from `x0`; `fixed` inputs (a shifted previous plan)
-/// take precedence where given.
-fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: &[Input]) -> Trajectory {
+/// A shifted previous plan: its inputs and states from this instance on.
+#[derive(Debug, Clone, Copy)]
+pub struct Shifted<'a> {
+    pub inputs: &'a [Input],
+    /// States at the same steps as `inputs` (and one more).
+    pub states: &'a [State],
+}
+
+/// Rolls out a policy from `x0`; where `fixed` (a shifted previous plan)
+/// has inputs, they take precedence, with feedback towards its states: the
+/// ego never starts exactly where the old plan said, and 30 s of open-loop
+/// inputs from a slightly different state drift metres away (a 0.01 rad
+/// heading error alone makes 3.6 m at 12 m/s), so the guess would no
+/// longer be the old, feasible plan.
+fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: Option<Shifted<'_>>) -> Trajectory {
     let n = pb.steps();
     let dt = pb.config.dt_s;
     let mut lam = Vec::with_capacity(n);
@@ -106,8 +143,8 @@ fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: &[Input]) -> Trajectory
     let model = vehicles::models::FrenetPointMass;
     for j in 0..n {
         let r = pb.step_road(j, x[0]);
-        let u = if let Some(u) = fixed.get(j) {
-            *u
+        let u = if let Some(u) = fixed.and_then(|f| Some((f.inputs.get(j)?, f.states.get(j)?))) {
+            track(pb, &x, &prev, *u.0, u.1)
         } else {
             let (d_target, leader) = match lateral {
                 Lateral::Home => (r.d_home, leader_at(pb, j, x[0], r.d_home)),
@@ -147,13 +184,13 @@ const PREVIOUS_PLAN_MAX_VIOLATION: f64 = 0.5;
 /// change.
 pub fn initial_guesses(
     pb: &Problem,
-    previous: Option<(&[Input], super::Maneuver)>,
+    previous: Option<(Shifted<'_>, super::Maneuver)>,
 ) -> Vec<(Hypothesis, Trajectory)> {
     use super::Maneuver;
     let mut out = Vec::new();
     let (mut keep_covered, mut overtake_covered) = (false, false);
     if let Some((prev, maneuver)) = previous {
-        let guess = rollout_policy(pb, Lateral::Home, prev);
+        let guess = rollout_policy(pb, Lateral::Home, Some(prev));
         // Only a previous plan that the new information left feasible is a
         // warm start for its intent: one that now runs into a zone (an
         // actor just seen, a worse prediction) is a poor start, and the
@@ -165,7 +202,10 @@ pub fn initial_guesses(
         out.push((Hypothesis::PreviousPlan, guess));
     }
     if !keep_covered {
-        out.push((Hypothesis::KeepLane, rollout_policy(pb, Lateral::Home, &[])));
+        out.push((
+            Hypothesis::KeepLane,
+            rollout_policy(pb, Lateral::Home, None),
+        ));
     }
     // Overtake the nearest same-direction actor ahead in the ego's lane,
     // through the next lane to its left.
@@ -194,7 +234,7 @@ pub fn initial_guesses(
                     lead,
                     d_pass: pass.centre(),
                 },
-                &[],
+                None,
             ),
         ));
     }

@@ -240,12 +240,14 @@ impl Ltp {
         let previous = self.last_feasible.as_ref().map(|p| {
             let k = ((time_s - p.t0_s) / c.dt_s).round().max(0.0) as usize;
             (
-                p.trajectory.lam.get(k..).unwrap_or(&[]).to_vec(),
+                hypotheses::Shifted {
+                    inputs: p.trajectory.lam.get(k..).unwrap_or(&[]),
+                    states: p.trajectory.xi.get(k..).unwrap_or(&[]),
+                },
                 p.maneuver,
             )
         });
-        let guesses =
-            hypotheses::initial_guesses(&pb, previous.as_ref().map(|(l, s)| (l.as_slice(), *s)));
+        let guesses = hypotheses::initial_guesses(&pb, previous);
         let results = solve_all(&pb, guesses, c.threads);
         let reports: Vec<HypothesisReport> = results
             .iter()

@@ -299,23 +299,33 @@ impl Recorder {
             UnitQuaternion::from_euler_angles(0.0, 0.0, base.heading),
         );
         let corner = frame * Translation3::new(-FIELD_BEHIND_M, y_lo, 0.0);
-        let mut data = Vec::with_capacity(rows * cols * 8);
-        for r in 0..rows {
-            let ly = y_lo + (r as f64 + 0.5) * cy;
-            let mut guess = s0 - FIELD_BEHIND_M;
-            for c in 0..cols {
-                let lx = -FIELD_BEHIND_M + (c as f64 + 0.5) * cx;
+        // Frenet coordinates of every cell centre, column by column (each
+        // column's road data taken once, at its middle).
+        let mut values = vec![f64::NAN; rows * cols];
+        let mut guess = (s0 - FIELD_BEHIND_M).max(0.0);
+        for c in 0..cols {
+            let lx = -FIELD_BEHIND_M + (c as f64 + 0.5) * cx;
+            let mut cells = Vec::with_capacity(rows);
+            for r in 0..rows {
+                let ly = y_lo + (r as f64 + 0.5) * cy;
                 let w = frame * nalgebra::Point3::new(lx, ly, 0.0);
-                let value = match road.to_frenet_near(w.x, w.y, guess.max(0.0)) {
-                    Ok(f) => {
-                        guess = f.s;
-                        i.problem.potential(0, f.s, f.d)
-                    }
-                    Err(_) => f64::NAN,
-                };
-                data.extend_from_slice(&(value as f32).to_le_bytes());
-                data.extend_from_slice(&((1.0 + value.max(0.0)).log10() as f32).to_le_bytes());
+                if let Ok(f) = road.to_frenet_near(w.x, w.y, guess) {
+                    guess = f.s;
+                    cells.push((r, f.s, f.d));
+                }
             }
+            let Some(&(_, s_mid, _)) = cells.get(cells.len() / 2) else {
+                continue;
+            };
+            let step_road = i.problem.step_road(0, s_mid);
+            for (r, s, d) in cells {
+                values[r * cols + c] = i.problem.potential_on(&step_road, 0, s, d);
+            }
+        }
+        let mut data = Vec::with_capacity(rows * cols * 8);
+        for value in values {
+            data.extend_from_slice(&(value as f32).to_le_bytes());
+            data.extend_from_slice(&((1.0 + value.max(0.0)).log10() as f32).to_le_bytes());
         }
         Some(Grid {
             timestamp: Some(scene::timestamp(i.t_s)),
