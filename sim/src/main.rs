@@ -173,7 +173,8 @@ fn run(
     live: Option<sim::record::LiveOptions>,
 ) -> ExitCode {
     let path = scenario.unwrap_or_else(|| {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper_overtake.toml")
+        let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper_overtake.toml");
+        p.canonicalize().unwrap_or(p)
     });
     let sc = match sim::scenario::Scenario::load(&path) {
         Ok(s) => s,
