@@ -94,8 +94,7 @@ fn an_actor_beyond_its_declared_bounds_is_reported() {
     let v = audit["audit"]["soundness"]["violations"]
         .as_array()
         .unwrap();
-    // O1 first; what follows may break other predictions too (here the ego
-    // is caught in the left lane and O2 runs into it).
+    // O1 first (what follows may break other predictions too).
     assert!(!v.is_empty() && v[0]["actor"] == "O1");
     // The same findings on /audit/events, as they were made.
     let rec = sim::record::read::Recording::read(&dir.join("run.mcap")).unwrap();

@@ -309,16 +309,25 @@ impl Ltp {
                     xi: p.trajectory.xi[k..].to_vec(),
                     lam: p.trajectory.lam[k..].to_vec(),
                 };
-                candidates.push(safe_stop_after(pb, prefix));
+                candidates.push(safe_stop_after(pb, prefix, Steer::Home, c.stop_decel_mps2));
             }
         }
+        let now = Trajectory {
+            xi: vec![pb.x0],
+            lam: Vec::new(),
+        };
+        // Braking hard leaves no time to steer back (Table 1's yaw rate):
+        // braking at the comfort limit while steering back is a candidate
+        // too.
+        let gentle = pb.limits.accel_min_mps2.max(c.stop_decel_mps2);
         candidates.push(safe_stop_after(
             pb,
-            Trajectory {
-                xi: vec![pb.x0],
-                lam: Vec::new(),
-            },
+            now.clone(),
+            Steer::Home,
+            c.stop_decel_mps2,
         ));
+        candidates.push(safe_stop_after(pb, now.clone(), Steer::Home, gentle));
+        candidates.push(safe_stop_after(pb, now, Steer::Straight, c.stop_decel_mps2));
         let checked: Vec<(Trajectory, f64)> = candidates
             .into_iter()
             .map(|t| {
@@ -326,10 +335,17 @@ impl Ltp {
                 (t, worst)
             })
             .collect();
+        // The first verified candidate; failing that, the least unsafe one
+        // (a stop in the oncoming lane is worse than one back in the ego's
+        // own lane close behind the lead's worst case).
         let pick = checked
             .iter()
             .position(|(_, w)| *w <= c.feasibility_tol)
-            .unwrap_or(checked.len() - 1);
+            .unwrap_or_else(|| {
+                (0..checked.len())
+                    .min_by(|&a, &b| checked[a].1.total_cmp(&checked[b].1))
+                    .expect("a candidate")
+            });
         let (trajectory, worst) = checked.into_iter().nth(pick).expect("a candidate");
         let n = c.steps;
         let head = Trajectory {
@@ -353,24 +369,42 @@ impl Ltp {
     }
 }
 
-/// Extends `prefix` by the Safe-Stop braking manoeuvre (jerk-limited to the
-/// Safe-Stop deceleration, heading back along the lane) until standstill,
-/// and pads it to at least the horizon.
-fn safe_stop_after(pb: &Problem, mut t: Trajectory) -> Trajectory {
+/// Where the Safe-Stop manoeuvre steers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Steer {
+    /// Back into the ego's own lane while braking (abandoning a lane
+    /// change: the Safe-Stop set of Eq. 16 lies in that lane).
+    Home,
+    /// Heading back along the lane where it is.
+    Straight,
+}
+
+/// Extends `prefix` by the Safe-Stop braking manoeuvre (jerk-limited to
+/// `decel_mps2`, steering as `steer` says) until standstill, and pads it to
+/// at least the horizon.
+fn safe_stop_after(pb: &Problem, mut t: Trajectory, steer: Steer, decel_mps2: f64) -> Trajectory {
     let c = pb.config;
     let model = vehicles::models::FrenetPointMass;
     let mut x = *t.xi.last().expect("a start state");
     let mut accel = t.lam.last().map_or(pb.u_prev[0], |u| u[0]).min(0.0);
     while t.lam.len() < c.steps || x[3] > 1e-9 {
         let v = x[3];
-        accel = (accel - c.stop_jerk_mps3 * c.dt_s).max(c.stop_decel_mps2);
+        accel = (accel - c.stop_jerk_mps3 * c.dt_s).max(decel_mps2);
         // Never brake through a standstill within the step.
         let a = if v + accel * c.dt_s < 0.0 {
             -v / c.dt_s
         } else {
             accel
         };
-        let omega = (-x[2] / 2.0).clamp(-pb.limits.yaw_rate_max_rps, pb.limits.yaw_rate_max_rps);
+        let psi_target = match steer {
+            Steer::Straight => 0.0,
+            Steer::Home => {
+                let d_home = pb.step_road(t.lam.len().min(c.steps), x[0]).d_home;
+                (0.4 * (d_home - x[1]) / v.max(1.0)).clamp(-0.25, 0.25)
+            }
+        };
+        let omega = ((psi_target - x[2]) / 2.0)
+            .clamp(-pb.limits.yaw_rate_max_rps, pb.limits.yaw_rate_max_rps);
         let u = [a, omega];
         let nx = vehicles::models::ContinuousModel::step(&model, &x.into(), &u.into(), c.dt_s);
         x = [nx[0], nx[1], nx[2], nx[3].max(0.0)];
@@ -511,5 +545,32 @@ mod tests {
         for u in &plan.trajectory.lam[69..] {
             assert!(u[0] >= ltp.config.stop_decel_mps2 - 1e-12 && u[0] <= 0.0);
         }
+    }
+
+    #[test]
+    fn a_fallback_mid_lane_change_brakes_back_into_the_own_lane() {
+        // Half into the oncoming lane, heading left, an oncoming car close:
+        // no plan is verified; stopping back in the own lane is less unsafe
+        // than stopping where the ego is.
+        let road = Road::paper();
+        let ltp = Ltp::new(PlannerConfig::default()).unwrap();
+        let ego = EgoInput::new([200.0, -0.3, 0.08, 10.0]);
+        let oncoming = Actor::new("O", 260.0, 2.0, 12.0, Direction::Opposite);
+        let pb = ltp.problem(&road, &ego, &[oncoming]).unwrap();
+        let plan = ltp.fallback(&pb, 0.0, Vec::new());
+        assert_eq!(plan.status, PlanStatus::Fallback);
+        let last = plan.trajectory.xi.last().unwrap();
+        assert!(last[3] < 1e-9, "stopped");
+        assert!((last[1] + 2.0).abs() < 0.6, "stopped at d = {}", last[1]);
+        let straight = safe_stop_after(
+            &pb,
+            Trajectory {
+                xi: vec![pb.x0],
+                lam: Vec::new(),
+            },
+            Steer::Straight,
+            ltp.config.stop_decel_mps2,
+        );
+        assert!(plan.max_violation < safety_violation(&pb, &straight));
     }
 }
