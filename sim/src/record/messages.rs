@@ -51,6 +51,13 @@ pub struct ActorState {
     pub accel_long_mps2: f64,
     /// Distance along s from the ego's reference point (positive ahead) [m].
     pub gap_m: f64,
+    /// Measured lateral acceleration [m/s²], yaw rate [rad/s] and
+    /// steering angle [rad].
+    pub accel_lat_mps2: f64,
+    pub yaw_rate_rps: f64,
+    pub steer_rad: f64,
+    /// Heading relative to Π's tangent [rad] (about π when opposite).
+    pub psi_rad: f64,
 }
 
 /// One step of a planned trajectory Ξ* (Eq. 12's state and input).

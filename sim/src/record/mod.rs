@@ -459,6 +459,10 @@ impl Observer for Recorder {
                 speed_mps: a.state.speed_mps,
                 accel_long_mps2: a.state.accel_long_mps2,
                 gap_m: a.s_m - e.s_m,
+                accel_lat_mps2: a.state.accel_lat_mps2,
+                yaw_rate_rps: a.state.yaw_rate_rps,
+                steer_rad: a.state.steer_rad,
+                psi_rad: a.psi_rad,
             };
             self.actor_channel(&a.id).log_with_time(&msg, ns(t));
             self.messages += 1;
