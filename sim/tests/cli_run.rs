@@ -107,6 +107,16 @@ fn an_actor_beyond_its_declared_bounds_is_reported() {
     assert!(soundness.iter().all(|e| e.t_s > 20.0));
     assert_eq!(soundness[0].msg.text("file"), "O1");
     assert_eq!(rec.metadata["outcome"]["status"], "fail");
+    // Its overtake, started as O2 comes into range, cannot be completed:
+    // the fallback brakes back into the ego's own lane, with no contact
+    // (and says it is unverified).
+    let a = &audit["audit"];
+    assert_eq!(a["collisions"]["contacts"], 0);
+    assert!(a["plan_safety"]["fallbacks"].as_u64().unwrap() > 0);
+    assert!(a["plan_safety"]["zone_entries"]
+        .as_array()
+        .unwrap()
+        .is_empty());
     std::fs::remove_dir_all(&dir).ok();
 }
 
