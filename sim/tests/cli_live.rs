@@ -45,6 +45,7 @@ fn a_live_run_serves_its_topics_paced_at_the_given_speed() {
     // Wait for /ego/state to be advertised, subscribe, receive data.
     let mut ego_channel = None;
     let mut binary = 0;
+    let mut time_frames = 0;
     let deadline = Instant::now() + Duration::from_secs(30);
     while Instant::now() < deadline && binary < 5 {
         match ws.read() {
@@ -65,9 +66,12 @@ fn a_live_run_serves_its_topics_paced_at_the_given_speed() {
                 }
             }
             Ok(Message::Binary(b)) => {
-                // Opcode 1: a message data frame for our subscription.
-                if b.first() == Some(&1) {
-                    binary += 1;
+                // Opcode 1: a message data frame for our subscription;
+                // opcode 2: the server's (simulation) time.
+                match b.first() {
+                    Some(&1) => binary += 1,
+                    Some(&2) => time_frames += 1,
+                    _ => {}
                 }
             }
             Ok(_) => {}
@@ -76,6 +80,7 @@ fn a_live_run_serves_its_topics_paced_at_the_given_speed() {
     }
     assert!(ego_channel.is_some(), "/ego/state never advertised");
     assert!(binary >= 5, "only {binary} messages received");
+    assert!(time_frames > 0, "no time broadcast");
     drop(ws);
     let status = child.wait().unwrap();
     let wall = start.elapsed().as_secs_f64();

@@ -186,6 +186,8 @@ impl Recorder {
                 let server = ctx
                     .websocket_server()
                     .name("tvapf")
+                    // The clients' clock follows simulation time.
+                    .capabilities([foxglove::websocket::Capability::Time])
                     .bind(o.host.clone(), o.port)
                     .start_blocking()
                     .map_err(|e| format!("live server on {}:{}: {e}", o.host, o.port))?;
@@ -260,13 +262,15 @@ impl Recorder {
             .or_insert_with(|| ctx.channel_builder(topics::actor(id)).build())
     }
 
-    /// Sleeps until the wall clock catches up with simulated time.
+    /// Sleeps until the wall clock catches up with simulated time, then
+    /// tells the live clients the time.
     fn pace(&self, t_s: f64) {
-        if let Some((_, speed)) = &self.live {
+        if let Some((server, speed)) = &self.live {
             let due = Duration::from_secs_f64(t_s / speed);
             if let Some(wait) = due.checked_sub(self.wall0.elapsed()) {
                 std::thread::sleep(wait);
             }
+            server.broadcast_time(ns(t_s));
         }
     }
 
