@@ -83,11 +83,13 @@ pub struct PlannerConfig {
     pub v2x_speed_sigma_mps: f64,
     pub v2x_sigma_growth_mps_per_s: f64,
 
-    /// SQP: iteration limit, step tolerance (scaled ∞-norm), constraint
+    /// SQP: iteration limit, step tolerance (scaled ∞-norm), relative
+    /// merit gain below which an accepted step ends the solve, constraint
     /// tolerance for "feasible" [m-equivalent], and the L1 penalty on the
     /// slacks of the elastic constraints.
     pub sqp_max_iter: usize,
     pub sqp_step_tol: f64,
+    pub sqp_gain_tol: f64,
     pub feasibility_tol: f64,
     pub slack_penalty: f64,
     /// Solve the hypotheses on this many threads.
@@ -130,6 +132,7 @@ impl Default for PlannerConfig {
             v2x_sigma_growth_mps_per_s: 0.05,
             sqp_max_iter: 25,
             sqp_step_tol: 5e-3,
+            sqp_gain_tol: 1e-3,
             feasibility_tol: 1e-3,
             slack_penalty: 1e4,
             threads: 2,
@@ -156,6 +159,7 @@ impl PlannerConfig {
             ("terminal_d_tol_m", self.terminal_d_tol_m),
             ("terminal_psi_tol_rad", self.terminal_psi_tol_rad),
             ("sqp_step_tol", self.sqp_step_tol),
+            ("sqp_gain_tol", self.sqp_gain_tol),
             ("feasibility_tol", self.feasibility_tol),
             ("slack_penalty", self.slack_penalty),
         ];

@@ -113,7 +113,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
                 }
                 phi = merit(&t, &rd).0;
                 mu = (mu / 3.0).max(MU_MIN);
-                if alpha * norm < c.sqp_step_tol || gain < 1e-5 * phi.abs().max(1.0) {
+                if alpha * norm < c.sqp_step_tol || gain < c.sqp_gain_tol * phi.abs().max(1.0) {
                     converged = true;
                     break;
                 }
