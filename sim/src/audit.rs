@@ -316,7 +316,7 @@ impl Auditor {
         &mut self,
         t: f64,
         half_dt: f64,
-        actor_s: &[(String, f64)],
+        actor_s: &[(&str, f64)],
         ego_sd: (f64, f64),
     ) {
         while self.pending.last().is_some_and(|p| p.t_s <= t + half_dt) {

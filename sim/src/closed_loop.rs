@@ -387,13 +387,14 @@ fn run_inner(
                 &problem.tvapf,
                 &plan,
             );
+            let lane_change_in_s = lane_change_in(&road, &plan);
             observer.on_instance(&InstanceFrame {
                 t_s: t,
-                road: &road,
                 plan: &plan,
                 problem: &problem,
                 known: &known,
                 ego: ego_frenet,
+                lane_change_in_s,
             });
             ltp_records.push(LtpRecord {
                 t_s: t,
@@ -403,7 +404,7 @@ fn run_inner(
                 solve_time_s: plan.time_s,
                 known: known.iter().map(|a| a.id.clone()).collect(),
                 ego: ego_frenet,
-                lane_change_in_s: lane_change_in(&road, &plan),
+                lane_change_in_s,
             });
             track.push(plan);
             track.prune(t);
@@ -453,20 +454,28 @@ fn run_inner(
         let ef = road
             .to_frenet_near(es.x, es.y, ego_s)
             .map_err(|e| format!("t = {:.2} s: ego off the road: {e}", t + dt))?;
-        let mut actor_s = Vec::with_capacity(actors.len());
+        // Each actor's footprint centre in Frenet coordinates, for the
+        // checks and the recorded frame.
+        let centres: Vec<Option<roads::FrenetPoint>> = actors
+            .iter()
+            .map(|a| {
+                let c = plant.footprint(a.vehicle).0.translation.vector;
+                road.to_frenet_near(c.x, c.y, a.s_guess).ok()
+            })
+            .collect();
+        let actor_s: Vec<(&str, f64)> = actors
+            .iter()
+            .zip(&centres)
+            .filter_map(|(a, f)| Some((a.id.as_str(), f.as_ref()?.s)))
+            .collect();
+        auditor.check_predictions(t + dt, 0.5 * dt, &actor_s, (ef.s, ef.d));
         for a in &mut actors {
-            let (fp, _) = plant.footprint(a.vehicle);
-            let c = fp.translation.vector;
-            if let Ok(f) = road.to_frenet_near(c.x, c.y, a.s_guess) {
-                actor_s.push((a.id.clone(), f.s));
-            }
             let ahead = a.s_guess > ef.s;
             if a.was_ahead.is_some_and(|w| w != ahead) {
                 met.push((a.id.clone(), t + dt));
             }
             a.was_ahead = Some(ahead);
         }
-        auditor.check_predictions(t + dt, 0.5 * dt, &actor_s, (ef.s, ef.d));
         // Road: the footprint's sides against the carriageway's edges.
         let cs = road.cross_section(ef.s);
         let half_w = 0.5 * ego_spec.footprint.size_m[1];
@@ -499,13 +508,10 @@ fn run_inner(
             let ego_frame = vehicle_frame(&road, &plant, ego, "ego", (ef.s, ef.d), Direction::Same);
             let actor_frames = actors
                 .iter()
-                .map(|a| {
-                    let (fp, _) = plant.footprint(a.vehicle);
-                    let c = fp.translation.vector;
-                    let (s, d) = road
-                        .to_frenet_near(c.x, c.y, a.s_guess)
-                        .map_or((a.s_guess, f64::NAN), |f| (f.s, f.d));
-                    vehicle_frame(&road, &plant, a.vehicle, &a.id, (s, d), a.direction)
+                .zip(&centres)
+                .map(|(a, f)| {
+                    let sd = f.map_or((a.s_guess, f64::NAN), |f| (f.s, f.d));
+                    vehicle_frame(&road, &plant, a.vehicle, &a.id, sd, a.direction)
                 })
                 .collect();
             observer.on_frame(&Frame {
@@ -560,7 +566,7 @@ fn run_inner(
 /// When `plan` first leaves the ego's own lane (the rightmost lane of its
 /// direction at the plan's start), from its start [s]; `None` when it
 /// stays in it.
-pub fn lane_change_in(road: &Road, plan: &planner::ltp::Plan) -> Option<f64> {
+fn lane_change_in(road: &Road, plan: &planner::ltp::Plan) -> Option<f64> {
     let xi = &plan.trajectory.xi;
     let x0 = xi.first()?;
     let home = road

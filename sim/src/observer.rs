@@ -55,13 +55,15 @@ pub struct Frame<'a> {
 /// plan it returned.
 pub struct InstanceFrame<'a> {
     pub t_s: f64,
-    pub road: &'a Road,
     pub plan: &'a Plan,
     /// The problem as posed from the ego's state: its TVAPF and fields.
     pub problem: &'a Problem<'a>,
     pub known: &'a [Actor],
     /// Ego state [s, d, ψ, ν].
     pub ego: [f64; 4],
+    /// When the plan first leaves the ego's own lane, from the instance
+    /// [s]; `None` when it stays in it.
+    pub lane_change_in_s: Option<f64>,
 }
 
 /// Receives the loop's frames, instances and findings, in time order.

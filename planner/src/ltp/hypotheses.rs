@@ -52,18 +52,25 @@ fn policy(
             + v * (v - v_lead).max(0.0) / (2.0 * 0.9f64.sqrt() * 0.9);
         accel -= l.accel_max_mps2 * (wanted / gap).powi(2);
     }
-    let dt = c.dt_s;
-    let accel = accel.clamp(l.accel_min_mps2, l.accel_max_mps2).clamp(
-        prev[0] + l.jerk_min_mps3 * dt,
-        prev[0] + l.jerk_max_mps3 * dt,
-    );
     // Lane keeping: a lateral speed towards the target, turned into a
     // heading and a yaw rate.
     let lat_speed = (0.4 * (d_target - x[1])).clamp(-0.8, 0.8);
     let psi_target = (lat_speed / v.max(1.0)).clamp(-0.25, 0.25);
-    // The vehicle's yaw rate ω + κν within its bound.
-    let turn = r.curvature * v;
-    let omega = ((psi_target - x[2]) / 1.5)
+    within_bounds(pb, r.curvature, x, prev, [accel, (psi_target - x[2]) / 1.5])
+}
+
+/// `u` clamped to the input bounds (the vehicle's yaw rate ω + κν, with Π's
+/// curvature `kappa`) and the rate bounds from `prev`.
+fn within_bounds(pb: &Problem, kappa: f64, x: &State, prev: &Input, u: Input) -> Input {
+    let c = pb.config;
+    let l = &pb.limits;
+    let dt = c.dt_s;
+    let accel = u[0].clamp(l.accel_min_mps2, l.accel_max_mps2).clamp(
+        prev[0] + l.jerk_min_mps3 * dt,
+        prev[0] + l.jerk_max_mps3 * dt,
+    );
+    let turn = kappa * x[3].max(0.0);
+    let omega = u[1]
         .clamp(-l.yaw_rate_max_rps - turn, l.yaw_rate_max_rps - turn)
         .clamp(
             prev[1] - c.yaw_accel_max_rps2 * dt,
@@ -75,26 +82,12 @@ fn policy(
 /// The previous plan's input `u_ref` at a step, corrected towards its
 /// state `x_ref` from the actual `x`, within the input and rate bounds.
 fn track(pb: &Problem, x: &State, prev: &Input, u_ref: Input, x_ref: &State) -> Input {
-    let c = pb.config;
-    let l = &pb.limits;
-    let dt = c.dt_s;
-    let accel = (u_ref[0] + 0.05 * (x_ref[0] - x[0]) + 0.3 * (x_ref[3] - x[3]))
-        .clamp(l.accel_min_mps2, l.accel_max_mps2)
-        .clamp(
-            prev[0] + l.jerk_min_mps3 * dt,
-            prev[0] + l.jerk_max_mps3 * dt,
-        );
+    let accel = u_ref[0] + 0.05 * (x_ref[0] - x[0]) + 0.3 * (x_ref[3] - x[3]);
     let v = x[3].max(1.0);
     let psi_wanted = x_ref[2] + (0.2 * (x_ref[1] - x[1]) / v).clamp(-0.05, 0.05);
+    let omega = u_ref[1] + 0.5 * (psi_wanted - x[2]);
     let kappa = pb.road.path.curvature(x[0].clamp(0.0, pb.road.length()));
-    let turn = kappa * x[3].max(0.0);
-    let omega = (u_ref[1] + 0.5 * (psi_wanted - x[2]))
-        .clamp(-l.yaw_rate_max_rps - turn, l.yaw_rate_max_rps - turn)
-        .clamp(
-            prev[1] - c.yaw_accel_max_rps2 * dt,
-            prev[1] + c.yaw_accel_max_rps2 * dt,
-        );
-    [accel, omega]
+    within_bounds(pb, kappa, x, prev, [accel, omega])
 }
 
 /// The worst-case rear (zone rear) and speed at step j of the nearest

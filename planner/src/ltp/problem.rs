@@ -137,14 +137,10 @@ impl<'a> Problem<'a> {
 
     /// The potential the planner sees at step `j` at (s, d): the static
     /// field (Eqs. 3–5) plus k_o times the TVAPF (Eq. 7), without the speed
-    /// and comfort terms, which depend on the motion, not the place.
-    pub fn potential(&self, j: usize, s: f64, d: f64) -> f64 {
-        self.potential_on(&self.step_road(j, s), j, s, d)
-    }
-
-    /// [`Problem::potential`] with the road data `r` of a nearby arc length
-    /// (it changes slowly along s), for evaluating many points.
-    pub fn potential_on(&self, r: &StepRoad, j: usize, s: f64, d: f64) -> f64 {
+    /// and comfort terms, which depend on the motion, not the place. `r`
+    /// is [`Problem::step_road`] at s or a nearby arc length (it changes
+    /// slowly along s), so many points can share it.
+    pub fn potential(&self, r: &StepRoad, j: usize, s: f64, d: f64) -> f64 {
         self.field.at(d, &r.edges, r.d_keep).value + self.config.k_o * self.tvapf.total(j, s, d)
     }
 

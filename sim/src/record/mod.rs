@@ -24,7 +24,6 @@ use foxglove::schemas::{
 };
 use foxglove::{Channel, Context, McapAttachment, McapWriterHandle, WebSocketServerHandle};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use planner::reachable::Direction;
 use roads::Road;
 
 use crate::audit::AuditEvent;
@@ -99,7 +98,8 @@ pub struct Recorder {
     part: PathBuf,
     target: PathBuf,
     ch: Channels,
-    road: Option<SceneEntityCache>,
+    /// The road entity, built once, sent every [`ROAD_EVERY_S`].
+    road: Option<foxglove::schemas::SceneEntity>,
     last_road_s: f64,
     zone_ids: Vec<String>,
     horizon_s: f64,
@@ -108,11 +108,8 @@ pub struct Recorder {
     stop: Arc<AtomicBool>,
     /// The last simulated time logged [s].
     last_t_s: f64,
-    messages: u64,
     error: Option<String>,
 }
-
-struct SceneEntityCache(foxglove::schemas::SceneEntity);
 
 fn ns(t_s: f64) -> u64 {
     (t_s.max(0.0) * 1e9).round() as u64
@@ -214,19 +211,8 @@ impl Recorder {
             wall0: Instant::now(),
             stop,
             last_t_s: 0.0,
-            messages: 0,
             error: None,
         })
-    }
-
-    /// The live server's port, if one runs.
-    pub fn live_port(&self) -> Option<u16> {
-        self.live.as_ref().map(|(s, _)| s.port())
-    }
-
-    /// Messages logged so far.
-    pub fn messages(&self) -> u64 {
-        self.messages
     }
 
     /// Closes the file and renames it to `run.mcap`; returns its path.
@@ -251,7 +237,6 @@ impl Recorder {
 
     fn scene(&mut self, t_s: f64, update: SceneUpdate) {
         self.ch.scene.log_with_time(&update, ns(t_s));
-        self.messages += 1;
     }
 
     fn actor_channel(&mut self, id: &str) -> &Channel<ActorState> {
@@ -284,13 +269,12 @@ impl Recorder {
             rotation: pose.orientation,
         };
         self.ch.tf.log_with_time(&msg, ns(t_s));
-        self.messages += 1;
     }
 
-    /// The total potential (static field plus TVAPF, `Problem::potential`)
+    /// The potential the planner sees (`Problem::potential`)
     /// on a grid aligned with Π's heading at the ego, from behind to ahead.
     fn potential_grid(&self, i: &InstanceFrame<'_>) -> Option<Grid> {
-        let road = i.road;
+        let road = i.problem.road;
         let s0 = i.ego[0];
         let base = road.path.to_cartesian(s0, 0.0).ok()?;
         let (lo, hi) = road.paved_extent(s0);
@@ -323,7 +307,7 @@ impl Recorder {
             };
             let step_road = i.problem.step_road(0, s_mid);
             for (r, s, d) in cells {
-                values[r * cols + c] = i.problem.potential_on(&step_road, 0, s, d);
+                values[r * cols + c] = i.problem.potential(&step_road, 0, s, d);
             }
         }
         let mut data = Vec::with_capacity(rows * cols * 8);
@@ -376,17 +360,9 @@ fn snake<T: serde::Serialize>(v: &T) -> String {
         .unwrap_or_default()
 }
 
-fn direction_name(d: Direction) -> &'static str {
-    match d {
-        Direction::Same => "same",
-        Direction::Opposite => "opposite",
-        Direction::Both => "both",
-    }
-}
-
 impl Observer for Recorder {
     fn on_start(&mut self, road: &Road, _scenario: &Scenario) {
-        self.road = Some(SceneEntityCache(scene::road_entity(road, 2.0)));
+        self.road = Some(scene::road_entity(road, 2.0));
         self.wall0 = Instant::now();
     }
 
@@ -400,7 +376,7 @@ impl Observer for Recorder {
         let mut update = SceneUpdate::default();
         if t - self.last_road_s >= ROAD_EVERY_S - 1e-9 {
             if let Some(r) = &self.road {
-                let mut e = r.0.clone();
+                let mut e = r.clone();
                 e.timestamp = Some(scene::timestamp(t));
                 update.entities.push(e);
                 self.last_road_s = t;
@@ -449,12 +425,11 @@ impl Observer for Recorder {
             lateral_error_m: f.lateral_error_m,
         };
         self.ch.ego.log_with_time(&ego, ns(t));
-        self.messages += 1;
         for a in &f.actors {
             let msg = ActorState {
                 t_s: t,
                 id: a.id.clone(),
-                direction: direction_name(a.direction).into(),
+                direction: snake(&a.direction),
                 s_m: a.s_m,
                 d_m: a.d_m,
                 x_m: a.state.x,
@@ -469,14 +444,13 @@ impl Observer for Recorder {
                 psi_rad: a.psi_rad,
             };
             self.actor_channel(&a.id).log_with_time(&msg, ns(t));
-            self.messages += 1;
         }
     }
 
     fn on_instance(&mut self, i: &InstanceFrame<'_>) {
         let t = i.t_s;
         let plan = i.plan;
-        let road = i.road;
+        let road = i.problem.road;
         let tr = &plan.trajectory;
         let steps: Vec<PlanStep> = tr
             .xi
@@ -536,7 +510,7 @@ impl Observer for Recorder {
             lane_borders_d_m: lane_borders(road, i.ego[0]),
             paved_right_d_m: road.paved_extent(i.ego[0]).0,
             paved_left_d_m: road.paved_extent(i.ego[0]).1,
-            lane_change_in_s: crate::closed_loop::lane_change_in(road, plan).unwrap_or(-1.0),
+            lane_change_in_s: i.lane_change_in_s.unwrap_or(-1.0),
             hypotheses: plan
                 .hypotheses
                 .iter()
@@ -596,10 +570,8 @@ impl Observer for Recorder {
         self.zone_ids = ids;
         self.scene(t, update);
         self.ch.instance.log_with_time(&msg, ns(t));
-        self.messages += 1;
         if let Some(grid) = self.potential_grid(i) {
             self.ch.field.log_with_time(&grid, ns(t));
-            self.messages += 1;
         }
     }
 
@@ -623,7 +595,6 @@ impl Observer for Recorder {
             line: 0,
         };
         self.ch.events.log_with_time(&msg, ns(t));
-        self.messages += 1;
     }
 
     fn on_finish(&mut self, outcome: Result<&RunSummary, &str>) {

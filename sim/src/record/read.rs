@@ -65,6 +65,18 @@ impl Msg {
             })
     }
 
+    /// Every numeric value of a repeated field.
+    pub fn nums<'a>(&'a self, name: &str) -> impl Iterator<Item = f64> + 'a {
+        self.fields
+            .get(name)
+            .into_iter()
+            .flatten()
+            .filter_map(|v| match v {
+                Value::Num(x) => Some(*x),
+                _ => None,
+            })
+    }
+
     pub fn texts<'a>(&'a self, name: &str) -> impl Iterator<Item = &'a str> + 'a {
         self.fields
             .get(name)

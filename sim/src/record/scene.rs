@@ -66,16 +66,22 @@ fn color(r: f64, g: f64, b: f64, a: f64) -> Color {
     Color { r, g, b, a }
 }
 
-/// Prediction time τ ∈ [0, horizon] as a colour from blue (now) to red (the
-/// horizon's end).
-pub fn time_color(tau_s: f64, horizon_s: f64, alpha: f64) -> Color {
+/// Prediction time τ ∈ [0, horizon] as RGB in [0, 1], from blue (now) to
+/// red (the horizon's end): the one colour scale of the scene and the
+/// report.
+pub fn time_rgb(tau_s: f64, horizon_s: f64) -> [f64; 3] {
     let u = (tau_s / horizon_s.max(1e-9)).clamp(0.0, 1.0);
-    color(
+    [
         0.15 + 0.85 * u,
         0.35 + 0.3 * (1.0 - (2.0 * u - 1.0).abs()),
         1.0 - 0.85 * u,
-        alpha,
-    )
+    ]
+}
+
+/// [`time_rgb`] as a scene colour.
+pub fn time_color(tau_s: f64, horizon_s: f64, alpha: f64) -> Color {
+    let [r, g, b] = time_rgb(tau_s, horizon_s);
+    color(r, g, b, alpha)
 }
 
 fn entity(id: String, t_s: f64) -> SceneEntity {

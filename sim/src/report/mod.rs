@@ -490,16 +490,7 @@ fn snapshot(inst: &Stamped, horizon_s: f64) -> Result<String, String> {
     let s0 = m.num("ego_s_m");
     let s_end = plan.last().map_or(s0 + 100.0, |p| p.num("s_m"));
     let xr = (s0 - 30.0, s_end.max(s0 + 50.0) + 30.0);
-    let borders: Vec<f64> = m
-        .fields
-        .get("lane_borders_d_m")
-        .into_iter()
-        .flatten()
-        .filter_map(|v| match v {
-            crate::record::read::Value::Num(x) => Some(*x),
-            _ => None,
-        })
-        .collect();
+    let borders: Vec<f64> = m.nums("lane_borders_d_m").collect();
     let yr = if borders.is_empty() {
         (-6.0, 6.0)
     } else {

@@ -39,15 +39,11 @@ pub const PURPLE: RGBColor = RGBColor(148, 103, 189);
 pub const GREY: RGBColor = RGBColor(127, 127, 127);
 pub const PALETTE: [RGBColor; 6] = [BLUE_, ORANGE, GREEN_, RED_, PURPLE, GREY];
 
-/// Prediction time τ over the horizon as a colour, blue (now) to red.
+/// Prediction time τ over the horizon as a colour, blue (now) to red, on
+/// the scene's scale.
 pub fn time_color(tau_s: f64, horizon_s: f64) -> RGBColor {
-    let u = (tau_s / horizon_s.max(1e-9)).clamp(0.0, 1.0);
-    let mid = 1.0 - (2.0 * u - 1.0).abs();
-    RGBColor(
-        (255.0 * (0.15 + 0.85 * u)) as u8,
-        (255.0 * (0.35 + 0.3 * mid)) as u8,
-        (255.0 * (1.0 - 0.85 * u)) as u8,
-    )
+    let [r, g, b] = crate::record::scene::time_rgb(tau_s, horizon_s).map(|c| (255.0 * c) as u8);
+    RGBColor(r, g, b)
 }
 
 fn err(e: impl std::fmt::Display) -> String {
