@@ -92,6 +92,10 @@ pub struct PlannerConfig {
     pub sqp_gain_tol: f64,
     pub feasibility_tol: f64,
     pub slack_penalty: f64,
+    /// The QP solver inside the SQP: `riccati` (the structure-exploiting
+    /// interior point method, falling back to Clarabel when it fails) or
+    /// `clarabel` (Clarabel alone, the reference).
+    pub qp_solver: crate::ltp::qp::QpSolver,
     /// Solve the hypotheses on this many threads.
     pub threads: usize,
 }
@@ -135,6 +139,7 @@ impl Default for PlannerConfig {
             sqp_gain_tol: 1e-3,
             feasibility_tol: 1e-3,
             slack_penalty: 1e4,
+            qp_solver: Default::default(),
             threads: 2,
         }
     }

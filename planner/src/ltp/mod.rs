@@ -9,8 +9,11 @@
 //! last feasible plan continued by the Safe-Stop braking manoeuvre.
 
 pub mod hypotheses;
+pub mod ipm;
+pub mod ocp_qp;
 pub mod problem;
 pub mod qp;
+pub mod qp_clarabel;
 pub mod sqp;
 
 use std::time::Instant;
@@ -436,11 +439,11 @@ fn solve_all(
     threads: usize,
 ) -> Vec<(Hypothesis, sqp::SolveResult)> {
     let pairs = qp::relevant_pairs(pb);
-    let actors = pb.tvapf.actors.len();
+    let solver = pb.config.qp_solver;
     let n = pb.steps();
     let threads = threads.clamp(1, guesses.len().max(1));
     if threads == 1 {
-        let mut qp = qp::QpModel::new(n, actors, pairs);
+        let mut qp = qp::QpModel::new(n, pairs, solver);
         return guesses
             .into_iter()
             .map(|(h, g)| (h, sqp::solve(pb, g, &mut qp)))
@@ -465,7 +468,7 @@ fn solve_all(
             .map(|bucket| {
                 let pairs = pairs.clone();
                 scope.spawn(move || {
-                    let mut qp = qp::QpModel::new(n, actors, pairs);
+                    let mut qp = qp::QpModel::new(n, pairs, solver);
                     bucket
                         .into_iter()
                         .map(|(k, h, g)| (k, h, sqp::solve(pb, g, &mut qp)))

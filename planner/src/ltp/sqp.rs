@@ -1,5 +1,5 @@
 //! Sequential quadratic programming for the FHOCP: QP models from
-//! `qp.rs`, each step accepted on the nonlinear problem. Iterates are
+//! `qp.rs` (stage-wise, `ocp_qp.rs`), each step accepted on the nonlinear problem. Iterates are
 //! always rollouts of their inputs through the model (Eq. 12), so every
 //! iterate is dynamically consistent and its constraint violation is
 //! measured on the true trajectory, not on the QP's linearisation.
@@ -29,6 +29,8 @@ pub struct SolveStats {
     pub max_violation: f64,
     pub iterations: usize,
     pub qp_iterations: u32,
+    /// QP solves the Riccati method handed to Clarabel.
+    pub qp_fallbacks: u32,
     pub time_s: f64,
 }
 
@@ -62,13 +64,14 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     let mut mu = MU_MIN;
     let mut iterations = 0;
     let mut qp_iterations = 0;
+    let fallbacks_before = qp.fallbacks;
     let mut converged = false;
     let mut relaxed_streak = 0;
     while iterations < c.sqp_max_iter {
         iterations += 1;
         let step = match qp.solve(pb, &t, &rd, mu) {
             QpOutcome::Step(s) => s,
-            QpOutcome::Failed(_) => {
+            QpOutcome::Failed => {
                 mu *= 10.0;
                 if mu > 1e4 {
                     break;
@@ -77,10 +80,10 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
             }
         };
         qp_iterations += qp.last_iterations;
-        let norm = qp.step_norm(&step);
+        let norm = step.norm();
         // A hypothesis whose QPs keep needing their slacks cannot be made
         // feasible from where it is: stop early and report it infeasible.
-        if qp.slack_sum(&step) > c.feasibility_tol {
+        if step.slack_sum > c.feasibility_tol {
             relaxed_streak += 1;
             if relaxed_streak >= 4 {
                 break;
@@ -92,7 +95,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
         let mut alpha = 1.0;
         let mut accepted = None;
         for _ in 0..6 {
-            let cand = Trajectory::rollout(pb.x0, qp.inputs_after(&t, &step, alpha), dt);
+            let cand = Trajectory::rollout(pb.x0, step.inputs_after(&t, alpha), dt);
             let (p, v) = merit(&cand, &rd);
             if p < phi - 1e-9 * phi.abs().max(1.0) {
                 accepted = Some((cand, p, v));
@@ -144,6 +147,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
             max_violation: viol,
             iterations,
             qp_iterations,
+            qp_fallbacks: qp.fallbacks - fallbacks_before,
             time_s: start.elapsed().as_secs_f64(),
         },
         trajectory: t,

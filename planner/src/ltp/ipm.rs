@@ -1,0 +1,719 @@
+//! A primal-dual interior point method for the stage-wise QP of
+//! `ocp_qp.rs` that solves its Newton systems by a Riccati recursion over
+//! the stages, as HPIPM does: O(N) work in small dense blocks instead of a
+//! general sparse LDLᵀ factorisation of the whole KKT matrix.
+//!
+//! Each one-sided inequality r_i(z) = e_i·z_k − f_i ≥ 0 has a slack
+//! t_i ≥ 0 and a multiplier λ_i ≥ 0; a soft one adds the elastic slack
+//! σ_i ≥ 0 (r_i + σ_i = t_i), penalised by ρ, with multiplier ν_i. The
+//! Newton system eliminates t, λ, σ and ν row by row, which leaves an
+//! equality-constrained LQ problem whose Hessian gains Σ e eᵀ/W_i with
+//! W_i = t_i/λ_i + σ_i/ν_i: the Riccati recursion solves it, and its
+//! value-function gradients are the dynamics multipliers' steps. Steps
+//! are Mehrotra predictor–corrector; the predictor and the corrector
+//! share one factorisation.
+
+use nalgebra::{Matrix2, Matrix4, SMatrix, Vector2, Vector4};
+
+use super::ocp_qp::{MatX, MatZ, OcpQp, QpStep, Stage, VecX, VecZ, NX};
+
+type MatUX = SMatrix<f64, 2, NX>;
+
+const REG: f64 = 1e-8;
+
+/// Why the method stopped without a solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IpmError {
+    /// The iteration limit came first.
+    MaxIterations,
+    /// A Riccati pivot was not positive definite, or a value not finite.
+    Numerical,
+}
+
+/// Tolerances and limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IpmSettings {
+    pub max_iter: u32,
+    /// On the ∞-norm of the primal residuals (dynamics, rows), and,
+    /// times 1 + ‖g‖∞, of the dual ones (stationarity, slacks).
+    pub tol_residual: f64,
+    /// On the mean complementarity t·λ, σ·ν, times 1 + ‖g‖∞.
+    pub tol_complementarity: f64,
+    /// Fraction of the distance to the boundary a step may take.
+    pub step_fraction: f64,
+}
+
+impl Default for IpmSettings {
+    fn default() -> Self {
+        Self {
+            max_iter: 50,
+            tol_residual: 1e-6,
+            tol_complementarity: 1e-7,
+            step_fraction: 0.995,
+        }
+    }
+}
+
+/// One one-sided inequality e·z_stage − f ≥ 0 (the sign of the row's
+/// side folded into e).
+#[derive(Debug, Clone, Copy)]
+struct Ineq {
+    stage: usize,
+    nnz: usize,
+    idx: [usize; 3],
+    coef: [f64; 3],
+    f: f64,
+    soft: bool,
+}
+
+impl Ineq {
+    fn dot(&self, z: &VecZ) -> f64 {
+        let mut v = 0.0;
+        for k in 0..self.nnz {
+            v += self.coef[k] * z[self.idx[k]];
+        }
+        v
+    }
+
+    /// z += a·e.
+    fn axpy(&self, a: f64, z: &mut VecZ) {
+        for k in 0..self.nnz {
+            z[self.idx[k]] += a * self.coef[k];
+        }
+    }
+}
+
+/// x̃⁺ − c = A x̃ + B u: the model's block, and the carried inputs.
+fn dynamics(st: &Stage, x: &VecX, u: &Vector2<f64>) -> VecX {
+    let m = st.a * x.fixed_rows::<4>(0) + st.b * u;
+    VecX::new(m[0], m[1], m[2], m[3], u[0], u[1])
+}
+
+/// (Aᵀw, Bᵀw).
+fn dynamics_t(st: &Stage, w: &VecX) -> (Vector4<f64>, Vector2<f64>) {
+    let w4 = w.fixed_rows::<4>(0);
+    (
+        st.a.transpose() * w4,
+        st.b.transpose() * w4 + w.fixed_rows::<2>(4),
+    )
+}
+
+/// The iterate of the interior point method and its workspace, reused
+/// across solves.
+#[derive(Default)]
+pub struct Ipm {
+    pub settings: IpmSettings,
+    ineq: Vec<Ineq>,
+    z: Vec<VecZ>,
+    /// Multiplier of the dynamics from stage k to k + 1.
+    pi: Vec<VecX>,
+    t: Vec<f64>,
+    lam: Vec<f64>,
+    sig: Vec<f64>,
+    nu: Vec<f64>,
+    // Residuals: stationarity, dynamics, rows (r + σ − t), slacks
+    // (ρ − λ − ν).
+    rd: Vec<VecZ>,
+    rb: Vec<VecX>,
+    rp: Vec<f64>,
+    rs: Vec<f64>,
+    // Newton step.
+    dz: Vec<VecZ>,
+    dpi: Vec<VecX>,
+    dt: Vec<f64>,
+    dlam: Vec<f64>,
+    dsig: Vec<f64>,
+    dnu: Vec<f64>,
+    // Riccati factorisation: value Hessians P_k, gains K_k, R̄_k⁻¹, and
+    // the reduced Hessians H̃_k; the row weights 1/W_i and right-hand
+    // sides β_i.
+    p: Vec<MatX>,
+    k: Vec<MatUX>,
+    rinv: Vec<Matrix2<f64>>,
+    hred: Vec<MatZ>,
+    winv: Vec<f64>,
+    beta: Vec<f64>,
+    /// Complementarity residuals r_t = tλ − τ, r_s = σν − τ of the
+    /// direction being computed.
+    rt: Vec<f64>,
+    rsn: Vec<f64>,
+    // Vector pass.
+    pvec: Vec<VecX>,
+    kff: Vec<Vector2<f64>>,
+    gred: Vec<VecZ>,
+    // The unrefined direction during a refinement.
+    dz_base: Vec<VecZ>,
+    dpi_base: Vec<VecX>,
+    dlam_base: Vec<f64>,
+    dt_base: Vec<f64>,
+    dsig_base: Vec<f64>,
+    dnu_base: Vec<f64>,
+    /// Interior-point iterations of the last solve.
+    pub iterations: u32,
+}
+
+impl Ipm {
+    pub fn new(settings: IpmSettings) -> Self {
+        Self {
+            settings,
+            ..Default::default()
+        }
+    }
+
+    /// Solves `qp` from a cold start (no warm start: the SQP's QPs change
+    /// too much between iterations for one to pay).
+    pub fn solve(&mut self, qp: &OcpQp) -> Result<QpStep, IpmError> {
+        let n = qp.steps();
+        self.init(qp);
+        let m = self.ineq.len();
+        let n_comp = (m + self.ineq.iter().filter(|q| q.soft).count()).max(1) as f64;
+        self.iterations = 0;
+        // The dual residuals and the complementarity are measured against
+        // the size of the cost's gradient.
+        let dual_scale = 1.0 + qp.stages.iter().map(|st| st.g.amax()).fold(0.0, f64::max);
+        let s = self.settings;
+        let (tol_p, tol_d, tol_mu) = (
+            s.tol_residual,
+            s.tol_residual * dual_scale,
+            s.tol_complementarity * dual_scale,
+        );
+        let mut almost_solution: Option<QpStep> = None;
+        // A direction is refined when its rounding error exceeds a tenth
+        // of the dual tolerance.
+        let refine_above = 0.1 * tol_d;
+        self.residuals(qp);
+        self.factor(qp)?;
+        self.start_point(qp, refine_above);
+        loop {
+            let (res_p, res_d, comp) = self.residuals(qp);
+            let mu = comp / n_comp;
+            if !(res_p.is_finite() && res_d.is_finite() && mu.is_finite()) {
+                return Err(IpmError::Numerical);
+            }
+            if res_p <= tol_p && res_d <= tol_d && mu <= tol_mu {
+                return Ok(self.step(n));
+            }
+            // Near the solution the reduced Hessian's condition grows
+            // with 1/μ: when the method cannot go on, the last iterate
+            // within a hundred times the tolerances is taken (Clarabel's
+            // "almost solved").
+            if res_p <= 100.0 * tol_p && res_d <= 100.0 * tol_d && mu <= 100.0 * tol_mu {
+                almost_solution = Some(self.step(n));
+            }
+            let failed = if self.iterations >= s.max_iter {
+                Some(IpmError::MaxIterations)
+            } else {
+                self.factor(qp).err()
+            };
+            if let Some(e) = failed {
+                return almost_solution.ok_or(e);
+            }
+            self.iterations += 1;
+
+            // Predictor: the affine direction (τ = 0).
+            for i in 0..m {
+                self.rt[i] = self.t[i] * self.lam[i];
+                self.rsn[i] = self.sig[i] * self.nu[i];
+            }
+            let (ap, ad) = self.direction(qp, refine_above);
+            let (ap, ad) = (ap.min(1.0), ad.min(1.0));
+            let mut mu_aff = 0.0;
+            for i in 0..m {
+                mu_aff += (self.t[i] + ap * self.dt[i]) * (self.lam[i] + ad * self.dlam[i])
+                    + (self.sig[i] + ap * self.dsig[i]) * (self.nu[i] + ad * self.dnu[i]);
+            }
+            let centring = (mu_aff / n_comp / mu).clamp(0.0, 1.0).powi(3);
+            // Corrector: second-order term and centring, same factorisation.
+            let tau = centring * mu;
+            for i in 0..m {
+                self.rt[i] = self.t[i] * self.lam[i] + self.dt[i] * self.dlam[i] - tau;
+                self.rsn[i] = if self.ineq[i].soft {
+                    self.sig[i] * self.nu[i] + self.dsig[i] * self.dnu[i] - tau
+                } else {
+                    0.0
+                };
+            }
+            let (ap, ad) = self.direction(qp, refine_above);
+            // Separate primal and dual step lengths: a blocking dual
+            // (a TVAPF row's λ near ρ) does not hold up the primal step.
+            let (alpha, alpha_d) = (
+                (s.step_fraction * ap).min(1.0),
+                (s.step_fraction * ad).min(1.0),
+            );
+            for k in 0..=n {
+                self.z[k] += alpha * self.dz[k];
+            }
+            for k in 0..n {
+                self.pi[k] += alpha_d * self.dpi[k];
+            }
+            for i in 0..m {
+                self.t[i] += alpha * self.dt[i];
+                self.lam[i] += alpha_d * self.dlam[i];
+                self.sig[i] += alpha * self.dsig[i];
+                self.nu[i] += alpha_d * self.dnu[i];
+            }
+        }
+    }
+
+    /// Mehrotra's starting point (Nocedal & Wright, §16.6): the affine
+    /// step from the cold start taken whole in z and π, and the slacks and
+    /// multipliers at their magnitudes after it, at least one. From the
+    /// cold start itself, linearisations far outside the hard rows (a
+    /// rollout whose speed goes below zero by tens of m/s) stalled within
+    /// 50 iterations; from this point none of the test grid's QPs does,
+    /// and the grid needs a third fewer iterations.
+    fn start_point(&mut self, qp: &OcpQp, refine_above: f64) {
+        let n = qp.steps();
+        for i in 0..self.ineq.len() {
+            self.rt[i] = self.t[i] * self.lam[i];
+            self.rsn[i] = self.sig[i] * self.nu[i];
+        }
+        self.direction(qp, refine_above);
+        for k in 0..=n {
+            self.z[k] += self.dz[k];
+        }
+        for k in 0..n {
+            self.pi[k] += self.dpi[k];
+        }
+        let floor = 1.0;
+        for i in 0..self.ineq.len() {
+            self.t[i] = (self.t[i] + self.dt[i]).abs().max(floor);
+            self.lam[i] = (self.lam[i] + self.dlam[i]).abs().max(floor);
+            if self.ineq[i].soft {
+                self.sig[i] = (self.sig[i] + self.dsig[i]).abs().max(floor);
+                self.nu[i] = (self.nu[i] + self.dnu[i]).abs().max(floor);
+            }
+        }
+    }
+
+    /// The current iterate as a step of the SQP.
+    fn step(&self, n: usize) -> QpStep {
+        QpStep {
+            dx: self.z.iter().map(|z| [z[0], z[1], z[2], z[3]]).collect(),
+            du: self.z[..n].iter().map(|z| [z[6], z[7]]).collect(),
+            slack_sum: self.sig.iter().sum(),
+        }
+    }
+
+    /// The inequalities of `qp` and a cold, centred starting point: z = 0,
+    /// every slack t ≥ 1 with t·λ = 1; a soft row's elastic slack starts
+    /// centred too (σ·ν = 1 with ν = ρ − λ, dual feasible), or at the
+    /// row's violation plus one if it is violated at z = 0. A hard row
+    /// violated at z = 0 starts primal infeasible.
+    fn init(&mut self, qp: &OcpQp) {
+        let n = qp.steps();
+        self.ineq.clear();
+        for (stage, st) in qp.stages.iter().enumerate() {
+            for r in &st.rows {
+                for (sign, f) in [(1.0, r.lo), (-1.0, -r.hi)] {
+                    if f.is_finite() {
+                        let mut coef = r.coef;
+                        coef.iter_mut().for_each(|c| *c *= sign);
+                        self.ineq.push(Ineq {
+                            stage,
+                            nnz: r.nnz,
+                            idx: r.idx,
+                            coef,
+                            f,
+                            soft: r.soft,
+                        });
+                    }
+                }
+            }
+        }
+        let m = self.ineq.len();
+        for v in [
+            &mut self.t,
+            &mut self.lam,
+            &mut self.sig,
+            &mut self.nu,
+            &mut self.rp,
+            &mut self.rs,
+            &mut self.dt,
+            &mut self.dlam,
+            &mut self.dsig,
+            &mut self.dnu,
+            &mut self.winv,
+            &mut self.beta,
+            &mut self.rt,
+            &mut self.rsn,
+            &mut self.dlam_base,
+            &mut self.dt_base,
+            &mut self.dsig_base,
+            &mut self.dnu_base,
+        ] {
+            v.clear();
+            v.resize(m, 0.0);
+        }
+        let rho = qp.slack_penalty;
+        for (i, q) in self.ineq.iter().enumerate() {
+            let r = -q.f;
+            self.t[i] = r.max(1.0);
+            self.lam[i] = 1.0 / self.t[i];
+            if q.soft {
+                self.nu[i] = (rho - self.lam[i]).max(self.lam[i]);
+                self.sig[i] = if r < 0.0 { 1.0 - r } else { 1.0 / self.nu[i] };
+            }
+        }
+        for (v, len) in [
+            (&mut self.z, n + 1),
+            (&mut self.rd, n + 1),
+            (&mut self.dz, n + 1),
+            (&mut self.gred, n + 1),
+            (&mut self.dz_base, n + 1),
+        ] {
+            v.clear();
+            v.resize(len, VecZ::zeros());
+        }
+        for (v, len) in [
+            (&mut self.pi, n),
+            (&mut self.rb, n),
+            (&mut self.dpi, n),
+            (&mut self.pvec, n + 1),
+            (&mut self.dpi_base, n),
+        ] {
+            v.clear();
+            v.resize(len, VecX::zeros());
+        }
+        self.p.resize(n + 1, MatX::zeros());
+        self.k.resize(n, MatUX::zeros());
+        self.rinv.resize(n, Matrix2::zeros());
+        self.hred.resize(n + 1, MatZ::zeros());
+        self.kff.resize(n, Vector2::zeros());
+    }
+
+    /// Fills the residuals. Returns the largest magnitudes of the primal
+    /// and of the dual ones, and the total complementarity.
+    fn residuals(&mut self, qp: &OcpQp) -> (f64, f64, f64) {
+        let n = qp.steps();
+        let rho = qp.slack_penalty;
+        let (mut res_p, mut res_d, mut comp) = (0.0f64, 0.0f64, 0.0);
+        for k in 0..=n {
+            let st = &qp.stages[k];
+            let mut rd = st.h * self.z[k] + st.g;
+            if k < n {
+                let (ax, bx) = dynamics_t(st, &self.pi[k]);
+                for i in 0..4 {
+                    rd[i] += ax[i];
+                }
+                rd[6] += bx[0];
+                rd[7] += bx[1];
+                let u = self.z[k].fixed_rows::<2>(NX).into_owned();
+                let mut rb = dynamics(st, &self.z[k].fixed_rows::<NX>(0).into_owned(), &u)
+                    - self.z[k + 1].fixed_rows::<NX>(0);
+                for i in 0..4 {
+                    rb[i] += st.c[i];
+                }
+                res_p = res_p.max(rb.amax());
+                self.rb[k] = rb;
+            }
+            if k >= 1 {
+                for i in 0..NX {
+                    rd[i] -= self.pi[k - 1][i];
+                }
+            }
+            self.rd[k] = rd;
+        }
+        for (i, q) in self.ineq.iter().enumerate() {
+            let z = &self.z[q.stage];
+            self.rp[i] = q.dot(z) - q.f + self.sig[i] - self.t[i];
+            res_p = res_p.max(self.rp[i].abs());
+            q.axpy(-self.lam[i], &mut self.rd[q.stage]);
+            comp += self.t[i] * self.lam[i];
+            if q.soft {
+                self.rs[i] = rho - self.lam[i] - self.nu[i];
+                res_d = res_d.max(self.rs[i].abs());
+                comp += self.sig[i] * self.nu[i];
+            }
+        }
+        // Stage 0's state and stage N's input are fixed.
+        self.rd[0].fixed_rows_mut::<NX>(0).fill(0.0);
+        self.rd[n].fixed_rows_mut::<2>(NX).fill(0.0);
+        for rd in &self.rd {
+            res_d = res_d.max(rd.amax());
+        }
+        (res_p, res_d, comp)
+    }
+
+    /// Row weights 1/W and the Riccati factorisation of the reduced LQ,
+    /// with the dynamics' block structure: A = [a 0; 0 0], B = [b; I].
+    fn factor(&mut self, qp: &OcpQp) -> Result<(), IpmError> {
+        let n = qp.steps();
+        for k in 0..=n {
+            self.hred[k] = qp.stages[k].h;
+        }
+        for (i, q) in self.ineq.iter().enumerate() {
+            let w = self.t[i] / self.lam[i]
+                + if q.soft {
+                    self.sig[i] / self.nu[i]
+                } else {
+                    0.0
+                };
+            let wi = 1.0 / (w + REG);
+            self.winv[i] = wi;
+            let h = &mut self.hred[q.stage];
+            for a in 0..q.nnz {
+                for b in 0..q.nnz {
+                    h[(q.idx[a], q.idx[b])] += wi * q.coef[a] * q.coef[b];
+                }
+            }
+        }
+        self.p[n] = self.hred[n].fixed_view::<NX, NX>(0, 0).into_owned();
+        for k in (0..n).rev() {
+            let st = &qp.stages[k];
+            let h = &self.hred[k];
+            let pn = &self.p[k + 1];
+            // PB = P[:, 0..4] b + P[:, 4..6].
+            let pb: SMatrix<f64, NX, 2> =
+                pn.fixed_view::<NX, 4>(0, 0) * st.b + pn.fixed_view::<NX, 2>(0, 4);
+            let rbar: Matrix2<f64> = h.fixed_view::<2, 2>(NX, NX)
+                + st.b.transpose() * pb.fixed_view::<4, 2>(0, 0)
+                + pb.fixed_view::<2, 2>(4, 0);
+            let det = rbar[(0, 0)] * rbar[(1, 1)] - rbar[(0, 1)] * rbar[(1, 0)];
+            if !(rbar[(0, 0)] > 0.0 && det > 0.0 && det.is_finite()) {
+                return Err(IpmError::Numerical);
+            }
+            let rinv = Matrix2::new(rbar[(1, 1)], -rbar[(0, 1)], -rbar[(1, 0)], rbar[(0, 0)]) / det;
+            self.rinv[k] = rinv;
+            if k == 0 {
+                break;
+            }
+            // S̄ = H_ux + BᵀPA, Q̄ = H_xx + AᵀPA: A touches the first four
+            // states only.
+            let mut sbar: MatUX = h.fixed_view::<2, NX>(NX, 0).into_owned();
+            let bpa = pb.fixed_view::<4, 2>(0, 0).transpose() * st.a;
+            let mut head = sbar.fixed_view_mut::<2, 4>(0, 0);
+            head += bpa;
+            let kk = -(rinv * sbar);
+            let mut qbar: MatX = h.fixed_view::<NX, NX>(0, 0).into_owned();
+            let apa: Matrix4<f64> = st.a.transpose() * pn.fixed_view::<4, 4>(0, 0) * st.a;
+            let mut head = qbar.fixed_view_mut::<4, 4>(0, 0);
+            head += apa;
+            let p = qbar + sbar.transpose() * kk;
+            self.p[k] = 0.5 * (p + p.transpose());
+            self.k[k] = kk;
+        }
+        Ok(())
+    }
+
+    /// The Newton direction for the complementarity residuals `rt`, `rsn`
+    /// with the factorisation of [`Ipm::factor`], refined once when the
+    /// factorisation's rounding shows in its stationarity residual.
+    /// Returns the largest step keeping t, λ, σ and ν positive (∞ if
+    /// none limits it).
+    fn direction(&mut self, qp: &OcpQp, refine_above: f64) -> (f64, f64) {
+        // β and the reduced gradient g̃ = r_d − Σ e β / W.
+        self.gred.copy_from_slice(&self.rd);
+        for (i, q) in self.ineq.iter().enumerate() {
+            let mut beta = -self.rp[i] - self.rt[i] / self.lam[i];
+            if q.soft {
+                beta += (self.rsn[i] + self.sig[i] * self.rs[i]) / self.nu[i];
+            }
+            self.beta[i] = beta;
+            q.axpy(-beta * self.winv[i], &mut self.gred[q.stage]);
+        }
+        self.lq_solve(qp, true);
+        self.rows_step(false);
+        // Iterative refinement: near the solution 1/W reaches 1e12 and
+        // more, and Δλ = (β − e·Δz)/W magnifies Δz's rounding. The
+        // residual of the stationarity rows is solved for once more with
+        // the same factorisation (the other Newton rows hold exactly).
+        if self.stationarity_error(qp) > refine_above {
+            std::mem::swap(&mut self.dz, &mut self.dz_base);
+            std::mem::swap(&mut self.dpi, &mut self.dpi_base);
+            for (a, b) in [
+                (&mut self.dlam, &mut self.dlam_base),
+                (&mut self.dt, &mut self.dt_base),
+                (&mut self.dsig, &mut self.dsig_base),
+                (&mut self.dnu, &mut self.dnu_base),
+            ] {
+                std::mem::swap(a, b);
+            }
+            // gred now holds the stationarity error (see below).
+            self.lq_solve(qp, false);
+            self.rows_step(true);
+            for (d, b) in self.dz.iter_mut().zip(&self.dz_base) {
+                *d = b - *d;
+            }
+            for (d, b) in self.dpi.iter_mut().zip(&self.dpi_base) {
+                *d = b - *d;
+            }
+            for (a, b) in [
+                (&mut self.dlam, &self.dlam_base),
+                (&mut self.dt, &self.dt_base),
+                (&mut self.dsig, &self.dsig_base),
+                (&mut self.dnu, &self.dnu_base),
+            ] {
+                for (d, b) in a.iter_mut().zip(b) {
+                    *d = b - *d;
+                }
+            }
+        }
+        // How far the step may go.
+        let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
+        let limit = |a: &mut f64, v: f64, dv: f64| {
+            if dv < 0.0 {
+                *a = a.min(-v / dv);
+            }
+        };
+        for i in 0..self.ineq.len() {
+            limit(&mut ap, self.t[i], self.dt[i]);
+            limit(&mut ad, self.lam[i], self.dlam[i]);
+            if self.ineq[i].soft {
+                limit(&mut ap, self.sig[i], self.dsig[i]);
+                limit(&mut ad, self.nu[i], self.dnu[i]);
+            }
+        }
+        (ap, ad)
+    }
+
+    /// The stationarity rows of the Newton system at the direction,
+    /// H Δz − EᵀΔλ + (AᵀΔπ, BᵀΔπ) − Δπ₋ + r_d, stored in `gred`; returns
+    /// its ∞-norm.
+    fn stationarity_error(&mut self, qp: &OcpQp) -> f64 {
+        let n = qp.steps();
+        for k in 0..=n {
+            let st = &qp.stages[k];
+            let mut e = st.h * self.dz[k] + self.rd[k];
+            if k < n {
+                let (aw, bw) = dynamics_t(st, &self.dpi[k]);
+                for i in 0..4 {
+                    e[i] += aw[i];
+                }
+                e[6] += bw[0];
+                e[7] += bw[1];
+            }
+            if k >= 1 {
+                for i in 0..NX {
+                    e[i] -= self.dpi[k - 1][i];
+                }
+            }
+            self.gred[k] = e;
+        }
+        for (i, q) in self.ineq.iter().enumerate() {
+            q.axpy(-self.dlam[i], &mut self.gred[q.stage]);
+        }
+        self.gred[0].fixed_rows_mut::<NX>(0).fill(0.0);
+        self.gred[n].fixed_rows_mut::<2>(NX).fill(0.0);
+        self.gred.iter().map(|e| e.amax()).fold(0.0, f64::max)
+    }
+
+    /// Solves the reduced LQ problem with gradient `gred` and, if
+    /// `with_rb`, the dynamics residuals, into `dz` and `dpi`.
+    fn lq_solve(&mut self, qp: &OcpQp, with_rb: bool) {
+        let n = qp.steps();
+        let rb = |k: usize| if with_rb { self.rb[k] } else { VecX::zeros() };
+        // Backward pass: w = P r_b + p, r̄ = g̃_u + Bᵀw, kff = −R̄⁻¹r̄,
+        // p_k = g̃_x + Aᵀw + Kᵀr̄.
+        self.pvec[n] = self.gred[n].fixed_rows::<NX>(0).into_owned();
+        for k in (0..n).rev() {
+            let st = &qp.stages[k];
+            let w = self.p[k + 1] * rb(k) + self.pvec[k + 1];
+            let (aw, bw) = dynamics_t(st, &w);
+            let rbar: Vector2<f64> = self.gred[k].fixed_rows::<2>(NX) + bw;
+            self.kff[k] = -(self.rinv[k] * rbar);
+            if k >= 1 {
+                let mut p = self.gred[k].fixed_rows::<NX>(0) + self.k[k].transpose() * rbar;
+                for i in 0..4 {
+                    p[i] += aw[i];
+                }
+                self.pvec[k] = p;
+            }
+        }
+        // Forward pass from Δx̃_0 = 0; Δπ_k = P_{k+1}Δx̃_{k+1} + p_{k+1}.
+        self.dz[0] = VecZ::zeros();
+        for k in 0..n {
+            let st = &qp.stages[k];
+            let x = self.dz[k].fixed_rows::<NX>(0).into_owned();
+            let u = if k == 0 {
+                self.kff[0]
+            } else {
+                self.k[k] * x + self.kff[k]
+            };
+            self.dz[k].fixed_rows_mut::<2>(NX).copy_from(&u);
+            let xn = dynamics(st, &x, &u) + rb(k);
+            let next = &mut self.dz[k + 1];
+            next.fixed_rows_mut::<NX>(0).copy_from(&xn);
+            next[6] = 0.0;
+            next[7] = 0.0;
+            self.dpi[k] = self.p[k + 1] * xn + self.pvec[k + 1];
+        }
+    }
+
+    /// The rows' steps from `dz`: Δλ = (β − e·Δz)/W, then Δt, Δν, Δσ from
+    /// the complementarity and slack rows; for a refinement, with zero
+    /// right-hand sides.
+    fn rows_step(&mut self, refinement: bool) {
+        for (i, q) in self.ineq.iter().enumerate() {
+            let (beta, rt, rs, rsn) = if refinement {
+                (0.0, 0.0, 0.0, 0.0)
+            } else {
+                (self.beta[i], self.rt[i], self.rs[i], self.rsn[i])
+            };
+            let dl = (beta - q.dot(&self.dz[q.stage])) * self.winv[i];
+            self.dlam[i] = dl;
+            self.dt[i] = -(rt + self.t[i] * dl) / self.lam[i];
+            if q.soft {
+                let dn = rs - dl;
+                self.dnu[i] = dn;
+                self.dsig[i] = -(rsn + self.sig[i] * dn) / self.nu[i];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ltp::ocp_qp::fixtures::{assert_same_optimum, first_qps, load, PAPER_INSTANCES};
+    use crate::ltp::qp_clarabel::ClarabelQp;
+
+    /// The Riccati method agrees with an accurate Clarabel solve: the
+    /// same optimum, or both fail.
+    fn agree(qp: &OcpQp) {
+        let mut ipm = Ipm::new(IpmSettings::default());
+        match ClarabelQp::accurate(qp).solve(qp) {
+            Ok(reference) => {
+                assert_same_optimum(qp, &ipm.solve(qp).unwrap(), &reference, 1e-5, 1e-5)
+            }
+            Err(_) => assert!(ipm.solve(qp).is_err(), "Clarabel found it infeasible"),
+        }
+    }
+
+    #[test]
+    fn the_riccati_method_matches_clarabel_on_the_paper_instances() {
+        for name in PAPER_INSTANCES {
+            for qp in first_qps(&load(name), [0.0, 0.0]) {
+                agree(&qp);
+            }
+        }
+    }
+
+    /// Iterates away from the guesses, on a fixed grid: active input
+    /// bounds, violated TVAPF and road rows, rollouts whose speed goes
+    /// below zero by tens of m/s, and some QPs infeasible.
+    #[test]
+    fn the_riccati_method_matches_clarabel_away_from_the_guesses() {
+        let l = load("paper_lead_and_oncoming.json");
+        for da in [-1.0, -0.6, -0.3, -0.1, 0.0, 0.1, 0.3, 0.6, 1.0] {
+            for dw in [-0.03, -0.01, -0.003, 0.0, 0.003, 0.01, 0.03] {
+                for qp in first_qps(&l, [da, dw]) {
+                    agree(&qp);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn contradictory_hard_rows_are_an_error_not_a_panic() {
+        let mut qp = first_qps(&load("paper_lead_only.json"), [0.0, 0.0]).swap_remove(0);
+        let row = &mut qp.stages[10].rows[0];
+        (row.lo, row.hi) = (1.0, -1.0);
+        assert!(Ipm::new(IpmSettings::default()).solve(&qp).is_err());
+        qp.stages[3].g[0] = f64::NAN;
+        assert_eq!(
+            Ipm::new(IpmSettings::default()).solve(&qp).err(),
+            Some(IpmError::Numerical)
+        );
+    }
+}
