@@ -10,8 +10,12 @@
 //! equality-constrained LQ problem whose Hessian gains Σ e eᵀ/W_i with
 //! W_i = t_i/λ_i + σ_i/ν_i: the Riccati recursion solves it, and its
 //! value-function gradients are the dynamics multipliers' steps. Steps
-//! are Mehrotra predictor–corrector; the predictor and the corrector
-//! share one factorisation.
+//! are Mehrotra predictor–corrector from Mehrotra's starting point, with
+//! separate primal and dual step lengths; the predictor and the corrector
+//! share one factorisation. A two-sided row's two inequalities share one
+//! dot product and one rank-one update of their stage's Hessian.
+//!
+//! The QP model (`qp.rs`) hands a QP this method fails on to Clarabel.
 
 use nalgebra::{Matrix2, Matrix4, SMatrix, Vector2, Vector4};
 
@@ -19,6 +23,9 @@ use super::ocp_qp::{MatX, MatZ, OcpQp, QpStep, Stage, VecX, VecZ, NX};
 
 type MatUX = SMatrix<f64, 2, NX>;
 
+/// Added to every W_i: caps a row's weight 1/W at 1e8, which near the
+/// solution (t → 0) would otherwise reach 1e12 and more and magnify the
+/// rounding of Δz in Δλ = (β − e·Δz)/W beyond the dual tolerance.
 const REG: f64 = 1e-8;
 
 /// Why the method stopped without a solution.
@@ -104,6 +111,10 @@ fn dynamics_t(st: &Stage, w: &VecX) -> (Vector4<f64>, Vector2<f64>) {
 pub struct Ipm {
     pub settings: IpmSettings,
     ineq: Vec<Ineq>,
+    /// The rows: the first of their one or two inequalities and how many
+    /// (a second is the first with its coefficients negated), so each row
+    /// is dotted and added to its stage once.
+    rows: Vec<(usize, usize)>,
     z: Vec<VecZ>,
     /// Multiplier of the dynamics from stage k to k + 1.
     pi: Vec<VecX>,
@@ -132,6 +143,9 @@ pub struct Ipm {
     rinv: Vec<Matrix2<f64>>,
     hred: Vec<MatZ>,
     winv: Vec<f64>,
+    /// 1/λ and 1/ν at the factorisation, shared by its two directions.
+    lam_inv: Vec<f64>,
+    nu_inv: Vec<f64>,
     beta: Vec<f64>,
     /// Complementarity residuals r_t = tλ − τ, r_s = σν − τ of the
     /// direction being computed.
@@ -141,13 +155,6 @@ pub struct Ipm {
     pvec: Vec<VecX>,
     kff: Vec<Vector2<f64>>,
     gred: Vec<VecZ>,
-    // The unrefined direction during a refinement.
-    dz_base: Vec<VecZ>,
-    dpi_base: Vec<VecX>,
-    dlam_base: Vec<f64>,
-    dt_base: Vec<f64>,
-    dsig_base: Vec<f64>,
-    dnu_base: Vec<f64>,
     /// Interior-point iterations of the last solve.
     pub iterations: u32,
 }
@@ -178,12 +185,9 @@ impl Ipm {
             s.tol_complementarity * dual_scale,
         );
         let mut almost_solution: Option<QpStep> = None;
-        // A direction is refined when its rounding error exceeds a tenth
-        // of the dual tolerance.
-        let refine_above = 0.1 * tol_d;
         self.residuals(qp);
         self.factor(qp)?;
-        self.start_point(qp, refine_above);
+        self.start_point(qp);
         loop {
             let (res_p, res_d, comp) = self.residuals(qp);
             let mu = comp / n_comp;
@@ -215,7 +219,7 @@ impl Ipm {
                 self.rt[i] = self.t[i] * self.lam[i];
                 self.rsn[i] = self.sig[i] * self.nu[i];
             }
-            let (ap, ad) = self.direction(qp, refine_above);
+            let (ap, ad) = self.direction(qp);
             let (ap, ad) = (ap.min(1.0), ad.min(1.0));
             let mut mu_aff = 0.0;
             for i in 0..m {
@@ -233,7 +237,7 @@ impl Ipm {
                     0.0
                 };
             }
-            let (ap, ad) = self.direction(qp, refine_above);
+            let (ap, ad) = self.direction(qp);
             // Separate primal and dual step lengths: a blocking dual
             // (a TVAPF row's λ near ρ) does not hold up the primal step.
             let (alpha, alpha_d) = (
@@ -262,13 +266,13 @@ impl Ipm {
     /// rollout whose speed goes below zero by tens of m/s) stalled within
     /// 50 iterations; from this point none of the test grid's QPs does,
     /// and the grid needs a third fewer iterations.
-    fn start_point(&mut self, qp: &OcpQp, refine_above: f64) {
+    fn start_point(&mut self, qp: &OcpQp) {
         let n = qp.steps();
         for i in 0..self.ineq.len() {
             self.rt[i] = self.t[i] * self.lam[i];
             self.rsn[i] = self.sig[i] * self.nu[i];
         }
-        self.direction(qp, refine_above);
+        self.direction(qp);
         for k in 0..=n {
             self.z[k] += self.dz[k];
         }
@@ -303,8 +307,10 @@ impl Ipm {
     fn init(&mut self, qp: &OcpQp) {
         let n = qp.steps();
         self.ineq.clear();
+        self.rows.clear();
         for (stage, st) in qp.stages.iter().enumerate() {
             for r in &st.rows {
+                let first = self.ineq.len();
                 for (sign, f) in [(1.0, r.lo), (-1.0, -r.hi)] {
                     if f.is_finite() {
                         let mut coef = r.coef;
@@ -318,6 +324,9 @@ impl Ipm {
                             soft: r.soft,
                         });
                     }
+                }
+                if self.ineq.len() > first {
+                    self.rows.push((first, self.ineq.len() - first));
                 }
             }
         }
@@ -334,13 +343,11 @@ impl Ipm {
             &mut self.dsig,
             &mut self.dnu,
             &mut self.winv,
+            &mut self.lam_inv,
+            &mut self.nu_inv,
             &mut self.beta,
             &mut self.rt,
             &mut self.rsn,
-            &mut self.dlam_base,
-            &mut self.dt_base,
-            &mut self.dsig_base,
-            &mut self.dnu_base,
         ] {
             v.clear();
             v.resize(m, 0.0);
@@ -360,7 +367,6 @@ impl Ipm {
             (&mut self.rd, n + 1),
             (&mut self.dz, n + 1),
             (&mut self.gred, n + 1),
-            (&mut self.dz_base, n + 1),
         ] {
             v.clear();
             v.resize(len, VecZ::zeros());
@@ -370,7 +376,6 @@ impl Ipm {
             (&mut self.rb, n),
             (&mut self.dpi, n),
             (&mut self.pvec, n + 1),
-            (&mut self.dpi_base, n),
         ] {
             v.clear();
             v.resize(len, VecX::zeros());
@@ -414,17 +419,22 @@ impl Ipm {
             }
             self.rd[k] = rd;
         }
-        for (i, q) in self.ineq.iter().enumerate() {
-            let z = &self.z[q.stage];
-            self.rp[i] = q.dot(z) - q.f + self.sig[i] - self.t[i];
-            res_p = res_p.max(self.rp[i].abs());
-            q.axpy(-self.lam[i], &mut self.rd[q.stage]);
-            comp += self.t[i] * self.lam[i];
-            if q.soft {
-                self.rs[i] = rho - self.lam[i] - self.nu[i];
-                res_d = res_d.max(self.rs[i].abs());
-                comp += self.sig[i] * self.nu[i];
+        for &(first, sides) in &self.rows {
+            let q = &self.ineq[first];
+            let v = q.dot(&self.z[q.stage]);
+            let mut lam = 0.0;
+            for (i, sign) in (first..first + sides).zip([1.0, -1.0]) {
+                self.rp[i] = sign * v - self.ineq[i].f + self.sig[i] - self.t[i];
+                res_p = res_p.max(self.rp[i].abs());
+                lam += sign * self.lam[i];
+                comp += self.t[i] * self.lam[i];
+                if q.soft {
+                    self.rs[i] = rho - self.lam[i] - self.nu[i];
+                    res_d = res_d.max(self.rs[i].abs());
+                    comp += self.sig[i] * self.nu[i];
+                }
             }
+            q.axpy(-lam, &mut self.rd[q.stage]);
         }
         // Stage 0's state and stage N's input are fixed.
         self.rd[0].fixed_rows_mut::<NX>(0).fill(0.0);
@@ -442,15 +452,19 @@ impl Ipm {
         for k in 0..=n {
             self.hred[k] = qp.stages[k].h;
         }
-        for (i, q) in self.ineq.iter().enumerate() {
-            let w = self.t[i] / self.lam[i]
-                + if q.soft {
-                    self.sig[i] / self.nu[i]
-                } else {
-                    0.0
-                };
-            let wi = 1.0 / (w + REG);
-            self.winv[i] = wi;
+        for &(first, sides) in &self.rows {
+            let q = &self.ineq[first];
+            let mut wi = 0.0;
+            for i in first..first + sides {
+                self.lam_inv[i] = 1.0 / self.lam[i];
+                let mut w = self.t[i] * self.lam_inv[i];
+                if q.soft {
+                    self.nu_inv[i] = 1.0 / self.nu[i];
+                    w += self.sig[i] * self.nu_inv[i];
+                }
+                self.winv[i] = 1.0 / (w + REG);
+                wi += self.winv[i];
+            }
             let h = &mut self.hred[q.stage];
             for a in 0..q.nnz {
                 for b in 0..q.nnz {
@@ -497,58 +511,28 @@ impl Ipm {
     }
 
     /// The Newton direction for the complementarity residuals `rt`, `rsn`
-    /// with the factorisation of [`Ipm::factor`], refined once when the
-    /// factorisation's rounding shows in its stationarity residual.
-    /// Returns the largest step keeping t, λ, σ and ν positive (∞ if
+    /// with the factorisation of [`Ipm::factor`]. (Iterative refinement of
+    /// the stationarity rows changed no solve of the test grid once 1/W
+    /// was capped by `REG`, so there is none.) Returns the largest step keeping t, λ, σ and ν positive (∞ if
     /// none limits it).
-    fn direction(&mut self, qp: &OcpQp, refine_above: f64) -> (f64, f64) {
+    fn direction(&mut self, qp: &OcpQp) -> (f64, f64) {
         // β and the reduced gradient g̃ = r_d − Σ e β / W.
         self.gred.copy_from_slice(&self.rd);
-        for (i, q) in self.ineq.iter().enumerate() {
-            let mut beta = -self.rp[i] - self.rt[i] / self.lam[i];
-            if q.soft {
-                beta += (self.rsn[i] + self.sig[i] * self.rs[i]) / self.nu[i];
-            }
-            self.beta[i] = beta;
-            q.axpy(-beta * self.winv[i], &mut self.gred[q.stage]);
-        }
-        self.lq_solve(qp, true);
-        self.rows_step(false);
-        // Iterative refinement: near the solution 1/W reaches 1e12 and
-        // more, and Δλ = (β − e·Δz)/W magnifies Δz's rounding. The
-        // residual of the stationarity rows is solved for once more with
-        // the same factorisation (the other Newton rows hold exactly).
-        if self.stationarity_error(qp) > refine_above {
-            std::mem::swap(&mut self.dz, &mut self.dz_base);
-            std::mem::swap(&mut self.dpi, &mut self.dpi_base);
-            for (a, b) in [
-                (&mut self.dlam, &mut self.dlam_base),
-                (&mut self.dt, &mut self.dt_base),
-                (&mut self.dsig, &mut self.dsig_base),
-                (&mut self.dnu, &mut self.dnu_base),
-            ] {
-                std::mem::swap(a, b);
-            }
-            // gred now holds the stationarity error (see below).
-            self.lq_solve(qp, false);
-            self.rows_step(true);
-            for (d, b) in self.dz.iter_mut().zip(&self.dz_base) {
-                *d = b - *d;
-            }
-            for (d, b) in self.dpi.iter_mut().zip(&self.dpi_base) {
-                *d = b - *d;
-            }
-            for (a, b) in [
-                (&mut self.dlam, &self.dlam_base),
-                (&mut self.dt, &self.dt_base),
-                (&mut self.dsig, &self.dsig_base),
-                (&mut self.dnu, &self.dnu_base),
-            ] {
-                for (d, b) in a.iter_mut().zip(b) {
-                    *d = b - *d;
+        for &(first, sides) in &self.rows {
+            let q = &self.ineq[first];
+            let mut a = 0.0;
+            for (i, sign) in (first..first + sides).zip([1.0, -1.0]) {
+                let mut beta = -self.rp[i] - self.rt[i] * self.lam_inv[i];
+                if q.soft {
+                    beta += (self.rsn[i] + self.sig[i] * self.rs[i]) * self.nu_inv[i];
                 }
+                self.beta[i] = beta;
+                a += sign * beta * self.winv[i];
             }
+            q.axpy(-a, &mut self.gred[q.stage]);
         }
+        self.lq_solve(qp);
+        self.rows_step();
         // How far the step may go.
         let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
         let limit = |a: &mut f64, v: f64, dv: f64| {
@@ -567,48 +551,16 @@ impl Ipm {
         (ap, ad)
     }
 
-    /// The stationarity rows of the Newton system at the direction,
-    /// H Δz − EᵀΔλ + (AᵀΔπ, BᵀΔπ) − Δπ₋ + r_d, stored in `gred`; returns
-    /// its ∞-norm.
-    fn stationarity_error(&mut self, qp: &OcpQp) -> f64 {
+    /// Solves the reduced LQ problem with gradient `gred` and the dynamics
+    /// residuals into `dz` and `dpi`.
+    fn lq_solve(&mut self, qp: &OcpQp) {
         let n = qp.steps();
-        for k in 0..=n {
-            let st = &qp.stages[k];
-            let mut e = st.h * self.dz[k] + self.rd[k];
-            if k < n {
-                let (aw, bw) = dynamics_t(st, &self.dpi[k]);
-                for i in 0..4 {
-                    e[i] += aw[i];
-                }
-                e[6] += bw[0];
-                e[7] += bw[1];
-            }
-            if k >= 1 {
-                for i in 0..NX {
-                    e[i] -= self.dpi[k - 1][i];
-                }
-            }
-            self.gred[k] = e;
-        }
-        for (i, q) in self.ineq.iter().enumerate() {
-            q.axpy(-self.dlam[i], &mut self.gred[q.stage]);
-        }
-        self.gred[0].fixed_rows_mut::<NX>(0).fill(0.0);
-        self.gred[n].fixed_rows_mut::<2>(NX).fill(0.0);
-        self.gred.iter().map(|e| e.amax()).fold(0.0, f64::max)
-    }
-
-    /// Solves the reduced LQ problem with gradient `gred` and, if
-    /// `with_rb`, the dynamics residuals, into `dz` and `dpi`.
-    fn lq_solve(&mut self, qp: &OcpQp, with_rb: bool) {
-        let n = qp.steps();
-        let rb = |k: usize| if with_rb { self.rb[k] } else { VecX::zeros() };
         // Backward pass: w = P r_b + p, r̄ = g̃_u + Bᵀw, kff = −R̄⁻¹r̄,
         // p_k = g̃_x + Aᵀw + Kᵀr̄.
         self.pvec[n] = self.gred[n].fixed_rows::<NX>(0).into_owned();
         for k in (0..n).rev() {
             let st = &qp.stages[k];
-            let w = self.p[k + 1] * rb(k) + self.pvec[k + 1];
+            let w = self.p[k + 1] * self.rb[k] + self.pvec[k + 1];
             let (aw, bw) = dynamics_t(st, &w);
             let rbar: Vector2<f64> = self.gred[k].fixed_rows::<2>(NX) + bw;
             self.kff[k] = -(self.rinv[k] * rbar);
@@ -631,7 +583,7 @@ impl Ipm {
                 self.k[k] * x + self.kff[k]
             };
             self.dz[k].fixed_rows_mut::<2>(NX).copy_from(&u);
-            let xn = dynamics(st, &x, &u) + rb(k);
+            let xn = dynamics(st, &x, &u) + self.rb[k];
             let next = &mut self.dz[k + 1];
             next.fixed_rows_mut::<NX>(0).copy_from(&xn);
             next[6] = 0.0;
@@ -641,22 +593,20 @@ impl Ipm {
     }
 
     /// The rows' steps from `dz`: Δλ = (β − e·Δz)/W, then Δt, Δν, Δσ from
-    /// the complementarity and slack rows; for a refinement, with zero
-    /// right-hand sides.
-    fn rows_step(&mut self, refinement: bool) {
-        for (i, q) in self.ineq.iter().enumerate() {
-            let (beta, rt, rs, rsn) = if refinement {
-                (0.0, 0.0, 0.0, 0.0)
-            } else {
-                (self.beta[i], self.rt[i], self.rs[i], self.rsn[i])
-            };
-            let dl = (beta - q.dot(&self.dz[q.stage])) * self.winv[i];
-            self.dlam[i] = dl;
-            self.dt[i] = -(rt + self.t[i] * dl) / self.lam[i];
-            if q.soft {
-                let dn = rs - dl;
-                self.dnu[i] = dn;
-                self.dsig[i] = -(rsn + self.sig[i] * dn) / self.nu[i];
+    /// the complementarity and slack rows.
+    fn rows_step(&mut self) {
+        for &(first, sides) in &self.rows {
+            let q = &self.ineq[first];
+            let d = q.dot(&self.dz[q.stage]);
+            for (i, sign) in (first..first + sides).zip([1.0, -1.0]) {
+                let dl = (self.beta[i] - sign * d) * self.winv[i];
+                self.dlam[i] = dl;
+                self.dt[i] = -(self.rt[i] + self.t[i] * dl) * self.lam_inv[i];
+                if q.soft {
+                    let dn = self.rs[i] - dl;
+                    self.dnu[i] = dn;
+                    self.dsig[i] = -(self.rsn[i] + self.sig[i] * dn) * self.nu_inv[i];
+                }
             }
         }
     }
