@@ -10,6 +10,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use planner::instance::{Instance, Loaded};
 use planner::ltp::{hypotheses, qp::QpModel, sqp, Ltp};
 
+/// Timed runs per instance in the closing table.
+const SAMPLES: usize = 41;
+
 const INSTANCES: [&str; 4] = [
     "paper_free_road.json",
     "paper_lead_only.json",
@@ -65,8 +68,14 @@ fn bench(c: &mut Criterion) {
     for (name, l) in &loaded {
         let ltp = Ltp::new(l.config.clone()).unwrap();
         let mut qp = QpModel::for_problem(&ltp.problem(&l.road, &l.ego, &l.actors).unwrap());
-        let mut inst: Vec<f64> = (0..30).map(|_| instance(l) * 1e3).collect();
-        let mut solve: Vec<f64> = (0..30)
+        // A few untimed runs first, so the table does not time the caches
+        // criterion's previous benchmark left cold.
+        for _ in 0..5 {
+            instance(l);
+            single_solve(l, &ltp, &mut qp);
+        }
+        let mut inst: Vec<f64> = (0..SAMPLES).map(|_| instance(l) * 1e3).collect();
+        let mut solve: Vec<f64> = (0..SAMPLES)
             .map(|_| single_solve(l, &ltp, &mut qp) * 1e3)
             .collect();
         all_inst.extend(&inst);
@@ -75,7 +84,10 @@ fn bench(c: &mut Criterion) {
         solve.sort_by(f64::total_cmp);
         println!(
             "{name:<32} {:>9.2} ms {:>7.2} ms {:>11.2} ms {:>9.2} ms",
-            inst[15], inst[29], solve[15], solve[29]
+            inst[SAMPLES / 2],
+            inst[SAMPLES - 1],
+            solve[SAMPLES / 2],
+            solve[SAMPLES - 1]
         );
     }
     all_inst.sort_by(f64::total_cmp);

@@ -144,6 +144,10 @@ pub struct Solvers {
     pub ltp_fallbacks: usize,
     pub ltp_median_s: f64,
     pub ltp_max_s: f64,
+    /// QP subproblems of every hypothesis's SQP, and those the Riccati
+    /// method handed to Clarabel.
+    pub ltp_qp_solves: usize,
+    pub ltp_qp_fallbacks: usize,
     pub nmpc_steps: usize,
     pub nmpc_fallbacks: usize,
     pub nmpc_median_s: f64,
@@ -266,6 +270,10 @@ impl Auditor {
         let s = &mut self.audit.solvers;
         s.ltp_instances += 1;
         s.ltp_times.push(plan.time_s);
+        for h in &plan.hypotheses {
+            s.ltp_qp_solves += h.stats.qp_solves as usize;
+            s.ltp_qp_fallbacks += h.stats.qp_fallbacks as usize;
+        }
         match plan.status {
             planner::ltp::PlanStatus::Converged => {}
             planner::ltp::PlanStatus::FeasibleNotConverged => s.ltp_not_converged += 1,

@@ -148,7 +148,7 @@ pub struct Ipm {
     nu_inv: Vec<f64>,
     beta: Vec<f64>,
     /// Complementarity residuals r_t = tλ − τ, r_s = σν − τ of the
-    /// direction being computed.
+    /// direction being computed (plus the corrector's second-order terms).
     rt: Vec<f64>,
     rsn: Vec<f64>,
     // Vector pass.
@@ -215,11 +215,7 @@ impl Ipm {
             self.iterations += 1;
 
             // Predictor: the affine direction (τ = 0).
-            for i in 0..m {
-                self.rt[i] = self.t[i] * self.lam[i];
-                self.rsn[i] = self.sig[i] * self.nu[i];
-            }
-            let (ap, ad) = self.direction(qp);
+            let (ap, ad) = self.direction(qp, None);
             let (ap, ad) = (ap.min(1.0), ad.min(1.0));
             let mut mu_aff = 0.0;
             for i in 0..m {
@@ -228,16 +224,7 @@ impl Ipm {
             }
             let centring = (mu_aff / n_comp / mu).clamp(0.0, 1.0).powi(3);
             // Corrector: second-order term and centring, same factorisation.
-            let tau = centring * mu;
-            for i in 0..m {
-                self.rt[i] = self.t[i] * self.lam[i] + self.dt[i] * self.dlam[i] - tau;
-                self.rsn[i] = if self.ineq[i].soft {
-                    self.sig[i] * self.nu[i] + self.dsig[i] * self.dnu[i] - tau
-                } else {
-                    0.0
-                };
-            }
-            let (ap, ad) = self.direction(qp);
+            let (ap, ad) = self.direction(qp, Some(centring * mu));
             // Separate primal and dual step lengths: a blocking dual
             // (a TVAPF row's λ near ρ) does not hold up the primal step.
             let (alpha, alpha_d) = (
@@ -268,11 +255,7 @@ impl Ipm {
     /// and the grid needs a third fewer iterations.
     fn start_point(&mut self, qp: &OcpQp) {
         let n = qp.steps();
-        for i in 0..self.ineq.len() {
-            self.rt[i] = self.t[i] * self.lam[i];
-            self.rsn[i] = self.sig[i] * self.nu[i];
-        }
-        self.direction(qp);
+        self.direction(qp, None);
         for k in 0..=n {
             self.z[k] += self.dz[k];
         }
@@ -510,21 +493,36 @@ impl Ipm {
         Ok(())
     }
 
-    /// The Newton direction for the complementarity residuals `rt`, `rsn`
-    /// with the factorisation of [`Ipm::factor`]. (Iterative refinement of
-    /// the stationarity rows changed no solve of the test grid once 1/W
-    /// was capped by `REG`, so there is none.) Returns the largest step keeping t, λ, σ and ν positive (∞ if
-    /// none limits it).
-    fn direction(&mut self, qp: &OcpQp) -> (f64, f64) {
-        // β and the reduced gradient g̃ = r_d − Σ e β / W.
+    /// The Newton direction with the factorisation of [`Ipm::factor`]:
+    /// the predictor's (τ = 0) for `corrector` None, else the corrector's
+    /// with centring τ. (Iterative refinement of the stationarity rows
+    /// changed no solve of the test grid once 1/W was capped by `REG`, so
+    /// there is none.) Returns the largest primal and dual steps keeping
+    /// t, σ and λ, ν positive (∞ if none limits them).
+    fn direction(&mut self, qp: &OcpQp, corrector: Option<f64>) -> (f64, f64) {
+        // The complementarity residuals, β and the reduced gradient
+        // g̃ = r_d − Σ e β / W. The corrector's r_t = tλ + Δt_aff·Δλ_aff − τ
+        // reads the predictor's step before `rows_step` overwrites it.
         self.gred.copy_from_slice(&self.rd);
         for &(first, sides) in &self.rows {
             let q = &self.ineq[first];
             let mut a = 0.0;
             for (i, sign) in (first..first + sides).zip([1.0, -1.0]) {
-                let mut beta = -self.rp[i] - self.rt[i] * self.lam_inv[i];
+                let (mut rt, mut rsn) = (self.t[i] * self.lam[i], 0.0);
                 if q.soft {
-                    beta += (self.rsn[i] + self.sig[i] * self.rs[i]) * self.nu_inv[i];
+                    rsn = self.sig[i] * self.nu[i];
+                }
+                if let Some(tau) = corrector {
+                    rt += self.dt[i] * self.dlam[i] - tau;
+                    if q.soft {
+                        rsn += self.dsig[i] * self.dnu[i] - tau;
+                    }
+                }
+                self.rt[i] = rt;
+                self.rsn[i] = rsn;
+                let mut beta = -self.rp[i] - rt * self.lam_inv[i];
+                if q.soft {
+                    beta += (rsn + self.sig[i] * self.rs[i]) * self.nu_inv[i];
                 }
                 self.beta[i] = beta;
                 a += sign * beta * self.winv[i];
@@ -532,23 +530,7 @@ impl Ipm {
             q.axpy(-a, &mut self.gred[q.stage]);
         }
         self.lq_solve(qp);
-        self.rows_step();
-        // How far the step may go.
-        let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
-        let limit = |a: &mut f64, v: f64, dv: f64| {
-            if dv < 0.0 {
-                *a = a.min(-v / dv);
-            }
-        };
-        for i in 0..self.ineq.len() {
-            limit(&mut ap, self.t[i], self.dt[i]);
-            limit(&mut ad, self.lam[i], self.dlam[i]);
-            if self.ineq[i].soft {
-                limit(&mut ap, self.sig[i], self.dsig[i]);
-                limit(&mut ad, self.nu[i], self.dnu[i]);
-            }
-        }
-        (ap, ad)
+        self.rows_step()
     }
 
     /// Solves the reduced LQ problem with gradient `gred` and the dynamics
@@ -593,8 +575,15 @@ impl Ipm {
     }
 
     /// The rows' steps from `dz`: Δλ = (β − e·Δz)/W, then Δt, Δν, Δσ from
-    /// the complementarity and slack rows.
-    fn rows_step(&mut self) {
+    /// the complementarity and slack rows; returns the largest primal and
+    /// dual steps keeping t, σ and λ, ν positive.
+    fn rows_step(&mut self) -> (f64, f64) {
+        let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
+        let limit = |a: &mut f64, v: f64, dv: f64| {
+            if dv < 0.0 {
+                *a = a.min(-v / dv);
+            }
+        };
         for &(first, sides) in &self.rows {
             let q = &self.ineq[first];
             let d = q.dot(&self.dz[q.stage]);
@@ -602,13 +591,18 @@ impl Ipm {
                 let dl = (self.beta[i] - sign * d) * self.winv[i];
                 self.dlam[i] = dl;
                 self.dt[i] = -(self.rt[i] + self.t[i] * dl) * self.lam_inv[i];
+                limit(&mut ap, self.t[i], self.dt[i]);
+                limit(&mut ad, self.lam[i], dl);
                 if q.soft {
                     let dn = self.rs[i] - dl;
                     self.dnu[i] = dn;
                     self.dsig[i] = -(self.rsn[i] + self.sig[i] * dn) * self.nu_inv[i];
+                    limit(&mut ap, self.sig[i], self.dsig[i]);
+                    limit(&mut ad, self.nu[i], dn);
                 }
             }
         }
+        (ap, ad)
     }
 }
 

@@ -62,6 +62,8 @@ pub struct QpModel {
     clarabel: Option<ClarabelQp>,
     /// Interior-point iterations of the last solve.
     pub last_iterations: u32,
+    /// QP solves so far.
+    pub solves: u32,
     /// Solves the Riccati method gave to Clarabel.
     pub fallbacks: u32,
 }
@@ -86,6 +88,7 @@ impl QpModel {
             ipm: Ipm::new(IpmSettings::default()),
             clarabel: None,
             last_iterations: 0,
+            solves: 0,
             fallbacks: 0,
         }
     }
@@ -103,6 +106,7 @@ impl QpModel {
 
     fn solve_filled(&mut self) -> QpOutcome {
         self.last_iterations = 0;
+        self.solves += 1;
         if self.solver == QpSolver::Riccati {
             let r = self.ipm.solve(&self.ocp);
             self.last_iterations = self.ipm.iterations;

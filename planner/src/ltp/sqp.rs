@@ -29,6 +29,8 @@ pub struct SolveStats {
     pub max_violation: f64,
     pub iterations: usize,
     pub qp_iterations: u32,
+    /// QP subproblems solved.
+    pub qp_solves: u32,
     /// QP solves the Riccati method handed to Clarabel.
     pub qp_fallbacks: u32,
     pub time_s: f64,
@@ -64,7 +66,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     let mut mu = MU_MIN;
     let mut iterations = 0;
     let mut qp_iterations = 0;
-    let fallbacks_before = qp.fallbacks;
+    let (solves_before, fallbacks_before) = (qp.solves, qp.fallbacks);
     let mut converged = false;
     let mut relaxed_streak = 0;
     while iterations < c.sqp_max_iter {
@@ -147,6 +149,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
             max_violation: viol,
             iterations,
             qp_iterations,
+            qp_solves: qp.solves - solves_before,
             qp_fallbacks: qp.fallbacks - fallbacks_before,
             time_s: start.elapsed().as_secs_f64(),
         },

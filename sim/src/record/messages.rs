@@ -99,6 +99,9 @@ pub struct HypothesisSolve {
     pub cost: f64,
     pub max_violation: f64,
     pub iterations: u32,
+    pub qp_iterations: u32,
+    /// QP solves the Riccati method handed to Clarabel.
+    pub qp_fallbacks: u32,
     pub time_s: f64,
 }
 

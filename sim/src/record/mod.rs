@@ -520,6 +520,8 @@ impl Observer for Recorder {
                     cost: h.stats.cost,
                     max_violation: h.stats.max_violation,
                     iterations: h.stats.iterations as u32,
+                    qp_iterations: h.stats.qp_iterations,
+                    qp_fallbacks: h.stats.qp_fallbacks,
                     time_s: h.stats.time_s,
                 })
                 .collect(),
