@@ -28,6 +28,12 @@ type MatUX = SMatrix<f64, 2, NX>;
 /// rounding of Δz in Δλ = (β − e·Δz)/W beyond the dual tolerance.
 const REG: f64 = 1e-8;
 
+/// The floor on a warm start's slacks and multipliers: low enough to keep
+/// what the previous solve learnt (which rows are active), high enough to
+/// stay away from the boundary. On the paper's instances 1e-2 took the
+/// fewest iterations of 1e-1, 3e-2, 1e-2 and 1e-3.
+const WARM_FLOOR: f64 = 1e-2;
+
 /// Why the method stopped without a solution.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum IpmError {
@@ -157,6 +163,9 @@ pub struct Ipm {
     gred: Vec<VecZ>,
     /// Interior-point iterations of the last solve.
     pub iterations: u32,
+    /// The multipliers of the last converged solve, for a warm start.
+    warm_lam: Vec<f64>,
+    warm_nu: Vec<f64>,
 }
 
 impl Ipm {
@@ -167,9 +176,21 @@ impl Ipm {
         }
     }
 
-    /// Solves `qp` from a cold start (no warm start: the SQP's QPs change
-    /// too much between iterations for one to pay).
+    /// Solves `qp` from a cold start.
     pub fn solve(&mut self, qp: &OcpQp) -> Result<QpStep, IpmError> {
+        self.solve_from(qp, false)
+    }
+
+    /// Solves `qp` from the multipliers of the last converged solve, if
+    /// it had the same rows (the next QP of the same SQP: its steps are
+    /// relative to the new iterate, so z starts at zero again), with the
+    /// slacks of `qp`'s rows at z = 0; every value floored at
+    /// [`WARM_FLOOR`]. Cold without such a solve.
+    pub fn solve_warm(&mut self, qp: &OcpQp) -> Result<QpStep, IpmError> {
+        self.solve_from(qp, true)
+    }
+
+    fn solve_from(&mut self, qp: &OcpQp, warm: bool) -> Result<QpStep, IpmError> {
         let n = qp.steps();
         self.init(qp);
         let m = self.ineq.len();
@@ -185,9 +206,15 @@ impl Ipm {
             s.tol_complementarity * dual_scale,
         );
         let mut almost_solution: Option<QpStep> = None;
-        self.residuals(qp);
-        self.factor(qp)?;
-        self.start_point(qp);
+        if warm && self.warm_lam.len() == m {
+            self.warm_point();
+        } else {
+            self.residuals(qp);
+            self.factor(qp)?;
+            self.start_point(qp);
+        }
+        // Only a converged solve is a warm start.
+        self.warm_lam.clear();
         loop {
             let (res_p, res_d, comp) = self.residuals(qp);
             let mu = comp / n_comp;
@@ -195,6 +222,8 @@ impl Ipm {
                 return Err(IpmError::Numerical);
             }
             if res_p <= tol_p && res_d <= tol_d && mu <= tol_mu {
+                self.warm_lam.clone_from(&self.lam);
+                self.warm_nu.clone_from(&self.nu);
                 return Ok(self.step(n));
             }
             // Near the solution the reduced Hessian's condition grows
@@ -269,6 +298,21 @@ impl Ipm {
             if self.ineq[i].soft {
                 self.sig[i] = (self.sig[i] + self.dsig[i]).abs().max(floor);
                 self.nu[i] = (self.nu[i] + self.dnu[i]).abs().max(floor);
+            }
+        }
+    }
+
+    /// The warm starting point of [`Ipm::solve_warm`].
+    fn warm_point(&mut self) {
+        for (i, q) in self.ineq.iter().enumerate() {
+            let r = -q.f;
+            self.lam[i] = self.warm_lam[i].max(WARM_FLOOR);
+            if q.soft {
+                self.nu[i] = self.warm_nu[i].max(WARM_FLOOR);
+                self.sig[i] = (-r).max(WARM_FLOOR);
+                self.t[i] = (r + self.sig[i]).max(WARM_FLOOR);
+            } else {
+                self.t[i] = r.max(WARM_FLOOR);
             }
         }
     }
@@ -609,7 +653,9 @@ impl Ipm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ltp::ocp_qp::fixtures::{assert_same_optimum, first_qps, load, PAPER_INSTANCES};
+    use crate::ltp::ocp_qp::fixtures::{
+        assert_same_optimum, first_qps, load, second_qps, PAPER_INSTANCES,
+    };
     use crate::ltp::qp_clarabel::ClarabelQp;
 
     /// The Riccati method agrees with an accurate Clarabel solve: the
@@ -646,6 +692,29 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The SQP's second QP, warm from the multipliers of its first, reaches
+    /// the same optimum in fewer iterations than from a cold start.
+    #[test]
+    fn a_warm_start_reaches_the_same_optimum_sooner() {
+        let (mut cold_its, mut warm_its, mut pairs) = (0, 0, 0);
+        for name in PAPER_INSTANCES {
+            for (first, second) in second_qps(&load(name)) {
+                pairs += 1;
+                let reference = ClarabelQp::accurate(&second).solve(&second).unwrap();
+                let mut ipm = Ipm::new(IpmSettings::default());
+                ipm.solve(&second).unwrap();
+                cold_its += ipm.iterations;
+                ipm.solve(&first).unwrap();
+                let warm = ipm.solve_warm(&second).unwrap();
+                warm_its += ipm.iterations;
+                assert_same_optimum(&second, &warm, &reference, 1e-5, 1e-5);
+            }
+        }
+        let counts = format!("{pairs} QPs: warm {warm_its} vs cold {cold_its} iterations");
+        eprintln!("{counts}");
+        assert!(pairs >= 4 && warm_its < cold_its, "{counts}");
     }
 
     #[test]

@@ -507,6 +507,31 @@ pub(crate) mod fixtures {
             .collect()
     }
 
+    /// For every hypothesis of a shipped instance whose first QP needs no
+    /// slack: that QP, and the QP at the iterate its full step leads to
+    /// (the SQP's second QP).
+    pub fn second_qps(l: &Loaded) -> Vec<(OcpQp, OcpQp)> {
+        let ltp = Ltp::new(l.config.clone()).unwrap();
+        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
+        let qp_at = |t: &Trajectory| {
+            let mut qp = OcpQp::new(pb.steps(), &relevant_pairs(&pb));
+            qp.fill(&pb, t, &pb.road_data(t), 0.1);
+            qp
+        };
+        initial_guesses(&pb, None)
+            .into_iter()
+            .filter_map(|(_, g)| {
+                let first = qp_at(&g);
+                let step = crate::ltp::ipm::Ipm::default().solve(&first).ok()?;
+                (step.slack_sum <= pb.config.feasibility_tol).then(|| {
+                    let next =
+                        Trajectory::rollout(pb.x0, step.inputs_after(&g, 1.0), pb.config.dt_s);
+                    (first, qp_at(&next))
+                })
+            })
+            .collect()
+    }
+
     /// `ours` reaches the objective of `reference` within `rel_tol`
     /// (relative, or absolute below 1) and satisfies the dynamics and hard
     /// rows to `hard_tol`, its slacks covering the soft rows' violation (to

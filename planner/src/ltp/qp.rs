@@ -98,18 +98,36 @@ impl QpModel {
         &self.ocp
     }
 
-    /// Fills the model at iterate `t` with proximal weight `mu` and solves.
-    pub fn solve(&mut self, pb: &Problem, t: &Trajectory, rd: &RoadData, mu: f64) -> QpOutcome {
+    /// Fills the model at iterate `t` with proximal weight `mu` and solves,
+    /// if `warm`, from the multipliers of the last QP (the previous SQP
+    /// iteration's, when its step needed no slack).
+    pub fn solve(
+        &mut self,
+        pb: &Problem,
+        t: &Trajectory,
+        rd: &RoadData,
+        mu: f64,
+        warm: bool,
+    ) -> QpOutcome {
         self.ocp.fill(pb, t, rd, mu);
-        self.solve_filled()
+        self.solve_filled(warm)
     }
 
-    fn solve_filled(&mut self) -> QpOutcome {
+    /// A failed warm solve is tried again cold, then by Clarabel.
+    fn solve_filled(&mut self, warm: bool) -> QpOutcome {
         self.last_iterations = 0;
         self.solves += 1;
         if self.solver == QpSolver::Riccati {
-            let r = self.ipm.solve(&self.ocp);
+            let mut r = if warm {
+                self.ipm.solve_warm(&self.ocp)
+            } else {
+                self.ipm.solve(&self.ocp)
+            };
             self.last_iterations = self.ipm.iterations;
+            if warm && r.is_err() {
+                r = self.ipm.solve(&self.ocp);
+                self.last_iterations += self.ipm.iterations;
+            }
             if let Ok(step) = r {
                 return QpOutcome::Step(step);
             }
@@ -147,13 +165,13 @@ mod tests {
     fn a_failed_riccati_solve_falls_back_to_clarabel() {
         for qp in first_qps(&load("paper_lead_and_oncoming.json"), [0.0, 0.0]) {
             let QpOutcome::Step(reference) =
-                model_of(qp.clone(), QpSolver::Clarabel).solve_filled()
+                model_of(qp.clone(), QpSolver::Clarabel).solve_filled(false)
             else {
                 panic!("Clarabel failed");
             };
             let mut m = model_of(qp, QpSolver::Riccati);
             m.ipm.settings.max_iter = 2;
-            let QpOutcome::Step(step) = m.solve_filled() else {
+            let QpOutcome::Step(step) = m.solve_filled(false) else {
                 panic!("Clarabel solved it, the model did not");
             };
             assert_eq!(m.fallbacks, 1);
@@ -175,7 +193,7 @@ mod tests {
                     continue;
                 };
                 let mut m = model_of(qp, QpSolver::Riccati);
-                let QpOutcome::Step(step) = m.solve_filled() else {
+                let QpOutcome::Step(step) = m.solve_filled(false) else {
                     panic!("the model failed on a feasible QP");
                 };
                 assert_same_optimum(&m.ocp, &step, &reference, 1e-2, 1e-3);

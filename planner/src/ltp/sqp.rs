@@ -69,9 +69,13 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     let (solves_before, fallbacks_before) = (qp.solves, qp.fallbacks);
     let mut converged = false;
     let mut relaxed_streak = 0;
+    // The QP of the next iteration starts from this one's multipliers
+    // unless this one needed its slacks (an infeasible linearisation's
+    // multipliers sit at the slack penalty and mislead the next).
+    let mut warm = false;
     while iterations < c.sqp_max_iter {
         iterations += 1;
-        let step = match qp.solve(pb, &t, &rd, mu) {
+        let step = match qp.solve(pb, &t, &rd, mu, warm) {
             QpOutcome::Step(s) => s,
             QpOutcome::Failed => {
                 mu *= 10.0;
@@ -82,6 +86,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
             }
         };
         qp_iterations += qp.last_iterations;
+        warm = step.slack_sum <= c.feasibility_tol;
         let norm = step.norm();
         // A hypothesis whose QPs keep needing their slacks cannot be made
         // feasible from where it is: stop early and report it infeasible.
