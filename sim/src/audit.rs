@@ -144,9 +144,10 @@ pub struct Solvers {
     pub ltp_fallbacks: usize,
     pub ltp_median_s: f64,
     pub ltp_max_s: f64,
-    /// QP subproblems of every hypothesis's SQP, and those the Riccati
-    /// method handed to Clarabel.
+    /// QP subproblems of every hypothesis's SQP, their interior-point
+    /// iterations, and the QPs the Riccati method handed to Clarabel.
     pub ltp_qp_solves: usize,
+    pub ltp_qp_iterations: usize,
     pub ltp_qp_fallbacks: usize,
     pub nmpc_steps: usize,
     pub nmpc_fallbacks: usize,
@@ -272,6 +273,7 @@ impl Auditor {
         s.ltp_times.push(plan.time_s);
         for h in &plan.hypotheses {
             s.ltp_qp_solves += h.stats.qp_solves as usize;
+            s.ltp_qp_iterations += h.stats.qp_iterations as usize;
             s.ltp_qp_fallbacks += h.stats.qp_fallbacks as usize;
         }
         match plan.status {

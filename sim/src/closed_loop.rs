@@ -113,12 +113,13 @@ impl RunSummary {
         );
         let _ = writeln!(
             out,
-            "solvers       LTP {} instances ({} fallbacks), median {:.1} ms, max {:.1} ms, {} QPs ({} to Clarabel); NMPC {} steps ({} fallbacks), median {:.2} ms, max {:.2} ms",
+            "solvers       LTP {} instances ({} fallbacks), median {:.1} ms, max {:.1} ms, {} QPs ({} IP iterations, {} to Clarabel); NMPC {} steps ({} fallbacks), median {:.2} ms, max {:.2} ms",
             a.solvers.ltp_instances,
             a.solvers.ltp_fallbacks,
             a.solvers.ltp_median_s * 1e3,
             a.solvers.ltp_max_s * 1e3,
             a.solvers.ltp_qp_solves,
+            a.solvers.ltp_qp_iterations,
             a.solvers.ltp_qp_fallbacks,
             a.solvers.nmpc_steps,
             a.solvers.nmpc_fallbacks,
