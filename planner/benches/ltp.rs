@@ -1,14 +1,17 @@
 //! LTP timing over the paper's scenario instances (release build):
 //! `cargo bench -p planner`. Criterion times whole instances (all
 //! hypotheses) and single SQP solves; a closing table gives the median and
-//! maximum of each over repeated runs.
+//! maximum of each over repeated runs, with the Riccati QP solver and with
+//! Clarabel alone, and their ratio.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use planner::config::PlannerConfig;
 use planner::instance::{Instance, Loaded};
-use planner::ltp::{hypotheses, qp::QpModel, sqp, Ltp};
+use planner::ltp::qp::{QpModel, QpSolver};
+use planner::ltp::{hypotheses, sqp, Ltp};
 
 /// Timed runs per instance in the closing table.
 const SAMPLES: usize = 41;
@@ -28,8 +31,8 @@ fn load(name: &str) -> Loaded {
 }
 
 /// One whole instance, with a fresh planner (no previous plan).
-fn instance(l: &Loaded) -> f64 {
-    let mut ltp = Ltp::new(l.config.clone()).unwrap();
+fn instance(l: &Loaded, config: &PlannerConfig) -> f64 {
+    let mut ltp = Ltp::new(config.clone()).unwrap();
     let t = Instant::now();
     let plan = ltp.plan(&l.road, &l.ego, &l.actors, l.time_s).unwrap();
     std::hint::black_box(&plan);
@@ -47,11 +50,13 @@ fn single_solve(l: &Loaded, ltp: &Ltp, qp: &mut QpModel) -> f64 {
 }
 
 fn bench(c: &mut Criterion) {
-    let loaded: Vec<(&str, Loaded)> = INSTANCES.iter().map(|n| (*n, load(n))).collect();
+    let loaded: Vec<(&'static str, Loaded)> = INSTANCES.iter().map(|n| (*n, load(n))).collect();
     let mut group = c.benchmark_group("ltp");
     group.sample_size(20);
     for (name, l) in &loaded {
-        group.bench_function(format!("instance {name}"), |b| b.iter(|| instance(l)));
+        group.bench_function(format!("instance {name}"), |b| {
+            b.iter(|| instance(l, &l.config))
+        });
         let ltp = Ltp::new(l.config.clone()).unwrap();
         let mut qp = QpModel::for_problem(&ltp.problem(&l.road, &l.ego, &l.actors).unwrap());
         group.bench_function(format!("single solve {name}"), |b| {
@@ -60,47 +65,94 @@ fn bench(c: &mut Criterion) {
     }
     group.finish();
 
+    // The closing table, with the Riccati QP solver and, in the same run
+    // (so the ratio holds on a noisy machine), Clarabel alone.
+    let riccati = Timings::of(&loaded, QpSolver::Riccati);
+    let clarabel = Timings::of(&loaded, QpSolver::Clarabel);
+    println!("\nqp_solver = riccati (the default)");
+    riccati.print();
+    println!("\nqp_solver = clarabel");
+    clarabel.print();
+    let ratio = |a: f64, b: f64| a / b;
+    let (r, c) = (riccati.all(), clarabel.all());
     println!(
-        "\n{:<32} {:>12} {:>10} {:>14} {:>12}",
-        "instance", "inst median", "inst max", "solve median", "solve max"
+        "\nriccati / clarabel (all): instance median {:.2}, max {:.2}; solve median {:.2}, max {:.2}",
+        ratio(r[0], c[0]),
+        ratio(r[1], c[1]),
+        ratio(r[2], c[2]),
+        ratio(r[3], c[3])
     );
-    let (mut all_inst, mut all_solve) = (Vec::new(), Vec::new());
-    for (name, l) in &loaded {
-        let ltp = Ltp::new(l.config.clone()).unwrap();
-        let mut qp = QpModel::for_problem(&ltp.problem(&l.road, &l.ego, &l.actors).unwrap());
-        // A few untimed runs first, so the table does not time the caches
-        // criterion's previous benchmark left cold.
-        for _ in 0..5 {
-            instance(l);
-            single_solve(l, &ltp, &mut qp);
-        }
-        let mut inst: Vec<f64> = (0..SAMPLES).map(|_| instance(l) * 1e3).collect();
-        let mut solve: Vec<f64> = (0..SAMPLES)
-            .map(|_| single_solve(l, &ltp, &mut qp) * 1e3)
+}
+
+/// Per instance: the instance and single-solve times [ms].
+struct Timings {
+    rows: Vec<(&'static str, Vec<f64>, Vec<f64>)>,
+}
+
+impl Timings {
+    fn of(loaded: &[(&'static str, Loaded)], solver: QpSolver) -> Self {
+        let rows = loaded
+            .iter()
+            .map(|(name, l)| {
+                let mut config = l.config.clone();
+                config.qp_solver = solver;
+                let ltp = Ltp::new(config.clone()).unwrap();
+                let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
+                let mut qp = QpModel::for_problem(&pb);
+                // A few untimed runs first, so the table does not time the
+                // caches criterion's previous benchmark left cold.
+                for _ in 0..5 {
+                    instance(l, &config);
+                    single_solve(l, &ltp, &mut qp);
+                }
+                let inst = (0..SAMPLES).map(|_| instance(l, &config) * 1e3).collect();
+                let solve = (0..SAMPLES)
+                    .map(|_| single_solve(l, &ltp, &mut qp) * 1e3)
+                    .collect();
+                (*name, inst, solve)
+            })
             .collect();
-        all_inst.extend(&inst);
-        all_solve.extend(&solve);
+        Self { rows }
+    }
+
+    /// Median and max of the instance times, then of the solve times.
+    fn stats(inst: &[f64], solve: &[f64]) -> [f64; 4] {
+        let mut inst = inst.to_vec();
+        let mut solve = solve.to_vec();
         inst.sort_by(f64::total_cmp);
         solve.sort_by(f64::total_cmp);
-        println!(
-            "{name:<32} {:>9.2} ms {:>7.2} ms {:>11.2} ms {:>9.2} ms",
-            inst[SAMPLES / 2],
-            inst[SAMPLES - 1],
-            solve[SAMPLES / 2],
-            solve[SAMPLES - 1]
-        );
+        let med = |v: &[f64]| v[v.len() / 2];
+        [
+            med(&inst),
+            inst[inst.len() - 1],
+            med(&solve),
+            solve[solve.len() - 1],
+        ]
     }
-    all_inst.sort_by(f64::total_cmp);
-    all_solve.sort_by(f64::total_cmp);
-    let med = |v: &[f64]| v[v.len() / 2];
-    println!(
-        "{:<32} {:>9.2} ms {:>7.2} ms {:>11.2} ms {:>9.2} ms",
-        "all",
-        med(&all_inst),
-        all_inst[all_inst.len() - 1],
-        med(&all_solve),
-        all_solve[all_solve.len() - 1]
-    );
+
+    /// Over every instance.
+    fn all(&self) -> [f64; 4] {
+        let inst: Vec<f64> = self.rows.iter().flat_map(|r| r.1.iter().copied()).collect();
+        let solve: Vec<f64> = self.rows.iter().flat_map(|r| r.2.iter().copied()).collect();
+        Self::stats(&inst, &solve)
+    }
+
+    fn print(&self) {
+        println!(
+            "{:<32} {:>12} {:>10} {:>14} {:>12}",
+            "instance", "inst median", "inst max", "solve median", "solve max"
+        );
+        let line = |name: &str, v: [f64; 4]| {
+            println!(
+                "{name:<32} {:>9.2} ms {:>7.2} ms {:>11.2} ms {:>9.2} ms",
+                v[0], v[1], v[2], v[3]
+            )
+        };
+        for (name, inst, solve) in &self.rows {
+            line(name, Self::stats(inst, solve));
+        }
+        line("all", self.all());
+    }
 }
 
 criterion_group!(benches, bench);
