@@ -623,9 +623,10 @@ impl Ipm {
     /// dual steps keeping t, σ and λ, ν positive.
     fn rows_step(&mut self) -> (f64, f64) {
         let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
+        // Divides only where the limit tightens.
         let limit = |a: &mut f64, v: f64, dv: f64| {
-            if dv < 0.0 {
-                *a = a.min(-v / dv);
+            if dv < 0.0 && v + *a * dv < 0.0 {
+                *a = -v / dv;
             }
         };
         for &(first, sides) in &self.rows {
