@@ -206,15 +206,17 @@ impl Ipm {
             s.tol_complementarity * dual_scale,
         );
         let mut almost_solution: Option<QpStep> = None;
-        if warm && self.warm_lam.len() == m {
+        let warm = warm && self.warm_lam.len() == m;
+        if warm {
             self.warm_point();
-        } else {
+        }
+        // Only a converged solve is a warm start.
+        self.warm_lam.clear();
+        if !warm {
             self.residuals(qp);
             self.factor(qp)?;
             self.start_point(qp);
         }
-        // Only a converged solve is a warm start.
-        self.warm_lam.clear();
         loop {
             let (res_p, res_d, comp) = self.residuals(qp);
             let mu = comp / n_comp;
