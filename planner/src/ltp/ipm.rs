@@ -19,7 +19,7 @@
 
 use nalgebra::{Matrix2, Matrix4, SMatrix, Vector2, Vector4};
 
-use super::ocp_qp::{MatX, MatZ, OcpQp, QpStep, Stage, VecX, VecZ, NX};
+use super::ocp_qp::{MatX, MatZ, OcpQp, QpStep, Row, Stage, VecX, VecZ, NX};
 
 type MatUX = SMatrix<f64, 2, NX>;
 
@@ -67,33 +67,23 @@ impl Default for IpmSettings {
     }
 }
 
-/// One one-sided inequality e·z_stage − f ≥ 0 (the sign of the row's
-/// side folded into e).
+/// A row of the QP as the method sees it: inequality `first` is
+/// row·z_stage − f ≥ 0, with `row` negated if it has no lower bound, and a
+/// second one (`sides` = 2) is −row·z_stage − f ≥ 0. Both share one dot
+/// product and one rank-one update of the stage's Hessian.
 #[derive(Debug, Clone, Copy)]
-struct Ineq {
+struct Span {
     stage: usize,
-    nnz: usize,
-    idx: [usize; 3],
-    coef: [f64; 3],
-    f: f64,
-    soft: bool,
+    row: Row,
+    first: usize,
+    sides: usize,
 }
 
-impl Ineq {
-    fn dot(&self, z: &VecZ) -> f64 {
-        let mut v = 0.0;
-        for k in 0..self.nnz {
-            v += self.coef[k] * z[self.idx[k]];
-        }
-        v
-    }
-
-    /// z += a·e.
-    fn axpy(&self, a: f64, z: &mut VecZ) {
-        for k in 0..self.nnz {
-            z[self.idx[k]] += a * self.coef[k];
-        }
-    }
+/// One one-sided inequality's constant and whether it is soft.
+#[derive(Debug, Clone, Copy)]
+struct Side {
+    f: f64,
+    soft: bool,
 }
 
 /// x̃⁺ − c = A x̃ + B u: the model's block, and the carried inputs.
@@ -116,11 +106,8 @@ fn dynamics_t(st: &Stage, w: &VecX) -> (Vector4<f64>, Vector2<f64>) {
 #[derive(Default)]
 pub struct Ipm {
     pub settings: IpmSettings,
-    ineq: Vec<Ineq>,
-    /// The rows: the first of their one or two inequalities and how many
-    /// (a second is the first with its coefficients negated), so each row
-    /// is dotted and added to its stage once.
-    rows: Vec<(usize, usize)>,
+    rows: Vec<Span>,
+    sides: Vec<Side>,
     z: Vec<VecZ>,
     /// Multiplier of the dynamics from stage k to k + 1.
     pi: Vec<VecX>,
@@ -193,8 +180,8 @@ impl Ipm {
     fn solve_from(&mut self, qp: &OcpQp, warm: bool) -> Result<QpStep, IpmError> {
         let n = qp.steps();
         self.init(qp);
-        let m = self.ineq.len();
-        let n_comp = (m + self.ineq.iter().filter(|q| q.soft).count()).max(1) as f64;
+        let m = self.sides.len();
+        let n_comp = (m + self.sides.iter().filter(|q| q.soft).count()).max(1) as f64;
         self.iterations = 0;
         // The dual residuals and the complementarity are measured against
         // the size of the cost's gradient.
@@ -294,10 +281,10 @@ impl Ipm {
             self.pi[k] += self.dpi[k];
         }
         let floor = 1.0;
-        for i in 0..self.ineq.len() {
+        for (i, q) in self.sides.iter().enumerate() {
             self.t[i] = (self.t[i] + self.dt[i]).abs().max(floor);
             self.lam[i] = (self.lam[i] + self.dlam[i]).abs().max(floor);
-            if self.ineq[i].soft {
+            if q.soft {
                 self.sig[i] = (self.sig[i] + self.dsig[i]).abs().max(floor);
                 self.nu[i] = (self.nu[i] + self.dnu[i]).abs().max(floor);
             }
@@ -306,7 +293,7 @@ impl Ipm {
 
     /// The warm starting point of [`Ipm::solve_warm`].
     fn warm_point(&mut self) {
-        for (i, q) in self.ineq.iter().enumerate() {
+        for (i, q) in self.sides.iter().enumerate() {
             let r = -q.f;
             self.lam[i] = self.warm_lam[i].max(WARM_FLOOR);
             if q.soft {
@@ -335,31 +322,30 @@ impl Ipm {
     /// violated at z = 0 starts primal infeasible.
     fn init(&mut self, qp: &OcpQp) {
         let n = qp.steps();
-        self.ineq.clear();
         self.rows.clear();
+        self.sides.clear();
         for (stage, st) in qp.stages.iter().enumerate() {
             for r in &st.rows {
-                let first = self.ineq.len();
-                for (sign, f) in [(1.0, r.lo), (-1.0, -r.hi)] {
-                    if f.is_finite() {
-                        let mut coef = r.coef;
-                        coef.iter_mut().for_each(|c| *c *= sign);
-                        self.ineq.push(Ineq {
-                            stage,
-                            nnz: r.nnz,
-                            idx: r.idx,
-                            coef,
-                            f,
-                            soft: r.soft,
-                        });
-                    }
+                let first = self.sides.len();
+                let mut row = *r;
+                if !r.lo.is_finite() {
+                    row.coef.iter_mut().for_each(|c| *c = -*c);
                 }
-                if self.ineq.len() > first {
-                    self.rows.push((first, self.ineq.len() - first));
+                for f in [r.lo, -r.hi].into_iter().filter(|f| f.is_finite()) {
+                    self.sides.push(Side { f, soft: r.soft });
+                }
+                let sides = self.sides.len() - first;
+                if sides > 0 {
+                    self.rows.push(Span {
+                        stage,
+                        row,
+                        first,
+                        sides,
+                    });
                 }
             }
         }
-        let m = self.ineq.len();
+        let m = self.sides.len();
         for v in [
             &mut self.t,
             &mut self.lam,
@@ -382,7 +368,7 @@ impl Ipm {
             v.resize(m, 0.0);
         }
         let rho = qp.slack_penalty;
-        for (i, q) in self.ineq.iter().enumerate() {
+        for (i, q) in self.sides.iter().enumerate() {
             let r = -q.f;
             self.t[i] = r.max(1.0);
             self.lam[i] = 1.0 / self.t[i];
@@ -448,22 +434,21 @@ impl Ipm {
             }
             self.rd[k] = rd;
         }
-        for &(first, sides) in &self.rows {
-            let q = &self.ineq[first];
-            let v = q.dot(&self.z[q.stage]);
+        for q in &self.rows {
+            let v = q.row.dot(&self.z[q.stage]);
             let mut lam = 0.0;
-            for (i, sign) in (first..first + sides).zip([1.0, -1.0]) {
-                self.rp[i] = sign * v - self.ineq[i].f + self.sig[i] - self.t[i];
+            for (i, sign) in (q.first..q.first + q.sides).zip([1.0, -1.0]) {
+                self.rp[i] = sign * v - self.sides[i].f + self.sig[i] - self.t[i];
                 res_p = res_p.max(self.rp[i].abs());
                 lam += sign * self.lam[i];
                 comp += self.t[i] * self.lam[i];
-                if q.soft {
+                if q.row.soft {
                     self.rs[i] = rho - self.lam[i] - self.nu[i];
                     res_d = res_d.max(self.rs[i].abs());
                     comp += self.sig[i] * self.nu[i];
                 }
             }
-            q.axpy(-lam, &mut self.rd[q.stage]);
+            q.row.axpy(-lam, &mut self.rd[q.stage]);
         }
         // Stage 0's state and stage N's input are fixed.
         self.rd[0].fixed_rows_mut::<NX>(0).fill(0.0);
@@ -481,13 +466,12 @@ impl Ipm {
         for k in 0..=n {
             self.hred[k] = qp.stages[k].h;
         }
-        for &(first, sides) in &self.rows {
-            let q = &self.ineq[first];
+        for q in &self.rows {
             let mut wi = 0.0;
-            for i in first..first + sides {
+            for i in q.first..q.first + q.sides {
                 self.lam_inv[i] = 1.0 / self.lam[i];
                 let mut w = self.t[i] * self.lam_inv[i];
-                if q.soft {
+                if q.row.soft {
                     self.nu_inv[i] = 1.0 / self.nu[i];
                     w += self.sig[i] * self.nu_inv[i];
                 }
@@ -495,9 +479,9 @@ impl Ipm {
                 wi += self.winv[i];
             }
             let h = &mut self.hred[q.stage];
-            for a in 0..q.nnz {
-                for b in 0..q.nnz {
-                    h[(q.idx[a], q.idx[b])] += wi * q.coef[a] * q.coef[b];
+            for (ia, ca) in q.row.entries() {
+                for (ib, cb) in q.row.entries() {
+                    h[(ia, ib)] += wi * ca * cb;
                 }
             }
         }
@@ -550,30 +534,30 @@ impl Ipm {
         // g̃ = r_d − Σ e β / W. The corrector's r_t = tλ + Δt_aff·Δλ_aff − τ
         // reads the predictor's step before `rows_step` overwrites it.
         self.gred.copy_from_slice(&self.rd);
-        for &(first, sides) in &self.rows {
-            let q = &self.ineq[first];
+        for q in &self.rows {
+            let soft = q.row.soft;
             let mut a = 0.0;
-            for (i, sign) in (first..first + sides).zip([1.0, -1.0]) {
+            for (i, sign) in (q.first..q.first + q.sides).zip([1.0, -1.0]) {
                 let (mut rt, mut rsn) = (self.t[i] * self.lam[i], 0.0);
-                if q.soft {
+                if soft {
                     rsn = self.sig[i] * self.nu[i];
                 }
                 if let Some(tau) = corrector {
                     rt += self.dt[i] * self.dlam[i] - tau;
-                    if q.soft {
+                    if soft {
                         rsn += self.dsig[i] * self.dnu[i] - tau;
                     }
                 }
                 self.rt[i] = rt;
                 self.rsn[i] = rsn;
                 let mut beta = -self.rp[i] - rt * self.lam_inv[i];
-                if q.soft {
+                if soft {
                     beta += (rsn + self.sig[i] * self.rs[i]) * self.nu_inv[i];
                 }
                 self.beta[i] = beta;
                 a += sign * beta * self.winv[i];
             }
-            q.axpy(-a, &mut self.gred[q.stage]);
+            q.row.axpy(-a, &mut self.gred[q.stage]);
         }
         self.lq_solve(qp);
         self.rows_step()
@@ -631,16 +615,15 @@ impl Ipm {
                 *a = -v / dv;
             }
         };
-        for &(first, sides) in &self.rows {
-            let q = &self.ineq[first];
-            let d = q.dot(&self.dz[q.stage]);
-            for (i, sign) in (first..first + sides).zip([1.0, -1.0]) {
+        for q in &self.rows {
+            let d = q.row.dot(&self.dz[q.stage]);
+            for (i, sign) in (q.first..q.first + q.sides).zip([1.0, -1.0]) {
                 let dl = (self.beta[i] - sign * d) * self.winv[i];
                 self.dlam[i] = dl;
                 self.dt[i] = -(self.rt[i] + self.t[i] * dl) * self.lam_inv[i];
                 limit(&mut ap, self.t[i], self.dt[i]);
                 limit(&mut ad, self.lam[i], dl);
-                if q.soft {
+                if q.row.soft {
                     let dn = self.rs[i] - dl;
                     self.dnu[i] = dn;
                     self.dsig[i] = -(self.rsn[i] + self.sig[i] * dn) * self.nu_inv[i];

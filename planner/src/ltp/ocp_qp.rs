@@ -129,6 +129,13 @@ impl Row {
     pub fn dot(&self, z: &VecZ) -> f64 {
         self.entries().map(|(i, c)| c * z[i]).sum()
     }
+
+    /// z += a·e.
+    pub fn axpy(&self, a: f64, z: &mut VecZ) {
+        for (i, c) in self.entries() {
+            z[i] += a * c;
+        }
+    }
 }
 
 /// One stage: ½zᵀHz + gᵀz, the dynamics to the next stage and the rows.
@@ -214,62 +221,6 @@ impl OcpQp {
 
     pub fn steps(&self) -> usize {
         self.stages.len() - 1
-    }
-
-    /// Stage k's variables z_k of a step (the carried inputs are the
-    /// previous stage's; x̃_0 and stage N's input are zero).
-    pub fn stage_vars(&self, step: &QpStep, k: usize) -> VecZ {
-        let mut z = VecZ::zeros();
-        if k >= 1 {
-            z.fixed_rows_mut::<4>(0).copy_from_slice(&step.dx[k]);
-            z[ACC_PREV] = step.du[k - 1][0];
-            z[YAW_PREV] = step.du[k - 1][1];
-        }
-        if k < self.steps() {
-            z[ACC] = step.du[k][0];
-            z[YAW] = step.du[k][1];
-        }
-        z
-    }
-
-    /// The QP's objective at a step, with the least slacks the step
-    /// needs (ρ times the soft rows' violation).
-    pub fn objective(&self, step: &QpStep) -> f64 {
-        let quad: f64 = (0..=self.steps())
-            .map(|k| {
-                let (st, z) = (&self.stages[k], self.stage_vars(step, k));
-                0.5 * z.dot(&(st.h * z)) + st.g.dot(&z)
-            })
-            .sum();
-        quad + self.slack_penalty * self.violation(step).1
-    }
-
-    /// The largest violation of the dynamics and of the hard rows at a
-    /// step, and the total violation of the soft rows.
-    pub fn violation(&self, step: &QpStep) -> (f64, f64) {
-        let n = self.steps();
-        let (mut hard, mut soft) = (0.0f64, 0.0);
-        for k in 0..=n {
-            let (st, z) = (&self.stages[k], self.stage_vars(step, k));
-            if k < n {
-                let x = Vector4::from_column_slice(&step.dx[k]);
-                let u = nalgebra::Vector2::from_column_slice(&step.du[k]);
-                let next = st.a * x + st.b * u + st.c;
-                for i in 0..4 {
-                    hard = hard.max((next[i] - step.dx[k + 1][i]).abs());
-                }
-            }
-            for r in &st.rows {
-                let v = r.dot(&z);
-                let excess = (r.lo - v).max(v - r.hi).max(0.0);
-                if r.soft {
-                    soft += excess;
-                } else {
-                    hard = hard.max(excess);
-                }
-            }
-        }
-        (hard, soft)
     }
 
     /// Writes the model at iterate `t` (road data `rd`) with proximal
@@ -460,6 +411,66 @@ impl OcpQp {
                 ));
             }
         }
+    }
+}
+
+/// Checks of a step against the QP, for the solvers' tests.
+#[cfg(test)]
+impl OcpQp {
+    /// Stage k's variables z_k of a step (the carried inputs are the
+    /// previous stage's; x̃_0 and stage N's input are zero).
+    pub fn stage_vars(&self, step: &QpStep, k: usize) -> VecZ {
+        let mut z = VecZ::zeros();
+        if k >= 1 {
+            z.fixed_rows_mut::<4>(0).copy_from_slice(&step.dx[k]);
+            z[ACC_PREV] = step.du[k - 1][0];
+            z[YAW_PREV] = step.du[k - 1][1];
+        }
+        if k < self.steps() {
+            z[ACC] = step.du[k][0];
+            z[YAW] = step.du[k][1];
+        }
+        z
+    }
+
+    /// The QP's objective at a step, with the least slacks the step
+    /// needs (ρ times the soft rows' violation).
+    pub fn objective(&self, step: &QpStep) -> f64 {
+        let quad: f64 = (0..=self.steps())
+            .map(|k| {
+                let (st, z) = (&self.stages[k], self.stage_vars(step, k));
+                0.5 * z.dot(&(st.h * z)) + st.g.dot(&z)
+            })
+            .sum();
+        quad + self.slack_penalty * self.violation(step).1
+    }
+
+    /// The largest violation of the dynamics and of the hard rows at a
+    /// step, and the total violation of the soft rows.
+    pub fn violation(&self, step: &QpStep) -> (f64, f64) {
+        let n = self.steps();
+        let (mut hard, mut soft) = (0.0f64, 0.0);
+        for k in 0..=n {
+            let (st, z) = (&self.stages[k], self.stage_vars(step, k));
+            if k < n {
+                let x = Vector4::from_column_slice(&step.dx[k]);
+                let u = nalgebra::Vector2::from_column_slice(&step.du[k]);
+                let next = st.a * x + st.b * u + st.c;
+                for i in 0..4 {
+                    hard = hard.max((next[i] - step.dx[k + 1][i]).abs());
+                }
+            }
+            for r in &st.rows {
+                let v = r.dot(&z);
+                let excess = (r.lo - v).max(v - r.hi).max(0.0);
+                if r.soft {
+                    soft += excess;
+                } else {
+                    hard = hard.max(excess);
+                }
+            }
+        }
+        (hard, soft)
     }
 }
 

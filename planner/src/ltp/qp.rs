@@ -93,11 +93,6 @@ impl QpModel {
         }
     }
 
-    /// The model at iterate `t` (after [`QpModel::solve`], the last one).
-    pub fn ocp(&self) -> &OcpQp {
-        &self.ocp
-    }
-
     /// Fills the model at iterate `t` with proximal weight `mu` and solves,
     /// if `warm`, from the multipliers of the last QP (the previous SQP
     /// iteration's, when its step needed no slack).

@@ -1,8 +1,9 @@
-//! Sequential quadratic programming for the FHOCP: QP models from
-//! `qp.rs` (stage-wise, `ocp_qp.rs`), each step accepted on the nonlinear problem. Iterates are
-//! always rollouts of their inputs through the model (Eq. 12), so every
-//! iterate is dynamically consistent and its constraint violation is
-//! measured on the true trajectory, not on the QP's linearisation.
+//! Sequential quadratic programming for the FHOCP: stage-wise QP models
+//! from `qp.rs` and `ocp_qp.rs`, each step accepted on the nonlinear
+//! problem. Iterates are always rollouts of their inputs through the
+//! model (Eq. 12), so every iterate is dynamically consistent and its
+//! constraint violation is measured on the true trajectory, not on the
+//! QP's linearisation.
 
 use std::time::Instant;
 
