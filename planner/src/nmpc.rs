@@ -78,6 +78,33 @@ impl Default for NmpcConfig {
     }
 }
 
+impl NmpcConfig {
+    /// Checks ranges; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.dt_s.is_finite() && self.dt_s > 0.0) {
+            return Err(format!("dt_s must be positive, got {}", self.dt_s));
+        }
+        if !(1..=200).contains(&self.steps) {
+            return Err(format!("steps must be in 1..=200, got {}", self.steps));
+        }
+        let weights = self
+            .q
+            .iter()
+            .chain(&self.r)
+            .chain([&self.rho, &self.r_rate]);
+        if let Some(w) = weights.into_iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
+            return Err(format!("weights q, r, rho and r_rate must be ≥ 0, got {w}"));
+        }
+        if !(self.bound_fraction > 0.0 && self.bound_fraction <= 1.0) {
+            return Err(format!(
+                "bound_fraction must be in (0, 1], got {}",
+                self.bound_fraction
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// How a control step went.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]

@@ -11,6 +11,8 @@ use vehicles::KinematicLimits;
 pub enum EventKind {
     /// The ego's footprint touched an actor's.
     Collision,
+    /// Two actors' footprints touched.
+    ActorContact,
     /// An actor outside the reachable set the planner used.
     Soundness,
     /// The executed ego inside a predicted TVAPF zone.
@@ -29,6 +31,7 @@ impl EventKind {
     pub fn name(self) -> &'static str {
         match self {
             EventKind::Collision => "collision",
+            EventKind::ActorContact => "actor_contact",
             EventKind::Soundness => "soundness",
             EventKind::ZoneEntry => "zone_entry",
             EventKind::Fallback => "fallback",
@@ -79,6 +82,20 @@ pub struct Collisions {
     pub min_clearance_m: f64,
     pub min_clearance_t_s: f64,
     pub min_clearance_actor: String,
+}
+
+/// Contacts between two actors (not the ego): a scenario's traffic should
+/// have none; reported apart from the ego's collisions and not a verdict
+/// input.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ActorContacts {
+    /// Physics steps with a pair of actors in contact.
+    pub contacts: usize,
+    pub first_contact_s: Option<f64>,
+    /// "A–B".
+    pub first_pair: Option<String>,
+    /// Every pair that touched.
+    pub pairs: Vec<String>,
 }
 
 #[derive(Debug, Clone, Default, Serialize)]
@@ -166,6 +183,7 @@ pub struct Audit {
     pub pass: bool,
     pub failures: Vec<String>,
     pub collisions: Collisions,
+    pub actor_contacts: ActorContacts,
     pub soundness: Soundness,
     pub plan_safety: PlanSafety,
     pub road: RoadAudit,
@@ -211,7 +229,8 @@ pub struct Auditor {
     last_accel_cmd: Option<f64>,
     /// Findings since the last `drain_events`.
     events: Vec<AuditEvent>,
-    /// Actors in contact at the last step (an event per new contact).
+    /// Actors (and actor pairs) in contact at the last step (an event per
+    /// new contact).
     in_contact: Vec<String>,
     departed: bool,
     /// Limits already reported as breached.
@@ -407,12 +426,37 @@ impl Auditor {
         }
     }
 
+    /// The clearance between two actors' footprints [m].
+    pub fn on_actor_clearance(&mut self, t: f64, a: &str, b: &str, dist: f64) {
+        let pair = format!("{a}–{b}");
+        if dist > CONTACT_TOLERANCE_M {
+            self.in_contact.retain(|p| *p != pair);
+            return;
+        }
+        let c = &mut self.audit.actor_contacts;
+        c.contacts += 1;
+        c.first_contact_s.get_or_insert(t);
+        c.first_pair.get_or_insert_with(|| pair.clone());
+        if !c.pairs.contains(&pair) {
+            c.pairs.push(pair.clone());
+        }
+        if !self.in_contact.contains(&pair) {
+            self.in_contact.push(pair.clone());
+            self.event(
+                t,
+                EventKind::ActorContact,
+                Some(a),
+                format!("footprint contact between actors {pair}"),
+            );
+        }
+    }
+
     /// Per physics step: the ego's plant state, its edge margin and lane.
     pub fn on_step(
         &mut self,
         t: f64,
         dt: f64,
-        state: &vehicles::VehicleState,
+        state: &plant::VehicleState,
         edge_margin_m: f64,
         lane: Option<i32>,
         settled: bool,
@@ -603,5 +647,24 @@ mod tests {
         let events = a.drain_events();
         assert_eq!(events.len(), 2);
         assert!(events.iter().all(|e| e.kind == EventKind::Collision));
+    }
+
+    #[test]
+    fn actor_contacts_are_counted_apart_from_the_ego() {
+        let mut a = Auditor::new("t", vehicles::KinematicLimits::paper());
+        a.on_actor_clearance(1.0, "A", "B", 0.5);
+        a.on_actor_clearance(2.0, "A", "B", 0.0);
+        a.on_actor_clearance(2.01, "A", "B", 0.0);
+        a.on_actor_clearance(3.0, "B", "C", 0.005);
+        let c = &a.audit.actor_contacts;
+        assert_eq!(c.contacts, 3);
+        assert_eq!(c.first_contact_s, Some(2.0));
+        assert_eq!(c.pairs, vec!["A–B".to_string(), "B–C".to_string()]);
+        assert_eq!(a.audit.collisions.contacts, 0);
+        let events = a.drain_events();
+        assert_eq!(events.len(), 2);
+        assert!(events.iter().all(|e| e.kind == EventKind::ActorContact));
+        // Not a verdict input: the ego's run passes.
+        assert!(a.finish(10.0, 1.0).pass);
     }
 }

@@ -117,23 +117,18 @@ fn main() -> ExitCode {
             live_port,
             live_speed,
         } => {
-            let live = live.then_some(sim::record::LiveOptions {
+            if live && !(live_speed.is_finite() && live_speed > 0.0) {
+                eprintln!("tvapf run: --live-speed: must be positive");
+                return ExitCode::from(2);
+            }
+            let live = live.then_some(sim::outputs::LiveOptions {
                 host: live_host,
                 port: live_port,
                 speed: live_speed,
             });
             run(scenario, out, live)
         }
-        Command::Report { dir } => match sim::report::write(&dir) {
-            Ok(path) => {
-                println!("report        {}", path.display());
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprintln!("tvapf report: {e}");
-                ExitCode::from(2)
-            }
-        },
+        Command::Report { dir } => report(&dir),
         Command::Plan { instance } => {
             let loaded = match planner::instance::Instance::load(&instance) {
                 Ok(l) => l,
@@ -167,96 +162,77 @@ fn main() -> ExitCode {
     }
 }
 
+#[cfg(feature = "media")]
+fn report(dir: &std::path::Path) -> ExitCode {
+    match sim::report::write(dir) {
+        Ok(path) => {
+            println!("report        {}", path.display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("tvapf report: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+#[cfg(not(feature = "media"))]
+fn report(_dir: &std::path::Path) -> ExitCode {
+    eprintln!("tvapf report: this tvapf was built without the `media` feature");
+    ExitCode::from(2)
+}
+
 fn run(
     scenario: Option<PathBuf>,
     out: Option<PathBuf>,
-    live: Option<sim::record::LiveOptions>,
+    live: Option<sim::outputs::LiveOptions>,
 ) -> ExitCode {
+    match run_scenario(scenario, out, live) {
+        Ok(pass) => ExitCode::from(if pass { 0 } else { 1 }),
+        Err(e) => {
+            eprintln!("tvapf run: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+/// `tvapf run`: whether the audit passed, or why the run could not be done.
+fn run_scenario(
+    scenario: Option<PathBuf>,
+    out: Option<PathBuf>,
+    live: Option<sim::outputs::LiveOptions>,
+) -> Result<bool, sim::Error> {
     let path = scenario.unwrap_or_else(|| {
         let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper_overtake.toml");
         p.canonicalize().unwrap_or(p)
     });
-    let sc = match sim::scenario::Scenario::load(&path) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("tvapf run: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    if live
-        .as_ref()
-        .is_some_and(|l| !(l.speed.is_finite() && l.speed > 0.0))
-    {
-        eprintln!("tvapf run: --live-speed: must be positive");
-        return ExitCode::from(2);
-    }
+    let sc = sim::scenario::Scenario::load(&path)?;
     let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        eprintln!("tvapf run: {}: {e}", dir.display());
-        return ExitCode::from(2);
-    }
+    std::fs::create_dir_all(&dir).map_err(|e| sim::Error::Io {
+        path: dir.clone(),
+        source: e,
+    })?;
     // Ctrl-C stops the loop at the next step; the recording is closed.
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
         if let Err(e) = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed)) {
-            eprintln!("tvapf run: no Ctrl-C handler ({e}); an interrupt leaves run.mcap.part");
+            eprintln!("tvapf run: no Ctrl-C handler ({e}); an interrupt leaves partial outputs");
         }
     }
-    let mut recorder =
-        match sim::record::Recorder::create(&dir, &sc, Some(&path), live, stop.clone()) {
-            Ok(r) => r,
-            Err(e) => {
-                eprintln!("tvapf run: {e}");
-                return ExitCode::from(2);
-            }
-        };
     eprintln!(
         "tvapf run: {} ({} s simulated)",
         path.display(),
         sc.duration_s
     );
-    let result = sim::closed_loop::run_observed(&sc, true, &mut recorder);
-    let mcap = recorder.finish();
-    let summary = match result {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("tvapf run: {}: {e}", path.display());
-            if let Ok(m) = &mcap {
-                eprintln!("tvapf run: the recording up to there: {}", m.display());
-            }
-            return ExitCode::from(if stop.load(Ordering::Relaxed) { 130 } else { 1 });
-        }
-    };
-    let mcap = match mcap {
-        Ok(m) => m,
-        Err(e) => {
-            eprintln!("tvapf run: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    // Written to a temporary name and renamed: never a half-written file.
-    let target = dir.join("audit.json");
-    let tmp = dir.join("audit.json.part");
-    let text = serde_json::to_string_pretty(&summary).expect("audit serialises");
-    if let Err(e) = std::fs::write(&tmp, text).and_then(|_| std::fs::rename(&tmp, &target)) {
-        eprintln!("tvapf run: {}: {e}", target.display());
-        return ExitCode::from(2);
+    let out = sim::outputs::run(&sc, &path, &dir, live, stop)?;
+    print!("{}", out.summary.one_screen());
+    println!("audit         {}", out.audit.display());
+    if let Some(m) = &out.recording {
+        println!("recording     {}", m.display());
     }
-    let report = match sim::report::write(&dir) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("tvapf run: report: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    print!("{}", summary.one_screen());
-    println!("audit         {}", target.display());
-    println!("recording     {}", mcap.display());
-    println!("report        {}", report.display());
-    if summary.audit.pass {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
+    if let Some(r) = &out.report {
+        println!("report        {}", r.display());
     }
+    Ok(out.summary.audit.pass)
 }

@@ -7,12 +7,14 @@ use nalgebra::Isometry3;
 use planner::ltp::{Plan, Problem};
 use planner::reachable::Direction;
 use planner::tvapf::Actor;
+use plant::VehicleState;
 use roads::Road;
-use vehicles::VehicleState;
 
 use crate::audit::AuditEvent;
-use crate::closed_loop::RunSummary;
+use crate::error::Error;
 use crate::scenario::Scenario;
+use crate::summary::RunSummary;
+use crate::world::VehicleView;
 
 /// One vehicle at a recorded instant.
 #[derive(Debug, Clone)]
@@ -29,6 +31,23 @@ pub struct VehicleFrame {
     /// Heading relative to Π's tangent at s [rad].
     pub psi_rad: f64,
     pub direction: Direction,
+}
+
+impl VehicleFrame {
+    /// The frame of a vehicle of the world, at the Frenet point `sd` (its
+    /// rear axle or footprint centre; NaN when off Π).
+    pub fn of(v: &VehicleView, sd: Option<roads::FrenetPoint>) -> Self {
+        Self {
+            id: v.id.clone(),
+            footprint: v.footprint,
+            half_extents_m: v.half_extents_m,
+            state: v.state,
+            s_m: sd.map_or(f64::NAN, |p| p.s),
+            d_m: sd.map_or(f64::NAN, |p| p.d),
+            psi_rad: v.psi_rad,
+            direction: v.direction,
+        }
+    }
 }
 
 /// The loop at a recorded instant.
@@ -72,8 +91,10 @@ pub trait Observer {
     fn on_frame(&mut self, _frame: &Frame<'_>) {}
     fn on_instance(&mut self, _instance: &InstanceFrame<'_>) {}
     fn on_event(&mut self, _event: &AuditEvent) {}
+    /// An actor left the world at an end of the road.
+    fn on_actor_left(&mut self, _t_s: f64, _id: &str) {}
     /// The run ended, with its summary or the reason it stopped.
-    fn on_finish(&mut self, _outcome: Result<&RunSummary, &str>) {}
+    fn on_finish(&mut self, _outcome: Result<&RunSummary, &Error>) {}
     /// Polled every physics step: the loop stops early when true.
     fn stop_requested(&self) -> bool {
         false

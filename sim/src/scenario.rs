@@ -6,8 +6,12 @@
 use std::path::PathBuf;
 
 use planner::instance::RoadRef;
+use planner::nmpc::NmpcConfig;
 use planner::reachable::Direction;
 use planner::PlannerConfig;
+use roads::Road;
+
+use crate::behaviour::idm::IdmParams;
 
 /// When an actor changes speed.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,7 +43,11 @@ pub struct ActorSetup {
     pub direction: Direction,
     /// Initial speed [m/s].
     pub speed_mps: f64,
+    /// Scripted speed changes, layered on its IDM (none: plain IDM
+    /// traffic at its initial speed).
     pub changes: Vec<SpeedChange>,
+    /// Its car-following model's parameters.
+    pub idm: IdmParams,
     /// Broadcasts its intent (its current speed plan) over V2X.
     pub broadcasts_intent: bool,
 }
@@ -87,6 +95,22 @@ pub struct Scenario {
     pub v2x_latency_s: f64,
     pub rates: Rates,
     pub planner: PlannerConfig,
+    pub nmpc: NmpcConfig,
+    /// Seed of every random choice in the run (random behaviours, faults):
+    /// a run is a pure function of its scenario, seed included.
+    pub seed: u64,
+}
+
+/// The road a scenario or instance names.
+pub fn load_road(r: &RoadRef) -> Result<Road, roads::RoadError> {
+    match r {
+        RoadRef::Builtin(n) => Road::builtin(n),
+        RoadRef::OpenDrive { opendrive, road_id } => roads::load_road(
+            opendrive,
+            road_id.as_deref(),
+            roads::ImportOptions::default(),
+        ),
+    }
 }
 
 impl Scenario {

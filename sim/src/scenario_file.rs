@@ -6,12 +6,32 @@
 use std::path::{Path, PathBuf};
 
 use planner::instance::RoadRef;
+use planner::nmpc::NmpcConfig;
 use planner::reachable::Direction;
 use planner::PlannerConfig;
 use roads::Road;
 use serde::Deserialize;
 
+use crate::behaviour::idm::IdmParams;
+use crate::error::Error;
 use crate::scenario::{ActorSetup, EgoSetup, Rates, Scenario, SpeedChange, Trigger};
+
+/// What is wrong with one field of a scenario file (the file is named by
+/// [`Error::Scenario`]).
+#[derive(Debug, Clone, PartialEq)]
+struct FieldError {
+    line: Option<usize>,
+    field: String,
+    message: String,
+}
+
+fn field_err(field: impl Into<String>, message: impl Into<String>) -> FieldError {
+    FieldError {
+        line: None,
+        field: field.into(),
+        message: message.into(),
+    }
+}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -30,6 +50,10 @@ struct ScenarioFile {
     rates: Option<RatesFile>,
     #[serde(default)]
     planner: toml::Table,
+    #[serde(default)]
+    nmpc: toml::Table,
+    #[serde(default)]
+    seed: u64,
 }
 
 fn default_range() -> f64 {
@@ -71,6 +95,8 @@ struct ActorFile {
     changes: Vec<ChangeFile>,
     #[serde(default)]
     broadcasts_intent: bool,
+    #[serde(default)]
+    idm: IdmParams,
 }
 
 #[derive(Deserialize)]
@@ -103,136 +129,205 @@ pub fn default_urdf() -> PathBuf {
 
 impl Scenario {
     /// Reads a scenario file.
-    pub fn load(path: &Path) -> Result<Scenario, String> {
-        let name = path.display();
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{name}: {e}"))?;
-        Self::parse(&text, path.parent().unwrap_or(Path::new(".")))
-            .map_err(|e| format!("{name}: {e}"))
+    pub fn load(path: &Path) -> Result<Scenario, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(&text, path)
     }
 
-    /// Parses scenario text; relative paths are relative to `base`.
-    pub fn parse(text: &str, base: &Path) -> Result<Scenario, String> {
-        let f: ScenarioFile =
-            toml::from_str(text).map_err(|e| e.to_string().trim_end().to_string())?;
-        let road_ref = match (&f.road.builtin, &f.road.opendrive) {
-            (Some(b), None) => RoadRef::Builtin(b.clone()),
-            (None, Some(p)) => RoadRef::OpenDrive {
-                opendrive: base.join(p),
-                road_id: f.road.road_id.clone(),
-            },
-            _ => return Err("road: give exactly one of `builtin` and `opendrive`".into()),
-        };
-        let road = crate::closed_loop::load_road(&road_ref).map_err(|e| format!("road: {e}"))?;
-        if !(f.duration_s.is_finite() && f.duration_s > 0.0) {
-            return Err(format!(
-                "duration_s: must be positive, got {}",
-                f.duration_s
-            ));
-        }
-        if !(f.v2x_latency_s.is_finite() && f.v2x_latency_s >= 0.0) {
-            return Err(format!(
-                "v2x_latency_s: must be ≥ 0, got {}",
-                f.v2x_latency_s
-            ));
-        }
-        if !(f.sensor_range_m.is_finite() && f.sensor_range_m > 0.0) {
-            return Err(format!(
-                "sensor_range_m: must be positive, got {}",
-                f.sensor_range_m
-            ));
-        }
-        let urdf = |u: &Option<PathBuf>| u.as_ref().map_or_else(default_urdf, |p| base.join(p));
-        let line = |span: std::ops::Range<usize>| {
-            text[..span.start.min(text.len())].matches('\n').count() + 1
-        };
-        let (ego_d, _) = lane_centre(&road, "ego", &f.ego.lane, &f.ego.s, &line)?;
-        check_speed("ego.speed_mps", f.ego.speed_mps)?;
-        let mut actors = Vec::new();
-        for (i, a) in f.actors.iter().enumerate() {
-            let at = format!("actors[{i}] (\"{}\")", a.id);
-            let (d, direction) = lane_centre(&road, &at, &a.lane, &a.s, &line)?;
-            check_speed(&format!("{at}.speed_mps"), a.speed_mps)?;
-            let mut changes = Vec::new();
-            for (k, c) in a.changes.iter().enumerate() {
-                let trigger = match (c.at_time_s, c.when_ego_within_m) {
-                    (Some(t), None) => Trigger::AtTime(t),
-                    (None, Some(m)) => Trigger::EgoWithin(m),
-                    _ => {
-                        return Err(format!(
-                            "{at}.changes[{k}]: give exactly one of `at_time_s` and `when_ego_within_m`"
-                        ))
-                    }
-                };
-                check_speed(&format!("{at}.changes[{k}].speed_mps"), c.speed_mps)?;
-                changes.push(SpeedChange {
-                    trigger,
-                    speed_mps: c.speed_mps,
-                    accel_mps2: c.accel_mps2.abs(),
-                });
-            }
-            actors.push(ActorSetup {
-                id: a.id.clone(),
-                urdf: urdf(&a.urdf),
-                s: *a.s.get_ref(),
-                d,
-                direction,
-                speed_mps: a.speed_mps,
-                changes,
-                broadcasts_intent: a.broadcasts_intent,
-            });
-        }
-        let rates = match f.rates {
-            Some(r) => {
-                for (field, v) in [
-                    ("rates.physics_dt_s", r.physics_dt_s),
-                    ("rates.nmpc_period_s", r.nmpc_period_s),
-                    ("rates.ltp_period_s", r.ltp_period_s),
-                    ("rates.record_period_s", r.record_period_s),
-                ] {
-                    if !(v.is_finite() && v > 0.0) {
-                        return Err(format!("{field}: must be positive, got {v}"));
-                    }
-                }
-                Rates {
-                    physics_dt_s: r.physics_dt_s,
-                    nmpc_period_s: r.nmpc_period_s,
-                    ltp_period_s: r.ltp_period_s,
-                    record_period_s: r.record_period_s,
-                }
-            }
-            None => Rates::default(),
-        };
-        let mut merged = serde_json::to_value(PlannerConfig::default()).expect("config serialises");
-        for (k, v) in &f.planner {
-            merged[k] = serde_json::to_value(v).map_err(|e| format!("planner.{k}: {e}"))?;
-        }
-        let planner: PlannerConfig =
-            serde_json::from_value(merged).map_err(|e| format!("planner: {e}"))?;
-        planner.validate().map_err(|e| format!("planner: {e}"))?;
-        Ok(Scenario {
-            name: f.name,
-            road: road_ref,
-            duration_s: f.duration_s,
-            ego: EgoSetup {
-                urdf: urdf(&f.ego.urdf),
-                s: *f.ego.s.get_ref(),
-                d: ego_d,
-                speed_mps: f.ego.speed_mps,
-            },
-            actors,
-            sensor_range_m: f.sensor_range_m,
-            v2x_latency_s: f.v2x_latency_s,
-            rates,
-            planner,
+    /// Parses scenario text read from `path` (which errors name; relative
+    /// paths in it are relative to its folder).
+    pub fn parse(text: &str, path: &Path) -> Result<Scenario, Error> {
+        let base = path.parent().unwrap_or(Path::new("."));
+        parse(text, base).map_err(|e| Error::Scenario {
+            path: path.to_path_buf(),
+            line: e.line,
+            field: e.field,
+            message: e.message,
         })
     }
 }
 
-fn check_speed(field: &str, v: f64) -> Result<(), String> {
+fn parse(text: &str, base: &Path) -> Result<Scenario, FieldError> {
+    let line_of =
+        |span: std::ops::Range<usize>| text[..span.start.min(text.len())].matches('\n').count() + 1;
+    let f: ScenarioFile = toml::from_str(text).map_err(|e| FieldError {
+        line: e.span().map(&line_of),
+        field: String::new(),
+        message: e.message().trim_end().to_string(),
+    })?;
+    let road_ref = match (&f.road.builtin, &f.road.opendrive) {
+        (Some(b), None) => RoadRef::Builtin(b.clone()),
+        (None, Some(p)) => RoadRef::OpenDrive {
+            opendrive: base.join(p),
+            road_id: f.road.road_id.clone(),
+        },
+        _ => {
+            return Err(field_err(
+                "road",
+                "give exactly one of `builtin` and `opendrive`",
+            ))
+        }
+    };
+    let road =
+        crate::scenario::load_road(&road_ref).map_err(|e| field_err("road", e.to_string()))?;
+    check(&f)?;
+    let urdf = |u: &Option<PathBuf>| u.as_ref().map_or_else(default_urdf, |p| base.join(p));
+    let (ego_d, _) = lane_centre(&road, "ego", &f.ego.lane, &f.ego.s, &line_of)?;
+    check_speed("ego.speed_mps", f.ego.speed_mps)?;
+    let actors = f
+        .actors
+        .iter()
+        .enumerate()
+        .map(|(i, a)| actor(&road, i, a, &urdf, &line_of))
+        .collect::<Result<_, _>>()?;
+    Ok(Scenario {
+        name: f.name,
+        road: road_ref,
+        duration_s: f.duration_s,
+        ego: EgoSetup {
+            urdf: urdf(&f.ego.urdf),
+            s: *f.ego.s.get_ref(),
+            d: ego_d,
+            speed_mps: f.ego.speed_mps,
+        },
+        actors,
+        sensor_range_m: f.sensor_range_m,
+        v2x_latency_s: f.v2x_latency_s,
+        rates: rates(f.rates.as_ref())?,
+        planner: overrides::<PlannerConfig>("planner", &f.planner)?,
+        nmpc: overrides::<NmpcConfig>("nmpc", &f.nmpc)?,
+        seed: f.seed,
+    })
+}
+
+/// The scalar fields of the file's top level.
+fn check(f: &ScenarioFile) -> Result<(), FieldError> {
+    if !(f.duration_s.is_finite() && f.duration_s > 0.0) {
+        return Err(field_err(
+            "duration_s",
+            format!("must be positive, got {}", f.duration_s),
+        ));
+    }
+    if !(f.v2x_latency_s.is_finite() && f.v2x_latency_s >= 0.0) {
+        return Err(field_err(
+            "v2x_latency_s",
+            format!("must be ≥ 0, got {}", f.v2x_latency_s),
+        ));
+    }
+    if !(f.sensor_range_m.is_finite() && f.sensor_range_m > 0.0) {
+        return Err(field_err(
+            "sensor_range_m",
+            format!("must be positive, got {}", f.sensor_range_m),
+        ));
+    }
+    Ok(())
+}
+
+fn actor(
+    road: &Road,
+    i: usize,
+    a: &ActorFile,
+    urdf: &dyn Fn(&Option<PathBuf>) -> PathBuf,
+    line_of: &dyn Fn(std::ops::Range<usize>) -> usize,
+) -> Result<ActorSetup, FieldError> {
+    let at = format!("actors[{i}] (\"{}\")", a.id);
+    let (d, direction) = lane_centre(road, &at, &a.lane, &a.s, line_of)?;
+    check_speed(&format!("{at}.speed_mps"), a.speed_mps)?;
+    a.idm
+        .validate()
+        .map_err(|e| field_err(format!("{at}.idm"), e))?;
+    let mut changes = Vec::new();
+    for (k, c) in a.changes.iter().enumerate() {
+        let trigger = match (c.at_time_s, c.when_ego_within_m) {
+            (Some(t), None) => Trigger::AtTime(t),
+            (None, Some(m)) => Trigger::EgoWithin(m),
+            _ => {
+                return Err(field_err(
+                    format!("{at}.changes[{k}]"),
+                    "give exactly one of `at_time_s` and `when_ego_within_m`",
+                ))
+            }
+        };
+        check_speed(&format!("{at}.changes[{k}].speed_mps"), c.speed_mps)?;
+        changes.push(SpeedChange {
+            trigger,
+            speed_mps: c.speed_mps,
+            accel_mps2: c.accel_mps2.abs(),
+        });
+    }
+    Ok(ActorSetup {
+        id: a.id.clone(),
+        urdf: urdf(&a.urdf),
+        s: *a.s.get_ref(),
+        d,
+        direction,
+        speed_mps: a.speed_mps,
+        changes,
+        idm: a.idm,
+        broadcasts_intent: a.broadcasts_intent,
+    })
+}
+
+fn rates(r: Option<&RatesFile>) -> Result<Rates, FieldError> {
+    let Some(r) = r else {
+        return Ok(Rates::default());
+    };
+    for (field, v) in [
+        ("rates.physics_dt_s", r.physics_dt_s),
+        ("rates.nmpc_period_s", r.nmpc_period_s),
+        ("rates.ltp_period_s", r.ltp_period_s),
+        ("rates.record_period_s", r.record_period_s),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(field_err(field, format!("must be positive, got {v}")));
+        }
+    }
+    Ok(Rates {
+        physics_dt_s: r.physics_dt_s,
+        nmpc_period_s: r.nmpc_period_s,
+        ltp_period_s: r.ltp_period_s,
+        record_period_s: r.record_period_s,
+    })
+}
+
+/// A config's defaults with the file's `[section]` overrides by name.
+fn overrides<T>(section: &str, table: &toml::Table) -> Result<T, FieldError>
+where
+    T: Default + serde::Serialize + serde::de::DeserializeOwned + Validate,
+{
+    let mut merged = serde_json::to_value(T::default()).expect("config serialises");
+    for (k, v) in table {
+        merged[k] = serde_json::to_value(v)
+            .map_err(|e| field_err(format!("{section}.{k}"), e.to_string()))?;
+    }
+    let config: T =
+        serde_json::from_value(merged).map_err(|e| field_err(section, e.to_string()))?;
+    config.check().map_err(|e| field_err(section, e))?;
+    Ok(config)
+}
+
+/// A config section that checks its own ranges.
+trait Validate {
+    fn check(&self) -> Result<(), String>;
+}
+
+impl Validate for PlannerConfig {
+    fn check(&self) -> Result<(), String> {
+        self.validate()
+    }
+}
+
+impl Validate for NmpcConfig {
+    fn check(&self) -> Result<(), String> {
+        self.validate()
+    }
+}
+
+fn check_speed(field: &str, v: f64) -> Result<(), FieldError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(format!("{field}: must be ≥ 0, got {v}"))
+        Err(field_err(field, format!("must be ≥ 0, got {v}")))
     }
 }
 
@@ -244,28 +339,37 @@ fn lane_centre(
     lane: &toml::Spanned<i32>,
     s: &toml::Spanned<f64>,
     line: &dyn Fn(std::ops::Range<usize>) -> usize,
-) -> Result<(f64, Direction), String> {
+) -> Result<(f64, Direction), FieldError> {
     let (id, s_m) = (*lane.get_ref(), *s.get_ref());
+    let err = |span: std::ops::Range<usize>, field: &str, message: String| FieldError {
+        line: Some(line(span)),
+        field: format!("{at}.{field}"),
+        message,
+    };
     if !(s_m.is_finite() && (0.0..=road.length()).contains(&s_m)) {
-        return Err(format!(
-            "line {}: {at}.s: {s_m} m is off the road [0, {:.1}] m",
-            line(s.span()),
-            road.length()
+        return Err(err(
+            s.span(),
+            "s",
+            format!("{s_m} m is off the road [0, {:.1}] m", road.length()),
         ));
     }
     let cs = road.cross_section(s_m);
     let found = cs.lane(id).ok_or_else(|| {
         let ids: Vec<String> = cs.driving_lanes().map(|l| l.id.to_string()).collect();
-        format!(
-            "line {}: {at}.lane: no lane {id} at s = {s_m} m (driving lanes: {})",
-            line(lane.span()),
-            ids.join(", ")
+        err(
+            lane.span(),
+            "lane",
+            format!(
+                "no lane {id} at s = {s_m} m (driving lanes: {})",
+                ids.join(", ")
+            ),
         )
     })?;
     if found.kind != roads::LaneKind::Driving {
-        return Err(format!(
-            "line {}: {at}.lane: lane {id} is not a driving lane",
-            line(lane.span())
+        return Err(err(
+            lane.span(),
+            "lane",
+            format!("lane {id} is not a driving lane"),
         ));
     }
     Ok((found.centre(), found.direction))
@@ -283,7 +387,7 @@ mod tests {
     }
 
     fn base() -> PathBuf {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper_overtake_v2x.toml")
     }
 
     #[test]
@@ -309,7 +413,9 @@ mod tests {
     fn bad_files_name_the_field() {
         let bad = |from: &str, to: &str| {
             assert!(shipped().contains(from), "{from}");
-            Scenario::parse(&shipped().replacen(from, to, 1), &base()).expect_err(from)
+            Scenario::parse(&shipped().replacen(from, to, 1), &base())
+                .expect_err(from)
+                .to_string()
         };
         let text = shipped();
         let o1_lane_line = text[..text.find("lane = 1\ns = 560.0").unwrap()]

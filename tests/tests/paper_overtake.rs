@@ -53,6 +53,15 @@ fn paper_overtake_closed_loop() {
         );
     }
     assert_eq!(a.solvers.nmpc_fallbacks, 0);
+    // O1 drives off the start of the road at about 56 s and leaves the
+    // world there (no NaN states, no fall off the road's edge).
+    let o1_left = summary.left_world.iter().find(|(id, _)| id == "O1");
+    assert!(
+        o1_left.is_some_and(|(_, t)| (50.0..60.0).contains(t)),
+        "{:?}",
+        summary.left_world
+    );
+    assert_eq!(a.actor_contacts.contacts, 0);
     // The paper's narrative (Section 6). The LTP learns of L1 and O1 at
     // 15 s (200 m range, no V2X).
     let first_known = |id: &str| {
@@ -129,7 +138,7 @@ fn the_same_scenario_gives_the_same_run() {
         a.audit.collisions.min_clearance_m,
         b.audit.collisions.min_clearance_m
     );
-    let decisions = |s: &sim::closed_loop::RunSummary| {
+    let decisions = |s: &sim::summary::RunSummary| {
         s.ltp
             .iter()
             .map(|r| (r.maneuver, r.ego))

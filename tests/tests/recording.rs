@@ -46,7 +46,8 @@ fn the_recording_reads_back_and_matches_the_run() {
     let dir = tmp("fig3");
     let stop = Arc::new(AtomicBool::new(false));
     let mut rec = Recorder::create(&dir, &sc, Some(&path), None, stop).unwrap();
-    let summary = sim::closed_loop::run_observed(&sc, false, &mut rec).unwrap();
+    let loaded = sim::closed_loop::Loaded::new(&sc).unwrap();
+    let summary = sim::closed_loop::run_observed(&loaded, false, &mut rec).unwrap();
     let file = rec.finish().unwrap();
     assert_eq!(file, dir.join(MCAP_FILE));
     assert!(!dir.join(format!("{MCAP_FILE}.part")).exists());
@@ -202,8 +203,9 @@ fn a_run_stopped_early_leaves_a_closed_recording() {
     let dir = tmp("stopped");
     let stop = Arc::new(AtomicBool::new(true));
     let mut rec = Recorder::create(&dir, &sc, Some(&path), None, stop).unwrap();
-    let err = sim::closed_loop::run_observed(&sc, false, &mut rec).unwrap_err();
-    assert!(err.contains("interrupted"), "{err}");
+    let loaded = sim::closed_loop::Loaded::new(&sc).unwrap();
+    let err = sim::closed_loop::run_observed(&loaded, false, &mut rec).unwrap_err();
+    assert!(matches!(err, sim::Error::Interrupted { .. }), "{err}");
     let file = rec.finish().unwrap();
     let r = Recording::read(&file).unwrap();
     assert_eq!(r.metadata["outcome"]["status"], "interrupted");
@@ -221,10 +223,16 @@ fn a_run_stopped_early_leaves_a_closed_recording() {
 fn a_missing_or_truncated_recording_is_an_error_naming_the_file() {
     let dir = tmp("bad");
     let e = sim::report::write(&dir).unwrap_err();
-    assert!(e.contains("run.mcap"), "{e}");
+    assert!(
+        e.to_string().contains("run.mcap") && e.exit_code() == 2,
+        "{e}"
+    );
     std::fs::write(dir.join(MCAP_FILE), b"\x89MCAP0\r\n garbage").unwrap();
     let e = sim::report::write(&dir).unwrap_err();
-    assert!(e.contains("run.mcap"), "{e}");
+    assert!(
+        e.to_string().contains("run.mcap") && e.exit_code() == 2,
+        "{e}"
+    );
     assert!(!dir.join("report.html").exists());
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -3,8 +3,8 @@
 
 use std::path::PathBuf;
 
-use sim::closed_loop::RunSummary;
 use sim::scenario::Scenario;
+use sim::summary::RunSummary;
 
 fn run(name: &str) -> RunSummary {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))

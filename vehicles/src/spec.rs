@@ -139,6 +139,9 @@ pub struct VehicleSpec {
     pub resistance: Resistance,
     /// Total service-brake force [N].
     pub max_brake_force_n: f64,
+    /// Deceleration of a full emergency stop [m/s², magnitude]: beyond
+    /// Table 1's comfort bound, within what the brakes and tyres give.
+    pub emergency_decel_mps2: f64,
     /// Tyre–road friction coefficient.
     pub tyre_friction: f64,
     pub suspension: SuspensionSpec,

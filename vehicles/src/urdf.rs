@@ -255,6 +255,16 @@ pub fn parse_urdf(xml: &str, source: &str) -> Result<VehicleSpec, SpecError> {
     }
 
     let ext = Extension::parse(xml, source)?;
+    let reachable = (ext.max_brake_force_n / mass_kg).min(ext.tyre_friction * crate::GRAVITY_MPS2);
+    if ext.emergency_decel_mps2 > reachable + 1e-9 {
+        return Err(invalid(
+            "<tvapf><brakes emergency_decel>",
+            format!(
+                "{} m/s² is more than the brakes and tyres can give ({reachable:.2} m/s²: min(max_force / mass, μ·g))",
+                ext.emergency_decel_mps2
+            ),
+        ));
+    }
     let mut limits = ext.limits;
     limits.steer_max_rad = steer_max_rad;
     limits.steer_rate_max_rps = steer_rate_max_rps;
@@ -279,6 +289,7 @@ pub fn parse_urdf(xml: &str, source: &str) -> Result<VehicleSpec, SpecError> {
         limits,
         resistance: ext.resistance,
         max_brake_force_n: ext.max_brake_force_n,
+        emergency_decel_mps2: ext.emergency_decel_mps2,
         tyre_friction: ext.tyre_friction,
         suspension: ext.suspension,
         wheels,
@@ -294,6 +305,7 @@ struct Extension {
     limits: KinematicLimits,
     resistance: Resistance,
     max_brake_force_n: f64,
+    emergency_decel_mps2: f64,
     tyre_friction: f64,
     suspension: SuspensionSpec,
 }
@@ -370,6 +382,7 @@ impl Extension {
                 air_density_kgpm3: attr("resistance", "air_density", 1.225, nonneg)?,
             },
             max_brake_force_n: attr("brakes", "max_force", 15000.0, pos)?,
+            emergency_decel_mps2: attr("brakes", "emergency_decel", 6.0, pos)?,
             tyre_friction: attr("tyres", "friction", 0.9, pos)?,
             suspension: SuspensionSpec {
                 rest_length_m: attr("suspension", "rest_length", 0.35, pos)?,

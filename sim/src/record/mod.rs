@@ -27,9 +27,10 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use roads::Road;
 
 use crate::audit::AuditEvent;
-use crate::closed_loop::RunSummary;
+use crate::error::Error;
 use crate::observer::{Frame, InstanceFrame, Observer, VehicleFrame};
 use crate::scenario::Scenario;
+use crate::summary::RunSummary;
 use messages::{ActorState, EgoState, HypothesisSolve, Instance, PlanStep, ZoneStep};
 
 /// Topic names, shared with the reader, the report and the layout.
@@ -60,26 +61,7 @@ pub const FIELD_AHEAD_M: f64 = 100.0;
 pub const FIELD_SIDE_MARGIN_M: f64 = 1.0;
 const FIELD_CELL_M: (f64, f64) = (1.0, 0.25);
 
-/// The `--live` server.
-#[derive(Debug, Clone)]
-pub struct LiveOptions {
-    /// Address to bind (loopback by default).
-    pub host: String,
-    /// 0 picks a free port.
-    pub port: u16,
-    /// Simulated seconds per wall second (1 = real time).
-    pub speed: f64,
-}
-
-impl Default for LiveOptions {
-    fn default() -> Self {
-        Self {
-            host: "127.0.0.1".into(),
-            port: 8765,
-            speed: 1.0,
-        }
-    }
-}
+pub use crate::outputs::LiveOptions;
 
 struct Channels {
     tf: Channel<FrameTransform>,
@@ -115,8 +97,8 @@ fn ns(t_s: f64) -> u64 {
     (t_s.max(0.0) * 1e9).round() as u64
 }
 
-fn io_err(path: &Path, e: impl std::fmt::Display) -> String {
-    format!("{}: {e}", path.display())
+fn io_err(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::recording(path, e)
 }
 
 impl Recorder {
@@ -129,7 +111,7 @@ impl Recorder {
         scenario_file: Option<&Path>,
         live: Option<LiveOptions>,
         stop: Arc<AtomicBool>,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, Error> {
         let target = dir.join(MCAP_FILE);
         let part = dir.join(format!("{MCAP_FILE}.part"));
         let ctx = Context::new();
@@ -187,7 +169,12 @@ impl Recorder {
                     .capabilities([foxglove::websocket::Capability::Time])
                     .bind(o.host.clone(), o.port)
                     .start_blocking()
-                    .map_err(|e| format!("live server on {}:{}: {e}", o.host, o.port))?;
+                    .map_err(|e| {
+                        Error::recording(
+                            format!("{}:{}", o.host, o.port),
+                            format!("live server: {e}"),
+                        )
+                    })?;
                 eprintln!(
                     "tvapf run: live view on ws://{}:{} (Foxglove: Open connection → Foxglove WebSocket), {}x real time",
                     o.host,
@@ -216,11 +203,11 @@ impl Recorder {
     }
 
     /// Closes the file and renames it to `run.mcap`; returns its path.
-    pub fn finish(mut self) -> Result<PathBuf, String> {
+    pub fn finish(mut self) -> Result<PathBuf, Error> {
         self.close()
     }
 
-    fn close(&mut self) -> Result<PathBuf, String> {
+    fn close(&mut self) -> Result<PathBuf, Error> {
         if let Some((server, _)) = self.live.take() {
             server.stop().wait_blocking();
         }
@@ -231,8 +218,56 @@ impl Recorder {
         if let Some(e) = self.error.take() {
             return Err(io_err(&self.part, e));
         }
-        std::fs::rename(&self.part, &self.target).map_err(|e| io_err(&self.target, e))?;
+        std::fs::rename(&self.part, &self.target).map_err(|e| Error::io(&self.target, e))?;
         Ok(self.target.clone())
+    }
+
+    /// The scene of an instance: the plan coloured by time, each actor's
+    /// zones, and deletions for actors no longer known.
+    fn instance_scene(&mut self, i: &InstanceFrame<'_>, msg: &Instance) -> SceneUpdate {
+        let t = i.t_s;
+        let road = i.problem.road;
+        let dt = i.problem.config.dt_s;
+        let mut update = SceneUpdate::default();
+        let z0 = road.height(i.ego[0], i.ego[1]) + 0.1;
+        let pts: Vec<_> = msg
+            .plan
+            .iter()
+            .filter(|p| p.x_m.is_finite())
+            .map(|p| (p.t_s - t, p.x_m, p.y_m, z0))
+            .collect();
+        update.entities.push(scene::path_entity(
+            scene::PLAN_ENTITY,
+            t,
+            &pts,
+            Some(self.horizon_s),
+            (1.0, 1.0, 1.0),
+        ));
+        let every = (scene::ZONE_EVERY_S / dt).round().max(1.0) as usize;
+        let mut ids = Vec::new();
+        for a in &i.problem.tvapf.actors {
+            let zones = a.zones.iter().enumerate().step_by(every).map(|(j, z)| {
+                (
+                    j as f64 * dt,
+                    (z.s_c - z.half_s, z.s_c + z.half_s),
+                    (z.d_o - z.half_d, z.d_o + z.half_d),
+                )
+            });
+            let e = scene::zone_entity(road, &a.id, t, self.horizon_s, zones);
+            ids.push(e.id.clone());
+            update.entities.push(e);
+        }
+        for old in self.zone_ids.drain(..) {
+            if !ids.contains(&old) {
+                update.deletions.push(SceneEntityDeletion {
+                    timestamp: Some(scene::timestamp(t)),
+                    r#type: foxglove::schemas::scene_entity_deletion::Type::MatchingId as i32,
+                    id: old,
+                });
+            }
+        }
+        self.zone_ids = ids;
+        update
     }
 
     fn scene(&mut self, t_s: f64, update: SceneUpdate) {
@@ -360,6 +395,90 @@ fn snake<T: serde::Serialize>(v: &T) -> String {
         .unwrap_or_default()
 }
 
+/// The `/planner/instance` message of an instance.
+fn instance_message(i: &InstanceFrame<'_>) -> Instance {
+    let t = i.t_s;
+    let plan = i.plan;
+    let road = i.problem.road;
+    let tr = &plan.trajectory;
+    let steps: Vec<PlanStep> = tr
+        .xi
+        .iter()
+        .enumerate()
+        .map(|(j, x)| {
+            let (cx, cy) = road
+                .path
+                .to_cartesian(x[0].clamp(0.0, road.length()), x[1])
+                .map_or((f64::NAN, f64::NAN), |c| (c.x, c.y));
+            let u = tr.lam.get(j).copied().unwrap_or([0.0, 0.0]);
+            PlanStep {
+                t_s: plan.t0_s + j as f64 * plan.dt_s,
+                s_m: x[0],
+                d_m: x[1],
+                psi_rad: x[2],
+                speed_mps: x[3],
+                x_m: cx,
+                y_m: cy,
+                accel_mps2: u[0],
+                yaw_rate_rps: u[1],
+            }
+        })
+        .collect();
+    let dt = i.problem.config.dt_s;
+    let zones: Vec<ZoneStep> = i
+        .problem
+        .tvapf
+        .actors
+        .iter()
+        .flat_map(|a| {
+            a.zones.iter().enumerate().map(move |(j, z)| ZoneStep {
+                actor: a.id.clone(),
+                t_s: t + j as f64 * dt,
+                s_min_m: a.reach.s_min[j],
+                s_max_m: a.reach.s_max[j],
+                s_lo_m: z.s_c - z.half_s,
+                s_hi_m: z.s_c + z.half_s,
+                d_lo_m: z.d_o - z.half_d,
+                d_hi_m: z.d_o + z.half_d,
+            })
+        })
+        .collect();
+    Instance {
+        t_s: t,
+        maneuver: snake(&plan.maneuver),
+        winner: plan.winner.as_ref().map(snake).unwrap_or_default(),
+        status: snake(&plan.status),
+        cost: plan.cost,
+        max_violation: plan.max_violation,
+        iterations: plan.iterations as u32,
+        solve_time_s: plan.time_s,
+        known: i.known.iter().map(|a| a.id.clone()).collect(),
+        ego_s_m: i.ego[0],
+        ego_d_m: i.ego[1],
+        ego_speed_mps: i.ego[3],
+        lane_borders_d_m: lane_borders(road, i.ego[0]),
+        paved_right_d_m: road.paved_extent(i.ego[0]).0,
+        paved_left_d_m: road.paved_extent(i.ego[0]).1,
+        lane_change_in_s: i.lane_change_in_s.unwrap_or(-1.0),
+        hypotheses: plan
+            .hypotheses
+            .iter()
+            .map(|h| HypothesisSolve {
+                hypothesis: snake(&h.hypothesis),
+                status: snake(&h.stats.status),
+                cost: h.stats.cost,
+                max_violation: h.stats.max_violation,
+                iterations: h.stats.iterations as u32,
+                qp_iterations: h.stats.qp_iterations,
+                qp_fallbacks: h.stats.qp_fallbacks,
+                time_s: h.stats.time_s,
+            })
+            .collect(),
+        plan: steps,
+        zones,
+    }
+}
+
 impl Observer for Recorder {
     fn on_start(&mut self, road: &Road, _scenario: &Scenario) {
         self.road = Some(scene::road_entity(road, 2.0));
@@ -449,132 +568,25 @@ impl Observer for Recorder {
 
     fn on_instance(&mut self, i: &InstanceFrame<'_>) {
         let t = i.t_s;
-        let plan = i.plan;
-        let road = i.problem.road;
-        let tr = &plan.trajectory;
-        let steps: Vec<PlanStep> = tr
-            .xi
-            .iter()
-            .enumerate()
-            .map(|(j, x)| {
-                let (cx, cy) = road
-                    .path
-                    .to_cartesian(x[0].clamp(0.0, road.length()), x[1])
-                    .map_or((f64::NAN, f64::NAN), |c| (c.x, c.y));
-                let u = tr.lam.get(j).copied().unwrap_or([0.0, 0.0]);
-                PlanStep {
-                    t_s: plan.t0_s + j as f64 * plan.dt_s,
-                    s_m: x[0],
-                    d_m: x[1],
-                    psi_rad: x[2],
-                    speed_mps: x[3],
-                    x_m: cx,
-                    y_m: cy,
-                    accel_mps2: u[0],
-                    yaw_rate_rps: u[1],
-                }
-            })
-            .collect();
-        let dt = i.problem.config.dt_s;
-        let zones: Vec<ZoneStep> = i
-            .problem
-            .tvapf
-            .actors
-            .iter()
-            .flat_map(|a| {
-                a.zones.iter().enumerate().map(move |(j, z)| ZoneStep {
-                    actor: a.id.clone(),
-                    t_s: t + j as f64 * dt,
-                    s_min_m: a.reach.s_min[j],
-                    s_max_m: a.reach.s_max[j],
-                    s_lo_m: z.s_c - z.half_s,
-                    s_hi_m: z.s_c + z.half_s,
-                    d_lo_m: z.d_o - z.half_d,
-                    d_hi_m: z.d_o + z.half_d,
-                })
-            })
-            .collect();
-        let msg = Instance {
-            t_s: t,
-            maneuver: snake(&plan.maneuver),
-            winner: plan.winner.as_ref().map(snake).unwrap_or_default(),
-            status: snake(&plan.status),
-            cost: plan.cost,
-            max_violation: plan.max_violation,
-            iterations: plan.iterations as u32,
-            solve_time_s: plan.time_s,
-            known: i.known.iter().map(|a| a.id.clone()).collect(),
-            ego_s_m: i.ego[0],
-            ego_d_m: i.ego[1],
-            ego_speed_mps: i.ego[3],
-            lane_borders_d_m: lane_borders(road, i.ego[0]),
-            paved_right_d_m: road.paved_extent(i.ego[0]).0,
-            paved_left_d_m: road.paved_extent(i.ego[0]).1,
-            lane_change_in_s: i.lane_change_in_s.unwrap_or(-1.0),
-            hypotheses: plan
-                .hypotheses
-                .iter()
-                .map(|h| HypothesisSolve {
-                    hypothesis: snake(&h.hypothesis),
-                    status: snake(&h.stats.status),
-                    cost: h.stats.cost,
-                    max_violation: h.stats.max_violation,
-                    iterations: h.stats.iterations as u32,
-                    qp_iterations: h.stats.qp_iterations,
-                    qp_fallbacks: h.stats.qp_fallbacks,
-                    time_s: h.stats.time_s,
-                })
-                .collect(),
-            plan: steps,
-            zones,
-        };
-
-        // The scene: the plan coloured by time, each actor's zones, and
-        // deletions for actors no longer known.
-        let mut update = SceneUpdate::default();
-        let z0 = road.height(i.ego[0], i.ego[1]) + 0.1;
-        let pts: Vec<_> = msg
-            .plan
-            .iter()
-            .filter(|p| p.x_m.is_finite())
-            .map(|p| (p.t_s - t, p.x_m, p.y_m, z0))
-            .collect();
-        update.entities.push(scene::path_entity(
-            scene::PLAN_ENTITY,
-            t,
-            &pts,
-            Some(self.horizon_s),
-            (1.0, 1.0, 1.0),
-        ));
-        let every = (scene::ZONE_EVERY_S / dt).round().max(1.0) as usize;
-        let mut ids = Vec::new();
-        for a in &i.problem.tvapf.actors {
-            let zones = a.zones.iter().enumerate().step_by(every).map(|(j, z)| {
-                (
-                    j as f64 * dt,
-                    (z.s_c - z.half_s, z.s_c + z.half_s),
-                    (z.d_o - z.half_d, z.d_o + z.half_d),
-                )
-            });
-            let e = scene::zone_entity(road, &a.id, t, self.horizon_s, zones);
-            ids.push(e.id.clone());
-            update.entities.push(e);
-        }
-        for old in self.zone_ids.drain(..) {
-            if !ids.contains(&old) {
-                update.deletions.push(SceneEntityDeletion {
-                    timestamp: Some(scene::timestamp(t)),
-                    r#type: foxglove::schemas::scene_entity_deletion::Type::MatchingId as i32,
-                    id: old,
-                });
-            }
-        }
-        self.zone_ids = ids;
+        let msg = instance_message(i);
+        let update = self.instance_scene(i, &msg);
         self.scene(t, update);
         self.ch.instance.log_with_time(&msg, ns(t));
         if let Some(grid) = self.potential_grid(i) {
             self.ch.field.log_with_time(&grid, ns(t));
         }
+    }
+
+    fn on_actor_left(&mut self, t_s: f64, id: &str) {
+        let update = SceneUpdate {
+            deletions: vec![SceneEntityDeletion {
+                timestamp: Some(scene::timestamp(t_s)),
+                r#type: foxglove::schemas::scene_entity_deletion::Type::MatchingId as i32,
+                id: format!("{}{id}", scene::VEHICLE_PREFIX),
+            }],
+            ..SceneUpdate::default()
+        };
+        self.scene(t_s, update);
     }
 
     fn on_event(&mut self, e: &AuditEvent) {
@@ -599,7 +611,7 @@ impl Observer for Recorder {
         self.ch.events.log_with_time(&msg, ns(t));
     }
 
-    fn on_finish(&mut self, outcome: Result<&RunSummary, &str>) {
+    fn on_finish(&mut self, outcome: Result<&RunSummary, &Error>) {
         let Some(mcap) = &self.mcap else { return };
         let mut meta = BTreeMap::new();
         match outcome {
@@ -621,7 +633,7 @@ impl Observer for Recorder {
                 }
             }
             Err(e) => {
-                let interrupted = self.stop.load(Ordering::Relaxed);
+                let interrupted = matches!(e, Error::Interrupted { .. });
                 meta.insert(
                     "status".into(),
                     if interrupted { "interrupted" } else { "error" }.into(),

@@ -10,6 +10,8 @@ use foxglove::prost_types::field_descriptor_proto::Type as FieldType;
 use foxglove::prost_types::{DescriptorProto, FileDescriptorSet};
 use prost::Message as _;
 
+use crate::error::Error;
+
 /// A decoded field value.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Value {
@@ -94,6 +96,11 @@ impl Msg {
     }
 }
 
+/// Why a message or schema could not be decoded.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct DecodeError(pub String);
+
 /// Decodes the messages of one schema (a protobuf FileDescriptorSet).
 pub struct Decoder {
     root: String,
@@ -101,9 +108,9 @@ pub struct Decoder {
 }
 
 impl Decoder {
-    pub fn new(schema_name: &str, descriptor_set: &[u8]) -> Result<Self, String> {
+    pub fn new(schema_name: &str, descriptor_set: &[u8]) -> Result<Self, DecodeError> {
         let set = FileDescriptorSet::decode(descriptor_set)
-            .map_err(|e| format!("schema {schema_name}: {e}"))?;
+            .map_err(|e| DecodeError(format!("schema {schema_name}: {e}")))?;
         let mut types = HashMap::new();
         fn add(types: &mut HashMap<String, DescriptorProto>, scope: &str, d: &DescriptorProto) {
             let name = format!("{scope}.{}", d.name());
@@ -124,9 +131,9 @@ impl Decoder {
         }
         let root = format!(".{schema_name}");
         if !types.contains_key(&root) {
-            return Err(format!(
+            return Err(DecodeError(format!(
                 "schema {schema_name}: no such message in its descriptors"
-            ));
+            )));
         }
         Ok(Self { root, types })
     }
@@ -138,8 +145,8 @@ impl Decoder {
         f.iter().map(|f| f.name().to_string()).collect()
     }
 
-    pub fn decode(&self, data: &[u8]) -> Result<Msg, String> {
-        self.decode_type(&self.root, data)
+    pub fn decode(&self, data: &[u8]) -> Result<Msg, DecodeError> {
+        self.decode_type(&self.root, data).map_err(DecodeError)
     }
 
     /// Protobuf's scoping rule: a relative type name is looked up in the
@@ -289,7 +296,7 @@ pub struct Recording {
 
 impl Recording {
     /// Reads and decodes every message of `path`; errors name the file.
-    pub fn read(path: &Path) -> Result<Self, String> {
+    pub fn read(path: &Path) -> Result<Self, Error> {
         Self::read_selected(path, |_, _| true)
     }
 
@@ -297,9 +304,9 @@ impl Recording {
     /// `k` counting the topic's messages from 0 (the others are counted in
     /// `channels` but not kept: a decoded message costs far more memory
     /// than its encoded bytes).
-    pub fn read_selected(path: &Path, keep: impl Fn(&str, usize) -> bool) -> Result<Self, String> {
-        let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
-        let bytes = std::fs::read(path).map_err(|e| err(&e))?;
+    pub fn read_selected(path: &Path, keep: impl Fn(&str, usize) -> bool) -> Result<Self, Error> {
+        let err = |e: &dyn std::fmt::Display| Error::recording(path, e);
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         let summary = mcap::Summary::read(&bytes)
             .map_err(|e| err(&e))?
             .ok_or_else(|| err(&"no summary section (the file was not closed)"))?;

@@ -6,7 +6,7 @@
 //! instance's plan (Fig. 4), and TVAPF snapshots over the horizon with the
 //! potential field at chosen instances (Fig. 3).
 
-pub mod plots;
+pub(crate) mod plots;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use plots::{MapPlot, Rect, Series, BLUE_, GREEN_, GREY, ORANGE, PALETTE, RED_};
 use serde_json::Value as Json;
 
+use crate::error::Error;
 use crate::record::read::{Msg, Recording, Stamped};
 use crate::record::{topics, MCAP_FILE};
 
@@ -24,20 +25,26 @@ const MAX_SNAPSHOTS: usize = 4;
 
 /// Reads `dir/run.mcap` and writes `dir/report.html` (through a temporary
 /// file, so a failure leaves no half-written report).
-pub fn write(dir: &Path) -> Result<PathBuf, String> {
+pub fn write(dir: &Path) -> Result<PathBuf, Error> {
     // The report needs no transforms, and of the scene only the first
     // message, which carries the road.
-    let rec = Recording::read_selected(&dir.join(MCAP_FILE), |topic, k| {
+    let mcap = dir.join(MCAP_FILE);
+    let rec = Recording::read_selected(&mcap, |topic, k| {
         topic != topics::TF && (topic != topics::SCENE || k == 0)
     })?;
-    let html = render(&rec)?;
+    let html = render(&rec).map_err(|e| Error::recording(&mcap, e))?;
     let target = dir.join(REPORT_FILE);
     let tmp = dir.join(format!("{REPORT_FILE}.part"));
     std::fs::write(&tmp, html)
         .and_then(|_| std::fs::rename(&tmp, &target))
-        .map_err(|e| format!("{}: {e}", target.display()))?;
+        .map_err(|e| Error::io(&target, e))?;
     Ok(target)
 }
+
+/// A figure that could not be drawn.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("plotting: {0}")]
+pub struct PlotError(pub String);
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -96,7 +103,11 @@ fn limits(audit: Option<&Json>, config: Option<&Json>) -> Limits {
 }
 
 /// The whole page.
-pub fn render(rec: &Recording) -> Result<String, String> {
+pub fn render(rec: &Recording) -> Result<String, PlotError> {
+    page(rec).map_err(PlotError)
+}
+
+fn page(rec: &Recording) -> Result<String, String> {
     let audit: Option<Json> = rec
         .attachments
         .get("audit.json")
@@ -115,16 +126,38 @@ pub fn render(rec: &Recording) -> Result<String, String> {
     let instances = rec.topic(topics::INSTANCE);
 
     let mut h = String::new();
+    header(&mut h, &meta, &outcome);
+    if let Some(a) = &audit {
+        audit_table(&mut h, a);
+    }
+    timeline(&mut h, instances);
+    events(&mut h, rec);
+
+    fig5(&mut h, ego, &lim)?;
+    // Fig. 4.
+    let svg = top_view(rec, instances)?;
+    figure(&mut h, "fig4", &svg, "The road from above: lane borders, the ego's driven path, the actors' paths, and the plan of every LTP instance (thin) with the positions at each instance (dots, labelled by time). The lateral axis is stretched.");
+    fig3(&mut h, rec, instances, horizon_s)?;
+    let _ = write!(h, "</body></html>");
+    Ok(h)
+}
+
+/// The page's head, the verdict and its failures, and the run's facts.
+fn header(
+    h: &mut String,
+    meta: &std::collections::BTreeMap<String, String>,
+    outcome: &std::collections::BTreeMap<String, String>,
+) {
     let name = meta.get("scenario").cloned().unwrap_or_default();
     let status = outcome.get("status").cloned().unwrap_or("unknown".into());
     let _ = write!(
-        h,
+        *h,
         "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>tvapf report: {}</title><style>{}</style></head><body>",
         esc(&name),
         CSS
     );
     let _ = write!(
-        h,
+        *h,
         "<h1>tvapf run: {}</h1><p class=\"verdict {}\">{}</p>",
         esc(&name),
         if status == "pass" { "pass" } else { "fail" },
@@ -132,25 +165,23 @@ pub fn render(rec: &Recording) -> Result<String, String> {
     );
     let failures = outcome.get("failures").cloned().unwrap_or_default();
     if !failures.is_empty() {
-        let _ = write!(h, "<ul class=\"failures\">");
+        let _ = write!(*h, "<ul class=\"failures\">");
         for f in failures.split("; ") {
-            let _ = write!(h, "<li>{}</li>", esc(f));
+            let _ = write!(*h, "<li>{}</li>", esc(f));
         }
-        let _ = write!(h, "</ul>");
+        let _ = write!(*h, "</ul>");
     }
     let _ = write!(
-        h,
+        *h,
         "<p class=\"meta\">scenario file {} · tvapf {} · {} s simulated</p>",
         esc(meta.get("scenario_file").map_or("", |s| s)),
         esc(meta.get("version").map_or("", |s| s)),
         esc(outcome.get("simulated_s").map_or("?", |s| s))
     );
-    if let Some(a) = &audit {
-        audit_table(&mut h, a);
-    }
-    timeline(&mut h, instances);
-    events(&mut h, rec);
+}
 
+/// Figs. 5A–C: speed, g-g diagram and control inputs.
+fn fig5(h: &mut String, ego: &[Stamped], lim: &Limits) -> Result<(), String> {
     let size = (900, 340);
     // Fig. 5A.
     let speed = series(ego, |m| m.num("speed_mps"));
@@ -175,7 +206,7 @@ pub fn render(rec: &Recording) -> Result<String, String> {
         ],
         size,
     )?;
-    figure(&mut h, "fig5a", &svg, "The ego's speed with the effective reference speed v̄ (Eqs. 1–2) and the lane's speed limit.");
+    figure(h, "fig5a", &svg, "The ego's speed with the effective reference speed v̄ (Eqs. 1–2) and the lane's speed limit.");
     // Fig. 5B.
     let along = filtered(&series(ego, |m| m.num("accel_long_mps2")), 0.2);
     let alat = filtered(&series(ego, |m| m.num("accel_lat_mps2")), 0.2);
@@ -187,7 +218,7 @@ pub fn render(rec: &Recording) -> Result<String, String> {
         .map(|(a, l)| (l.1, a.1))
         .collect();
     let svg = plots::gg(&gg, lim.accel, lim.lateral, (520, 480))?;
-    figure(&mut h, "fig5b", &svg, "Measured accelerations of the plant's centre of mass (first-order filter, 0.2 s, as the audit) against Table 1's longitudinal limit and the planner's lateral comfort bound.");
+    figure(h, "fig5b", &svg, "Measured accelerations of the plant's centre of mass (first-order filter, 0.2 s, as the audit) against Table 1's longitudinal limit and the planner's lateral comfort bound.");
     // Fig. 5C.
     let band = |pts: &[(f64, f64)], l: f64| -> Vec<Series> {
         let (t0, t1) = plots::range(pts.iter().map(|p| p.0), 0.0);
@@ -227,12 +258,20 @@ pub fn render(rec: &Recording) -> Result<String, String> {
         ],
         (900, 880),
     )?;
-    figure(&mut h, "fig5c", &svg, "Control inputs (Fig. 5C): the NMPC's acceleration command and its rate, and the plant's yaw rate and steering angle, against Table 1.");
-    // Fig. 4.
-    let svg = top_view(rec, instances)?;
-    figure(&mut h, "fig4", &svg, "The road from above: lane borders, the ego's driven path, the actors' paths, and the plan of every LTP instance (thin) with the positions at each instance (dots, labelled by time). The lateral axis is stretched.");
+    figure(h, "fig5c", &svg, "Control inputs (Fig. 5C): the NMPC's acceleration command and its rate, and the plant's yaw rate and steering angle, against Table 1.");
+    Ok(())
+}
+
+/// Fig. 3: the TVAPF snapshots at the instances where the decision
+/// changed, each with the potential field around the ego.
+fn fig3(
+    h: &mut String,
+    rec: &Recording,
+    instances: &[Stamped],
+    horizon_s: f64,
+) -> Result<(), String> {
     // Fig. 3.
-    let _ = write!(h, "<h2>TVAPF snapshots (Fig. 3)</h2>");
+    let _ = write!(*h, "<h2>TVAPF snapshots (Fig. 3)</h2>");
     for (k, inst) in snapshot_instances(instances).into_iter().enumerate() {
         let svg = snapshot(inst, horizon_s)?;
         let caption = format!(
@@ -242,15 +281,14 @@ pub fn render(rec: &Recording) -> Result<String, String> {
             inst.msg.text("winner"),
             horizon_s
         );
-        figure(&mut h, &format!("fig3-{k}"), &svg, &caption);
+        figure(h, &format!("fig3-{k}"), &svg, &caption);
         if let Some(g) = grid_at(rec, inst) {
             let g = g.coarsened(2);
             let svg = plots::heat(&g.heat(inst), (900, 300))?;
-            figure(&mut h, &format!("field-{k}"), &svg, "The potential the planner sees at this instance (static field plus k_o·TVAPF at step 0, log₁₀(1 + W)), on the grid recorded on /planner/potential_field, with the plan over it.");
+            figure(h, &format!("field-{k}"), &svg, "The potential the planner sees at this instance (static field plus k_o·TVAPF at step 0, log₁₀(1 + W)), on the grid recorded on /planner/potential_field, with the plan over it.");
         }
     }
-    let _ = write!(h, "</body></html>");
-    Ok(h)
+    Ok(())
 }
 
 const CSS: &str = "body{font-family:sans-serif;max-width:960px;margin:2em auto;color:#222}\

@@ -2,8 +2,8 @@
 //! the motion controller's commands (longitudinal acceleration, steering
 //! angle) into engine or brake force and a wheel angle.
 
-use crate::spec::VehicleSpec;
-use crate::GRAVITY_MPS2;
+use vehicles::VehicleSpec;
+use vehicles::GRAVITY_MPS2;
 
 /// What a motion controller asks of the vehicle.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -145,8 +145,10 @@ mod tests {
     use super::*;
 
     fn sedan() -> VehicleSpec {
-        crate::load_urdf(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("urdf/sedan.urdf"))
-            .unwrap()
+        vehicles::load_urdf(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/urdf/sedan.urdf"),
+        )
+        .unwrap()
     }
 
     #[test]

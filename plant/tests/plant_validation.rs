@@ -4,15 +4,16 @@
 use std::path::PathBuf;
 
 use nalgebra::{Vector2, Vector5};
+use plant::driver::{LaneKeepingDriver, Travel};
+use plant::{Command, Plant, PlantConfig, VehicleId, VehicleState};
 use roads::{MeshOptions, Road};
 use vehicles::models::{ContinuousModel, KinematicSingleTrack};
-use vehicles::plant::driver::{LaneKeepingDriver, Travel};
-use vehicles::{load_urdf, Command, Plant, PlantConfig, VehicleId, VehicleSpec, VehicleState};
+use vehicles::{load_urdf, VehicleSpec};
 
 fn vehicle(file: &str) -> VehicleSpec {
     load_urdf(
         &PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("urdf")
+            .join("../vehicles/urdf")
             .join(file),
     )
     .unwrap()

@@ -4,9 +4,9 @@
 
 use roads::Road;
 
-use super::actuators::Command;
-use super::VehicleState;
-use crate::spec::VehicleSpec;
+use crate::actuators::Command;
+use crate::VehicleState;
+use vehicles::VehicleSpec;
 
 /// Which way along Π the actor drives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -91,7 +91,20 @@ impl LaneKeepingDriver {
         let l = &spec.limits;
         let jerk =
             (accel_mps2 - self.last_accel_mps2).clamp(l.jerk_min_mps3 * dt, l.jerk_max_mps3 * dt);
-        let mut accel = (self.last_accel_mps2 + jerk).clamp(l.accel_min_mps2, l.accel_max_mps2);
+        let accel = (self.last_accel_mps2 + jerk).clamp(l.accel_min_mps2, l.accel_max_mps2);
+        self.command_exact(road, spec, state, accel)
+    }
+
+    /// Lane keeping with exactly this longitudinal acceleration [m/s²]:
+    /// whoever calls shapes it (an actor's behaviour with its own limits).
+    pub fn command_exact(
+        &mut self,
+        road: &Road,
+        spec: &VehicleSpec,
+        state: &VehicleState,
+        accel_mps2: f64,
+    ) -> Command {
+        let mut accel = accel_mps2;
         if state.speed_mps <= 0.05 && accel < 0.0 {
             // At a standstill a braking request means "stay stopped".
             accel = accel.max(-0.5);

@@ -6,6 +6,10 @@
 //! The paper closed its loop on MATLAB's Vehicle Dynamics Blockset; this is
 //! tvapf's stand-in. Its fidelity against the kinematic single-track model
 //! is checked in `tests/plant_validation.rs`.
+//!
+//! The plant also answers the one geometric question the rest of the loop
+//! asks of Parry, [`Plant::clearance_m`]: how far apart two vehicles'
+//! footprints are. Nothing outside this crate touches Rapier or Parry.
 
 pub mod actuators;
 pub mod convert;
@@ -14,14 +18,16 @@ pub mod driver;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::control::{DynamicRayCastVehicleController, WheelTuning};
 use rapier3d::glamx::{Mat3, Vec3};
+use rapier3d::parry::query;
+use rapier3d::parry::shape::Cuboid;
 use rapier3d::prelude::{
     ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, QueryFilter, Ray,
     RigidBodyBuilder, RigidBodyHandle,
 };
 
-use crate::spec::VehicleSpec;
-use crate::GRAVITY_MPS2;
 pub use actuators::{Command, LongitudinalActuator, SpeedLoopGains, SteeringActuator};
+use vehicles::VehicleSpec;
+use vehicles::GRAVITY_MPS2;
 
 /// Settings of the physics world.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -111,6 +117,8 @@ struct PlantVehicle {
     /// Velocity of the centre of mass one step ago [m/s].
     last_velocity: Vector3<f64>,
     accel: Vector3<f64>,
+    /// Taken out of the world ([`Plant::remove_vehicle`]): its body is gone.
+    removed: bool,
 }
 
 /// Slope of the road under a car [rad, uphill positive], from the contact
@@ -141,7 +149,9 @@ pub struct Plant {
     road: ColliderHandle,
     vehicles: Vec<PlantVehicle>,
     config: PlantConfig,
-    time_s: f64,
+    /// Physics steps taken (time is counted in steps, so it does not
+    /// drift by rounding).
+    steps: u64,
 }
 
 impl Plant {
@@ -164,7 +174,7 @@ impl Plant {
             road,
             vehicles: Vec::new(),
             config,
-            time_s: 0.0,
+            steps: 0,
         })
     }
 
@@ -174,7 +184,7 @@ impl Plant {
 
     /// Simulation time [s].
     pub fn time_s(&self) -> f64 {
-        self.time_s
+        self.steps as f64 * self.config.dt_s
     }
 
     /// The pose of a car's chassis frame (rear-axle centre on the ground)
@@ -341,12 +351,37 @@ impl Plant {
             driven,
             last_velocity: velocity,
             accel: Vector3::zeros(),
+            removed: false,
         });
         Ok(VehicleId(self.vehicles.len() - 1))
     }
 
     pub fn vehicle_count(&self) -> usize {
         self.vehicles.len()
+    }
+
+    /// Takes a vehicle out of the world (an actor that reached the end of
+    /// the road): its body and collider are removed, so it neither collides
+    /// nor is stepped again. Its id stays valid for [`Plant::is_present`];
+    /// every other query on it is a programming error and panics.
+    pub fn remove_vehicle(&mut self, id: VehicleId) {
+        let v = &mut self.vehicles[id.0];
+        if v.removed {
+            return;
+        }
+        v.removed = true;
+        self.physics.remove_body(v.body);
+    }
+
+    /// Whether the vehicle is still in the world.
+    pub fn is_present(&self, id: VehicleId) -> bool {
+        !self.vehicles[id.0].removed
+    }
+
+    fn present(&self, id: VehicleId) -> &PlantVehicle {
+        let v = &self.vehicles[id.0];
+        assert!(!v.removed, "vehicle {} was removed from the plant", id.0);
+        v
     }
 
     pub fn spec(&self, id: VehicleId) -> &VehicleSpec {
@@ -367,6 +402,9 @@ impl Plant {
     pub fn step(&mut self) {
         let dt = self.config.dt_s;
         for k in 0..self.vehicles.len() {
+            if self.vehicles[k].removed {
+                continue;
+            }
             let state = self.state(VehicleId(k));
             let v = &mut self.vehicles[k];
             let grade = road_grade(&v.controller, &v.steer_side).unwrap_or(0.0);
@@ -419,8 +457,8 @@ impl Plant {
             v.controller.update_vehicle(dt as f32, queries);
         }
         self.physics.step();
-        self.time_s += dt;
-        for v in &mut self.vehicles {
+        self.steps += 1;
+        for v in self.vehicles.iter_mut().filter(|v| !v.removed) {
             let vel = Vector3::from(convert::from_vec3(self.physics.bodies[v.body].linvel()));
             v.accel = (vel - v.last_velocity) / dt;
             v.last_velocity = vel;
@@ -429,7 +467,7 @@ impl Plant {
 
     /// What the vehicle's sensors read now.
     pub fn state(&self, id: VehicleId) -> VehicleState {
-        let v = &self.vehicles[id.0];
+        let v = self.present(id);
         let body = &self.physics.bodies[v.body];
         let iso = convert::isometry(body.position());
         let (roll, pitch, _) = iso.rotation.euler_angles();
@@ -467,7 +505,7 @@ impl Plant {
     /// Pose of the vehicle's footprint box centre, and its half extents
     /// [m], for collision checks.
     pub fn footprint(&self, id: VehicleId) -> (Isometry3<f64>, [f64; 3]) {
-        let v = &self.vehicles[id.0];
+        let v = self.present(id);
         let iso = convert::isometry(self.physics.bodies[v.body].position());
         let fp = v.spec.footprint;
         (
@@ -478,6 +516,20 @@ impl Plant {
 
     /// Chassis frame pose (rear-axle centre on the ground).
     pub fn pose(&self, id: VehicleId) -> Isometry3<f64> {
-        convert::isometry(self.physics.bodies[self.vehicles[id.0].body].position())
+        convert::isometry(self.physics.bodies[self.present(id).body].position())
+    }
+
+    /// Distance between the footprint boxes of two vehicles [m], 0 when
+    /// they overlap (Parry's box–box distance, ~0.4 µs).
+    pub fn clearance_m(&self, a: VehicleId, b: VehicleId) -> f64 {
+        let (pa, ha) = self.footprint(a);
+        let (pb, hb) = self.footprint(b);
+        query::distance(
+            &convert::pose(&pa),
+            &Cuboid::new(convert::vec3(ha)),
+            &convert::pose(&pb),
+            &Cuboid::new(convert::vec3(hb)),
+        )
+        .map_or(f64::INFINITY, |d| f64::from(d.distance))
     }
 }

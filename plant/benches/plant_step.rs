@@ -1,13 +1,14 @@
 //! One physics step of the Rapier plant with four vehicles on the paper's
-//! road (release build): `cargo bench -p vehicles`.
+//! road (release build): `cargo bench -p plant`.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use plant::driver::{LaneKeepingDriver, Travel};
+use plant::{Plant, PlantConfig, VehicleId};
 use roads::Road;
-use vehicles::plant::driver::{LaneKeepingDriver, Travel};
-use vehicles::{load_urdf, Plant, PlantConfig, VehicleId, VehicleSpec};
+use vehicles::{load_urdf, VehicleSpec};
 
 /// Steps before the scene is rebuilt (30 s of driving, well within the
 /// road).
@@ -23,7 +24,7 @@ fn scene() -> Scene {
     let urdf = |f: &str| {
         load_urdf(
             &PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("urdf")
+                .join("../vehicles/urdf")
                 .join(f),
         )
         .unwrap()

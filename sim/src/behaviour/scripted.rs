@@ -1,0 +1,117 @@
+//! Scripted speed changes: "accelerate at a to v when t ≥ T" or "... when
+//! the ego comes within D" (the paper's L1 and O1). Between changes the
+//! actor tracks its target speed with a proportional law saturated at the
+//! change's acceleration, so a scripted actor accelerates at exactly the
+//! acceleration its script states; the IDM's interaction term caps that
+//! behind a leader (min of the two), so it never rears-ends either.
+//!
+//! A change may break the actor's class limits (an adversarial actor
+//! accelerating at 2.5 m/s² with Table 1's 0.9): its limits are raised to
+//! what the script asks, and the audit reports the reachable sets it
+//! breaks.
+
+use vehicles::KinematicLimits;
+
+use super::idm::{self, IdmParams, Model};
+use super::{ActorBehaviour, JerkLimited, Traffic};
+use crate::scenario::{SpeedChange, Trigger};
+use crate::world::{ActorCommand, VehicleView};
+
+/// Gain of the speed-tracking law [1/s].
+const SPEED_GAIN_PER_S: f64 = 0.8;
+
+#[derive(Debug, Clone)]
+pub struct Scripted {
+    target_mps: f64,
+    accel_mps2: f64,
+    pending: Vec<SpeedChange>,
+    limits: KinematicLimits,
+    model: Model,
+    emergency_decel_mps2: f64,
+    lane_d_m: f64,
+    jerk: JerkLimited,
+}
+
+impl Scripted {
+    pub fn new(
+        changes: Vec<SpeedChange>,
+        params: &IdmParams,
+        limits: KinematicLimits,
+        emergency_decel_mps2: f64,
+        lane_d_m: f64,
+        initial_speed_mps: f64,
+    ) -> Self {
+        Self {
+            target_mps: initial_speed_mps,
+            accel_mps2: limits.accel_max_mps2,
+            pending: changes,
+            model: Model::new(params, &limits, initial_speed_mps),
+            limits,
+            emergency_decel_mps2,
+            lane_d_m,
+            jerk: JerkLimited::default(),
+        }
+    }
+
+    /// Fires the changes whose trigger holds now.
+    fn fire(&mut self, me: &VehicleView, traffic: &Traffic<'_>) {
+        let ego_s = traffic.view.ego.rear.map(|r| r.s);
+        let my_s = me.rear.map(|r| r.s);
+        let t = traffic.t_s;
+        let mut fired = Vec::new();
+        self.pending.retain(|ch| {
+            let fire = match ch.trigger {
+                Trigger::AtTime(at) => t >= at,
+                Trigger::EgoWithin(dist) => match (ego_s, my_s) {
+                    (Some(e), Some(m)) => (m - e).abs() <= dist,
+                    _ => false,
+                },
+            };
+            if fire {
+                fired.push(ch.clone());
+            }
+            !fire
+        });
+        for ch in fired {
+            self.target_mps = ch.speed_mps;
+            self.accel_mps2 = ch.accel_mps2.abs();
+            let l = &mut self.limits;
+            l.accel_max_mps2 = l.accel_max_mps2.max(self.accel_mps2);
+            l.accel_min_mps2 = l.accel_min_mps2.min(-self.accel_mps2);
+            l.jerk_max_mps3 = l.jerk_max_mps3.max(10.0 * self.accel_mps2);
+            l.jerk_min_mps3 = l.jerk_min_mps3.min(-10.0 * self.accel_mps2);
+        }
+    }
+}
+
+impl ActorBehaviour for Scripted {
+    fn command(&mut self, me: &VehicleView, traffic: &Traffic<'_>, dt_s: f64) -> ActorCommand {
+        self.fire(me, traffic);
+        let v = me.state.speed_mps;
+        let free =
+            (SPEED_GAIN_PER_S * (self.target_mps - v)).clamp(-self.accel_mps2, self.accel_mps2);
+        let width = traffic.lane_width_m(me, self.lane_d_m);
+        let desired = match traffic.leader(me, self.lane_d_m, width) {
+            Some(l) => free.min(self.model.a_mps2 * (1.0 - self.model.interaction(v, &l))),
+            None => free,
+        };
+        ActorCommand {
+            accel_mps2: idm::shape(
+                &mut self.jerk,
+                desired,
+                &self.limits,
+                self.emergency_decel_mps2,
+                dt_s,
+            ),
+            lane_d_m: self.lane_d_m,
+        }
+    }
+
+    fn speed_plan(&self, me: &VehicleView) -> Vec<[f64; 2]> {
+        idm::ramp_plan(
+            me.state.speed_mps.max(0.0),
+            self.target_mps,
+            self.accel_mps2,
+        )
+    }
+}

@@ -1,0 +1,157 @@
+//! The ego's stack below perception (the paper's Fig. 2): the LTP on its
+//! [`schedule`], the trajectory resampling and sync of its plans
+//! ([`planner::resample::ReferenceTrack`]), and the NMPC that tracks them
+//! and commands the plant.
+
+pub mod schedule;
+
+use planner::ltp::{EgoInput, Ltp, Plan, Problem};
+use planner::nmpc::{Nmpc, NmpcConfig, NmpcOutput};
+use planner::resample::{frenet_at, ReferenceTrack};
+use planner::tvapf::{Actor, EgoShape};
+use planner::PlannerConfig;
+use plant::{Command, VehicleState};
+use roads::Road;
+use vehicles::VehicleSpec;
+
+use crate::error::{Error, Result};
+use crate::world::VehicleView;
+pub use schedule::Schedule;
+
+/// One LTP instance: the plan and the problem it solved.
+pub struct Instance<'a> {
+    pub t_s: f64,
+    pub plan: Plan,
+    pub problem: Problem<'a>,
+    /// Ego state at the instance: [s, d, ψ, ν] of the rear axle.
+    pub ego: [f64; 4],
+}
+
+/// What the NMPC last commanded, for the monitors and the recording.
+#[derive(Debug, Clone, Default)]
+pub struct ControlState {
+    /// The last input u = [a, w_δ] [m/s², rad/s].
+    pub input: [f64; 2],
+    /// Rate of the acceleration command [m/s³].
+    pub jerk_cmd_mps3: f64,
+    /// Lateral tracking error [m].
+    pub lateral_error_m: f64,
+    /// The last predicted states χ = [x, y, ψ, v, δ].
+    pub prediction: Vec<[f64; 5]>,
+}
+
+/// LTP, resampling and NMPC.
+pub struct EgoStack {
+    ltp: Ltp,
+    nmpc: Nmpc,
+    nmpc_config: NmpcConfig,
+    track: ReferenceTrack,
+    pub schedule: Schedule,
+    shape: EgoShape,
+    spec: VehicleSpec,
+    nmpc_period_s: f64,
+    pub control: ControlState,
+}
+
+impl EgoStack {
+    pub fn new(
+        planner: PlannerConfig,
+        nmpc_config: NmpcConfig,
+        schedule: Schedule,
+        nmpc_period_s: f64,
+        spec: &VehicleSpec,
+    ) -> Result<Self> {
+        let track = ReferenceTrack::new(planner.stop_decel_mps2);
+        Ok(Self {
+            ltp: Ltp::new(planner)?,
+            nmpc: Nmpc::new(nmpc_config.clone(), spec.wheelbase_m, spec.limits),
+            nmpc_config,
+            track,
+            schedule,
+            shape: EgoShape {
+                front_m: spec.front_extent_m(),
+                rear_m: spec.rear_extent_m(),
+                width_m: spec.footprint.size_m[1],
+            },
+            spec: spec.clone(),
+            nmpc_period_s,
+            control: ControlState::default(),
+        })
+    }
+
+    pub fn planner_config(&self) -> &PlannerConfig {
+        &self.ltp.config
+    }
+
+    /// ξ = [s, d, ψ, ν] of the ego's rear axle.
+    pub fn frenet(ego: &VehicleView) -> [f64; 4] {
+        let r = ego.rear.expect("the world view checks the ego is on Π");
+        [r.s, r.d, ego.psi_rad, ego.state.speed_mps]
+    }
+
+    fn input(&self, t_s: f64, ego: &VehicleView) -> EgoInput {
+        let stop = self.ltp.config.stop_decel_mps2;
+        // The yaw rate the plan in force commands now, the LTP's λ₋.
+        let omega = self
+            .track
+            .active(t_s)
+            .map_or(0.0, |p| frenet_at(p, t_s, stop).1[1]);
+        EgoInput {
+            state: Self::frenet(ego),
+            last_input: [self.control.input[0], omega],
+            shape: self.shape,
+            limits: self.spec.limits,
+        }
+    }
+
+    /// Solves an LTP instance at `t_s` against the detected `actors`; its
+    /// plan takes over the reference from `t_s` on.
+    pub fn plan<'s>(
+        &'s mut self,
+        road: &'s Road,
+        t_s: f64,
+        ego: &VehicleView,
+        actors: &[Actor],
+    ) -> Result<Instance<'s>> {
+        let input = self.input(t_s, ego);
+        let at = |e: planner::ltp::PlanError| Error::Run {
+            t_s,
+            message: e.to_string(),
+        };
+        let plan = self.ltp.plan(road, &input, actors, t_s).map_err(at)?;
+        self.track.push(plan.clone());
+        self.track.prune(t_s);
+        let problem = self.ltp.problem(road, &input, actors).map_err(at)?;
+        Ok(Instance {
+            t_s,
+            plan,
+            problem,
+            ego: input.state,
+        })
+    }
+
+    /// One NMPC step on the resampled reference at `t_s`: the plant
+    /// command, or `None` before the first plan.
+    pub fn control(
+        &mut self,
+        road: &Road,
+        t_s: f64,
+        state: &VehicleState,
+    ) -> Option<(Command, NmpcOutput)> {
+        let c = &self.nmpc_config;
+        let refs = self
+            .track
+            .horizon(road, self.spec.wheelbase_m, t_s, c.dt_s, c.steps + 1)?;
+        let out = self.nmpc.step(state.chi(), &refs, self.control.input);
+        let ctl = &mut self.control;
+        ctl.jerk_cmd_mps3 = (out.input[0] - ctl.input[0]) / self.nmpc_period_s;
+        ctl.lateral_error_m = out.lateral_error_m;
+        ctl.prediction.clone_from(&out.predicted);
+        ctl.input = out.input;
+        let command = Command {
+            accel_mps2: out.input[0],
+            steer_rad: out.steer_command_rad,
+        };
+        Some((command, out))
+    }
+}

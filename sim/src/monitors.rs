@@ -1,0 +1,115 @@
+//! The monitors of a run: the safety audit ([`Auditor`]) and the maneuver
+//! [`Timeline`], fed from the world after every physics step and from the
+//! ego stack at every LTP instance and NMPC step.
+
+use planner::nmpc::NmpcOutput;
+use planner::tvapf::Actor;
+use roads::{Direction, Road};
+
+use crate::audit::{AuditEvent, Auditor};
+use crate::ego::Instance;
+use crate::summary::LtpRecord;
+use crate::timeline::Timeline;
+use crate::world::{World, WorldView};
+
+/// Physics steps before the comfort checks start (the plant settles on
+/// its suspension at t = 0) [s].
+const SETTLE_S: f64 = 1.0;
+
+/// Pairs of actors are checked for contact when their centres are within
+/// their half diagonals plus this [m].
+const ACTOR_CHECK_MARGIN_M: f64 = 1.0;
+
+pub struct Monitors {
+    pub auditor: Auditor,
+    pub timeline: Timeline,
+    ego_half_width_m: f64,
+}
+
+impl Monitors {
+    pub fn new(auditor: Auditor, actors: usize, ego_width_m: f64) -> Self {
+        Self {
+            auditor,
+            timeline: Timeline::new(actors),
+            ego_half_width_m: 0.5 * ego_width_m,
+        }
+    }
+
+    /// An LTP instance: its predictions for the later checks, and the
+    /// timeline's record.
+    pub fn on_instance(
+        &mut self,
+        road: &Road,
+        instance: &Instance<'_>,
+        known: &[Actor],
+        ltp_period_s: f64,
+    ) -> &LtpRecord {
+        let plan = &instance.plan;
+        self.auditor.on_instance(
+            instance.t_s,
+            plan.dt_s,
+            ltp_period_s,
+            &instance.problem.tvapf,
+            plan,
+        );
+        self.timeline
+            .on_instance(road, instance.t_s, instance.ego, plan, known)
+    }
+
+    pub fn on_nmpc(&mut self, out: &NmpcOutput, period_s: f64) {
+        self.auditor.on_nmpc(out, period_s);
+    }
+
+    /// After the physics step that ended at `view.t_s`.
+    pub fn after_step(&mut self, world: &World<'_>, view: &WorldView) {
+        let t = view.t_s;
+        let dt = world.dt_s();
+        let road = world.road();
+        for (i, dist) in world.ego_clearances() {
+            let id = &view.actors[i].as_ref().expect("present").id;
+            self.auditor.on_clearance(t, id, dist);
+        }
+        for (i, j, dist) in world.actor_clearances(ACTOR_CHECK_MARGIN_M) {
+            let id = |k: usize| view.actors[k].as_ref().expect("present").id.as_str();
+            self.auditor.on_actor_clearance(t, id(i), id(j), dist);
+        }
+        let ego = view.ego.rear.expect("the view checks the ego is on Π");
+        let actor_s: Vec<(&str, f64)> = view
+            .present()
+            .filter_map(|(_, a)| Some((a.id.as_str(), a.centre?.s)))
+            .collect();
+        self.auditor
+            .check_predictions(t, 0.5 * dt, &actor_s, (ego.s, ego.d));
+        self.timeline.after_step(road, view);
+        let cs = road.cross_section(ego.s);
+        let half_w = self.ego_half_width_m;
+        let margin = cs.edges_near(ego.d).map_or(f64::NEG_INFINITY, |e| {
+            (e.d_left - ego.d - half_w).min(ego.d - half_w - e.d_right)
+        });
+        self.auditor.on_step(
+            t,
+            dt,
+            &view.ego.state,
+            margin,
+            cs.lane_at(ego.d).map(|l| l.id),
+            t > SETTLE_S + dt + 1e-9,
+        );
+    }
+
+    pub fn on_left_world(&mut self, id: &str, t_s: f64) {
+        self.timeline.on_left_world(id, t_s);
+    }
+
+    pub fn drain_events(&mut self) -> Vec<AuditEvent> {
+        self.auditor.drain_events()
+    }
+}
+
+/// The speed limit the ego drives under: its own lane's, else the lane it
+/// is in [m/s].
+pub fn speed_limit_at(road: &Road, s: f64, d: f64, fallback_mps: f64) -> f64 {
+    let cs = road.cross_section(s);
+    cs.rightmost_lane(Direction::Same, |_| true)
+        .or(cs.lane_at(d))
+        .map_or(fallback_mps, |l| l.speed_limit_mps)
+}

@@ -1,0 +1,121 @@
+//! A run's output folder: `audit.json` always; with the `media` feature
+//! also the recording `run.mcap` (and the live view) and `report.html`.
+//! Every file is written under a `.part` name and renamed when complete.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use crate::error::{Error, Result};
+use crate::observer::Observer;
+use crate::scenario::Scenario;
+use crate::summary::RunSummary;
+
+/// The audit's file name in a run's directory.
+pub const AUDIT_FILE: &str = "audit.json";
+
+/// The `--live` server.
+#[derive(Debug, Clone)]
+pub struct LiveOptions {
+    /// Address to bind (loopback by default).
+    pub host: String,
+    /// 0 picks a free port.
+    pub port: u16,
+    /// Simulated seconds per wall second (1 = real time).
+    pub speed: f64,
+}
+
+impl Default for LiveOptions {
+    fn default() -> Self {
+        Self {
+            host: "127.0.0.1".into(),
+            port: 8765,
+            speed: 1.0,
+        }
+    }
+}
+
+/// What a finished run wrote.
+#[derive(Debug)]
+pub struct RunOutputs {
+    pub summary: RunSummary,
+    pub audit: PathBuf,
+    pub recording: Option<PathBuf>,
+    pub report: Option<PathBuf>,
+}
+
+/// Runs `sc` (read from `scenario_file`) into `dir`; `stop` is the flag a
+/// signal handler sets to end the run early.
+pub fn run(
+    sc: &Scenario,
+    scenario_file: &Path,
+    dir: &Path,
+    live: Option<LiveOptions>,
+    stop: Arc<AtomicBool>,
+) -> Result<RunOutputs> {
+    // Every input file is read before any output exists.
+    let loaded = crate::closed_loop::Loaded::new(sc)?;
+    #[cfg(feature = "media")]
+    {
+        let mut recorder =
+            crate::record::Recorder::create(dir, sc, Some(scenario_file), live, stop)?;
+        let result = crate::closed_loop::run_observed(&loaded, true, &mut recorder);
+        let mcap = recorder.finish();
+        let summary = match result {
+            Ok(s) => s,
+            Err(e) => {
+                if let Ok(m) = &mcap {
+                    eprintln!("tvapf run: the recording up to there: {}", m.display());
+                }
+                return Err(e);
+            }
+        };
+        let recording = mcap?;
+        let audit = write_audit(dir, &summary)?;
+        let report = crate::report::write(dir)?;
+        Ok(RunOutputs {
+            summary,
+            audit,
+            recording: Some(recording),
+            report: Some(report),
+        })
+    }
+    #[cfg(not(feature = "media"))]
+    {
+        let _ = scenario_file;
+        if live.is_some() {
+            return Err(Error::recording(
+                dir,
+                "--live needs tvapf built with the `media` feature",
+            ));
+        }
+        let summary = crate::closed_loop::run_observed(&loaded, true, &mut StopFlag(stop))?;
+        let audit = write_audit(dir, &summary)?;
+        Ok(RunOutputs {
+            summary,
+            audit,
+            recording: None,
+            report: None,
+        })
+    }
+}
+
+/// An observer that only ends the run when its flag is set.
+pub struct StopFlag(pub Arc<AtomicBool>);
+
+impl Observer for StopFlag {
+    fn stop_requested(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+/// Writes `dir/audit.json` (through a temporary name: never half-written).
+pub fn write_audit(dir: &Path, summary: &RunSummary) -> Result<PathBuf> {
+    let target = dir.join(AUDIT_FILE);
+    let tmp = dir.join(format!("{AUDIT_FILE}.part"));
+    let text = serde_json::to_string_pretty(summary).expect("audit serialises");
+    std::fs::write(&tmp, text)
+        .and_then(|_| std::fs::rename(&tmp, &target))
+        .map_err(|e| Error::io(&target, e))?;
+    Ok(target)
+}

@@ -1,0 +1,150 @@
+//! What a run produced: the maneuver timeline of its LTP instances, the
+//! audit and the final state ([`RunSummary`], written as `audit.json`),
+//! and the one-screen summary `tvapf run` prints.
+
+use planner::ltp::{Maneuver, PlanStatus};
+use serde::Serialize;
+
+use crate::audit::Audit;
+
+/// One LTP instance as the loop saw it.
+#[derive(Debug, Clone, Serialize)]
+pub struct LtpRecord {
+    pub t_s: f64,
+    pub maneuver: Maneuver,
+    pub status: PlanStatus,
+    pub winner: Option<planner::ltp::Hypothesis>,
+    pub solve_time_s: f64,
+    /// Actors the planner knew of.
+    pub known: Vec<String>,
+    /// Ego state at the instance: [s, d, ψ, ν].
+    pub ego: [f64; 4],
+    /// When the plan first leaves the ego's own lane, from the instance
+    /// [s]: a delayed overtake plans its lane change for later.
+    pub lane_change_in_s: Option<f64>,
+}
+
+/// What a run produced: the maneuver timeline, the audit, and the final
+/// state.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub scenario: String,
+    /// One record per LTP instance.
+    pub ltp: Vec<LtpRecord>,
+    /// When each actor and the ego passed each other along s [s].
+    pub met: Vec<(String, f64)>,
+    /// When the ego's reference point first left its own lane [s]
+    /// (an overtake started).
+    pub left_lane_s: Option<f64>,
+    /// When it was back in its own lane after that [s].
+    pub returned_s: Option<f64>,
+    /// Same-direction actors the ego ended ahead of.
+    pub passed: Vec<String>,
+    /// Actors that left the world at an end of the road, and when [s].
+    pub left_world: Vec<(String, f64)>,
+    /// Final ego state [s, d, ψ, ν].
+    pub final_ego: [f64; 4],
+    pub audit: Audit,
+}
+
+impl RunSummary {
+    /// The one-screen summary `tvapf run` prints.
+    pub fn one_screen(&self) -> String {
+        use std::fmt::Write;
+        let a = &self.audit;
+        let mut out = String::new();
+        let _ = writeln!(out, "scenario      {}", self.scenario);
+        let _ = writeln!(
+            out,
+            "verdict       {}",
+            if a.pass { "PASS" } else { "FAIL" }
+        );
+        for f in &a.failures {
+            let _ = writeln!(out, "  failed:     {f}");
+        }
+        let _ = writeln!(
+            out,
+            "collisions    {} (min clearance {:.2} m to {} at {:.1} s)",
+            a.collisions.contacts,
+            a.collisions.min_clearance_m,
+            a.collisions.min_clearance_actor,
+            a.collisions.min_clearance_t_s
+        );
+        let ac = &a.actor_contacts;
+        if ac.contacts > 0 {
+            let _ = writeln!(
+                out,
+                "actors        {} actor–actor contact steps (first: {} at {:.1} s)",
+                ac.contacts,
+                ac.first_pair.clone().unwrap_or_default(),
+                ac.first_contact_s.unwrap_or(f64::NAN)
+            );
+        }
+        let _ = writeln!(
+            out,
+            "soundness     {} checks, {} violations; zones: {} checks, {} entries",
+            a.soundness.checks,
+            a.soundness.violations.len(),
+            a.plan_safety.zone_checks,
+            a.plan_safety.zone_entries.len()
+        );
+        let _ = writeln!(
+            out,
+            "road          min edge margin {:.2} m, {} departure steps",
+            a.road.min_edge_margin_m, a.road.departure_steps
+        );
+        let _ = writeln!(
+            out,
+            "limits        |a_long| {:.2} m/s², |a_lat| {:.2} m/s², |jerk| {:.2} m/s³, |yaw rate| {:.2}°/s, |δ| {:.1}°",
+            a.comfort.max_abs_accel_long_mps2,
+            a.comfort.max_abs_accel_lat_mps2,
+            a.comfort.max_abs_jerk_mps3,
+            a.comfort.max_abs_yaw_rate_rps.to_degrees(),
+            a.comfort.max_abs_steer_rad.to_degrees()
+        );
+        let _ = writeln!(
+            out,
+            "tracking      lateral error max {:.3} m, rms {:.3} m",
+            a.tracking.max_lateral_error_m, a.tracking.rms_lateral_error_m
+        );
+        let _ = writeln!(
+            out,
+            "solvers       LTP {} instances ({} fallbacks), median {:.1} ms, max {:.1} ms, {} QPs ({} IP iterations, {} to Clarabel); NMPC {} steps ({} fallbacks), median {:.2} ms, max {:.2} ms",
+            a.solvers.ltp_instances,
+            a.solvers.ltp_fallbacks,
+            a.solvers.ltp_median_s * 1e3,
+            a.solvers.ltp_max_s * 1e3,
+            a.solvers.ltp_qp_solves,
+            a.solvers.ltp_qp_iterations,
+            a.solvers.ltp_qp_fallbacks,
+            a.solvers.nmpc_steps,
+            a.solvers.nmpc_fallbacks,
+            a.solvers.nmpc_median_s * 1e3,
+            a.solvers.nmpc_max_s * 1e3
+        );
+        let timeline: Vec<String> = self
+            .ltp
+            .iter()
+            .map(|r| match (r.maneuver, r.lane_change_in_s) {
+                (Maneuver::Overtake, Some(dt)) if dt > 0.0 => {
+                    format!("{:.0}s Overtake (lane change in {dt:.1} s)", r.t_s)
+                }
+                (m, _) => format!("{:.0}s {m:?}", r.t_s),
+            })
+            .collect();
+        let _ = writeln!(out, "timeline      {}", timeline.join(", "));
+        let _ = writeln!(
+            out,
+            "overtake      left the lane at {}, back at {}; passed {:?}",
+            self.left_lane_s.map_or("-".into(), |t| format!("{t:.1} s")),
+            self.returned_s.map_or("-".into(), |t| format!("{t:.1} s")),
+            self.passed
+        );
+        let _ = writeln!(
+            out,
+            "time          {:.1} s simulated in {:.2} s wall: {:.0}x real time",
+            a.sim_time_s, a.wall_time_s, a.real_time_factor
+        );
+        out
+    }
+}
