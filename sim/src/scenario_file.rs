@@ -447,4 +447,40 @@ mod tests {
         let e = bad("builtin = \"paper\"", "builtin = \"moon\"");
         assert!(e.contains("road"), "{e}");
     }
+
+    #[test]
+    fn nmpc_idm_and_seed_sections() {
+        let text = format!(
+            "seed = 7\n{}\n[nmpc]\nsteps = 12\nq = [1.0, 1.0, 10.0, 1.0, 1.0]\n",
+            shipped()
+        );
+        let text = text.replacen(
+            "broadcasts_intent = true",
+            "broadcasts_intent = true\nidm = { time_headway_s = 2.0, desired_speed_mps = 5.0 }",
+            1,
+        );
+        let s = Scenario::parse(&text, &base()).unwrap();
+        assert_eq!((s.seed, s.nmpc.steps, s.nmpc.q[2]), (7, 12, 10.0));
+        assert_eq!(s.nmpc.dt_s, 0.2, "unset fields keep their defaults");
+        assert_eq!(s.actors[0].idm.time_headway_s, 2.0);
+        assert_eq!(s.actors[0].idm.desired_speed_mps, Some(5.0));
+        let bad = Scenario::parse(&text.replace("steps = 12", "steps = 0"), &base())
+            .unwrap_err()
+            .to_string();
+        assert!(bad.contains("nmpc") && bad.contains("steps"), "{bad}");
+        let bad = Scenario::parse(&text.replace("steps = 12", "stepz = 12"), &base())
+            .unwrap_err()
+            .to_string();
+        assert!(bad.contains("stepz"), "{bad}");
+        let bad = Scenario::parse(
+            &text.replace("time_headway_s = 2.0", "time_headway_s = -1.0"),
+            &base(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            bad.contains("idm") && bad.contains("time_headway_s"),
+            "{bad}"
+        );
+    }
 }
