@@ -6,6 +6,9 @@ use planner::tvapf::Tvapf;
 use serde::Serialize;
 use vehicles::KinematicLimits;
 
+use crate::bounds::{ActorBounds, BoundsMonitor};
+use crate::faults::FaultCounts;
+
 /// What an audit event is about.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum EventKind {
@@ -23,6 +26,11 @@ pub enum EventKind {
     Limit,
     /// The ego's footprint beyond a carriageway edge.
     RoadDeparture,
+    /// An injected fault (a failed or late LTP instance, a lost V2X
+    /// message, a sensor dropout, saturated actuators).
+    Fault,
+    /// An actor left its declared bounds.
+    OutOfBounds,
     /// The run stopped early (bad state, interrupted).
     RunError,
 }
@@ -37,6 +45,8 @@ impl EventKind {
             EventKind::Fallback => "fallback",
             EventKind::Limit => "limit",
             EventKind::RoadDeparture => "road_departure",
+            EventKind::Fault => "fault",
+            EventKind::OutOfBounds => "out_of_bounds",
             EventKind::RunError => "run_error",
         }
     }
@@ -64,6 +74,9 @@ pub struct SoundnessViolation {
     pub s: f64,
     pub s_min: f64,
     pub s_max: f64,
+    /// Whether the actor was still within its declared bounds (else an
+    /// assumption violation, not a planner failure).
+    pub in_bounds: bool,
 }
 
 /// The executed ego inside a zone its LTP instance predicted.
@@ -72,11 +85,16 @@ pub struct ZoneEntry {
     pub actor: String,
     pub instance_t_s: f64,
     pub t_s: f64,
+    /// Whether the actor was still within its declared bounds.
+    pub in_bounds: bool,
 }
 
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Collisions {
+    /// Physics steps with the ego in contact.
     pub contacts: usize,
+    /// Every actor the ego touched, in order.
+    pub actors_touched: Vec<String>,
     pub first_contact_s: Option<f64>,
     pub first_contact_actor: Option<String>,
     pub min_clearance_m: f64,
@@ -102,6 +120,9 @@ pub struct ActorContacts {
 pub struct Soundness {
     pub checks: usize,
     pub violations: Vec<SoundnessViolation>,
+    /// Violations by actors within / outside their declared bounds.
+    pub violations_in_bounds: usize,
+    pub violations_out_of_bounds: usize,
 }
 
 #[derive(Debug, Clone, Default, Serialize)]
@@ -190,6 +211,10 @@ pub struct Audit {
     pub comfort: Comfort,
     pub tracking: Tracking,
     pub solvers: Solvers,
+    /// Every actor's declared bounds and whether it kept them.
+    pub actor_bounds: Vec<ActorBounds>,
+    /// Faults injected into the run.
+    pub faults: FaultCounts,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
     pub real_time_factor: f64,
@@ -222,6 +247,8 @@ struct Pending {
 #[derive(Default)]
 pub struct Auditor {
     pub audit: Audit,
+    /// Whether each actor keeps to its declared bounds.
+    pub bounds: BoundsMonitor,
     /// Predictions not yet due, latest first.
     pending: Vec<Pending>,
     seq: usize,
@@ -252,7 +279,7 @@ impl Auditor {
         std::mem::take(&mut self.events)
     }
 
-    fn event(&mut self, t_s: f64, kind: EventKind, actor: Option<&str>, message: String) {
+    pub fn event(&mut self, t_s: f64, kind: EventKind, actor: Option<&str>, message: String) {
         self.events.push(AuditEvent {
             t_s,
             kind,
@@ -353,14 +380,23 @@ impl Auditor {
             let Some(&(_, s)) = actor_s.iter().find(|(id, _)| *id == p.actor) else {
                 continue;
             };
+            let in_bounds = !self.bounds.out_by(&p.actor, t);
             let snd = &mut self.audit.soundness;
             snd.checks += 1;
             // The centre may lag the check time by up to half a physics step.
             let tol = 0.05;
             if s < p.s_min - tol || s > p.s_max + tol {
                 let message = format!(
-                    "{} at s = {s:.2} m, outside [{:.2}, {:.2}] m predicted at {:.1} s",
-                    p.actor, p.s_min, p.s_max, p.instance_t_s
+                    "{} at s = {s:.2} m, outside [{:.2}, {:.2}] m predicted at {:.1} s{}",
+                    p.actor,
+                    p.s_min,
+                    p.s_max,
+                    p.instance_t_s,
+                    if in_bounds {
+                        ""
+                    } else {
+                        " (the actor had left its declared bounds)"
+                    }
                 );
                 self.events.push(AuditEvent {
                     t_s: t,
@@ -369,6 +405,11 @@ impl Auditor {
                     message,
                 });
                 let snd = &mut self.audit.soundness;
+                if in_bounds {
+                    snd.violations_in_bounds += 1;
+                } else {
+                    snd.violations_out_of_bounds += 1;
+                }
                 snd.violations.push(SoundnessViolation {
                     actor: p.actor.clone(),
                     instance_t_s: p.instance_t_s,
@@ -376,6 +417,7 @@ impl Auditor {
                     s,
                     s_min: p.s_min,
                     s_max: p.s_max,
+                    in_bounds,
                 });
             }
             let Some(zone) = p.zone else { continue };
@@ -394,6 +436,7 @@ impl Auditor {
                     actor: p.actor,
                     instance_t_s: p.instance_t_s,
                     t_s: t,
+                    in_bounds,
                 });
             }
         }
@@ -411,6 +454,9 @@ impl Auditor {
             if c.first_contact_s.is_none() {
                 c.first_contact_s = Some(t);
                 c.first_contact_actor = Some(actor.to_string());
+            }
+            if !c.actors_touched.iter().any(|a| a == actor) {
+                c.actors_touched.push(actor.to_string());
             }
             if !self.in_contact.iter().any(|a| a == actor) {
                 self.in_contact.push(actor.to_string());
@@ -559,6 +605,7 @@ impl Auditor {
         (a.solvers.ltp_median_s, a.solvers.ltp_max_s) = median_max(&mut a.solvers.ltp_times);
         (a.solvers.nmpc_median_s, a.solvers.nmpc_max_s) = median_max(&mut a.solvers.nmpc_times);
         a.tracking.rms_lateral_error_m = (a.tracking.sum_sq / a.tracking.n.max(1) as f64).sqrt();
+        a.actor_bounds = self.bounds.actors.clone();
         a.sim_time_s = sim_time_s;
         a.wall_time_s = wall_time_s;
         a.real_time_factor = sim_time_s / wall_time_s.max(1e-9);
@@ -571,14 +618,15 @@ impl Auditor {
         }
         if let Some(v) = a.soundness.violations.first() {
             fail.push(format!(
-                "{} reachable-set violations (first: {} at {:.1} s, s = {:.1} m outside [{:.1}, {:.1}] m predicted at {:.1} s)",
+                "{} reachable-set violations (first: {} at {:.1} s, s = {:.1} m outside [{:.1}, {:.1}] m predicted at {:.1} s); {} by actors outside their declared bounds",
                 a.soundness.violations.len(),
                 v.actor,
                 v.t_s,
                 v.s,
                 v.s_min,
                 v.s_max,
-                v.instance_t_s
+                v.instance_t_s,
+                a.soundness.violations_out_of_bounds
             ));
         }
         if let Some(z) = a.plan_safety.zone_entries.first() {

@@ -15,11 +15,13 @@ use vehicles::VehicleSpec;
 
 use crate::audit::{AuditEvent, Auditor, EventKind};
 use crate::behaviour::{self, ActorBehaviour, Traffic};
+use crate::bounds::BoundsMonitor;
 use crate::ego::{EgoStack, Schedule};
 use crate::error::{Error, Result};
+use crate::faults::{Faults, InstanceFault};
 use crate::monitors::{speed_limit_at, Monitors};
 use crate::observer::{Frame, InstanceFrame, NoObserver, Observer, VehicleFrame};
-use crate::perception::{Broadcast, Perception, RangeSensor};
+use crate::perception::{Broadcast, Percept, Perception, RangeSensor};
 use crate::scenario::{load_road, Scenario};
 use crate::summary::RunSummary;
 use crate::world::{Placement, World, WorldView};
@@ -81,8 +83,11 @@ struct Parts<'r> {
     world: World<'r>,
     behaviours: Vec<Box<dyn ActorBehaviour>>,
     perception: Box<dyn Perception>,
+    /// The last percept, which a sensor dropout leaves the planner.
+    last_percept: Option<Percept>,
     ego: EgoStack,
     monitors: Monitors,
+    faults: Faults,
 }
 
 impl<'r> Parts<'r> {
@@ -114,7 +119,8 @@ impl<'r> Parts<'r> {
             .actors
             .iter()
             .zip(&l.actor_specs)
-            .map(|(a, spec)| behaviour::for_actor(a, spec))
+            .enumerate()
+            .map(|(i, (a, spec))| behaviour::for_actor(i, a, spec, &sc.planner, sc.seed))
             .collect();
         let ego = EgoStack::new(
             sc.planner.clone(),
@@ -123,25 +129,38 @@ impl<'r> Parts<'r> {
             sc.rates.nmpc_period_s,
             &l.ego_spec,
         )?;
-        let auditor = Auditor::new(&sc.name, l.ego_spec.limits);
+        let mut auditor = Auditor::new(&sc.name, l.ego_spec.limits);
+        auditor.bounds = BoundsMonitor::new(
+            sc.actors
+                .iter()
+                .zip(&l.actor_specs)
+                .map(|(a, spec)| (a.id.clone(), spec.limits))
+                .collect(),
+            sc.planner.envelope_speed_dev_mps,
+        );
         Ok(Self {
             world,
             behaviours,
             perception: Box::new(RangeSensor {
                 range_m: sc.sensor_range_m,
-                v2x_latency_s: sc.v2x_latency_s,
+                v2x_latency_s: sc.v2x_latency_s + sc.faults.v2x_extra_latency_s,
             }),
+            last_percept: None,
             ego,
             monitors: Monitors::new(auditor, sc.actors.len(), l.ego_spec.footprint.size_m[1]),
+            faults: Faults::new(sc.faults.clone(), sc.seed),
         })
     }
 
     /// Every present actor's behaviour commands its driver.
-    fn drive_actors(&mut self, road: &Road, view: &WorldView) {
+    fn drive_actors(&mut self, road: &Road, view: &WorldView, ltp_instant: bool) {
+        let first_seen = self.monitors.auditor.bounds.first_seen_mps();
         let traffic = Traffic {
             road,
             view,
             t_s: view.t_s,
+            ltp_instant,
+            first_seen_mps: &first_seen,
         };
         let dt = self.world.dt_s();
         for (i, me) in view.present() {
@@ -150,19 +169,42 @@ impl<'r> Parts<'r> {
         }
     }
 
-    /// What the actors that broadcast over V2X send now.
-    fn broadcasts(&self, sc: &Scenario, view: &WorldView) -> Vec<Option<Broadcast>> {
-        view.actors
-            .iter()
-            .zip(&self.behaviours)
-            .zip(&sc.actors)
-            .map(|((v, b), setup)| {
-                let v = v.as_ref().filter(|_| setup.broadcasts_intent)?;
-                Some(Broadcast {
-                    speed_plan: b.speed_plan(v),
-                })
-            })
-            .collect()
+    /// What the actors that broadcast over V2X send now (a message lost to
+    /// an injected fault is `None`).
+    fn broadcasts(&mut self, sc: &Scenario, view: &WorldView) -> Vec<Option<Broadcast>> {
+        let mut out = Vec::with_capacity(sc.actors.len());
+        for ((v, b), setup) in view.actors.iter().zip(&self.behaviours).zip(&sc.actors) {
+            let plan = v
+                .as_ref()
+                .filter(|_| setup.broadcasts_intent)
+                .and_then(|v| b.speed_plan(v));
+            out.push(match plan {
+                Some(_) if self.faults.v2x_lost() => None,
+                Some(speed_plan) => Some(Broadcast { speed_plan }),
+                None => None,
+            });
+        }
+        out
+    }
+
+    /// What the ego knows now: a fresh percept, or during a sensor dropout
+    /// the last one from before it.
+    fn perceive(&mut self, l: &Loaded<'_>, view: &WorldView) -> Percept {
+        if self.faults.sensor_dropout(view.t_s) {
+            if let Some(p) = &self.last_percept {
+                return p.clone();
+            }
+        }
+        let broadcasts = self.broadcasts(l.scenario, view);
+        let percept = self.perception.perceive(&l.road, view, &broadcasts);
+        for (i, a) in &percept.actors {
+            self.monitors
+                .auditor
+                .bounds
+                .on_known(*i, view.t_s, a.speed_mps);
+        }
+        self.last_percept = Some(percept.clone());
+        percept
     }
 
     /// An LTP instance: perception, the plan, the monitors and observer.
@@ -172,10 +214,30 @@ impl<'r> Parts<'r> {
         view: &WorldView,
         observer: &mut dyn Observer,
     ) -> Result<()> {
-        let broadcasts = self.broadcasts(l.scenario, view);
-        let percept = self.perception.perceive(&l.road, view, &broadcasts);
+        let t = view.t_s;
+        let late = match self.faults.instance(t, l.scenario.rates.ltp_period_s) {
+            InstanceFault::Failed => {
+                let message = "LTP instance failed (injected): no plan".to_string();
+                self.monitors
+                    .auditor
+                    .event(t, EventKind::Fault, None, message);
+                return Ok(());
+            }
+            InstanceFault::Late(dt) => {
+                let message = format!(
+                    "LTP instance late (injected): its plan arrives at {:.2} s",
+                    t + dt
+                );
+                self.monitors
+                    .auditor
+                    .event(t, EventKind::Fault, None, message);
+                Some(dt)
+            }
+            InstanceFault::None => None,
+        };
+        let percept = self.perceive(l, view);
         let known: Vec<Actor> = percept.planner_actors();
-        let instance = self.ego.plan(&l.road, view.t_s, &view.ego, &known)?;
+        let instance = self.ego.plan(&l.road, t, &view.ego, &known, late)?;
         let record =
             self.monitors
                 .on_instance(&l.road, &instance, &known, l.scenario.rates.ltp_period_s);
@@ -194,6 +256,7 @@ impl<'r> Parts<'r> {
     fn control(&mut self, road: &Road, view: &WorldView, nmpc_period_s: f64) {
         if let Some((command, out)) = self.ego.control(road, view.t_s, &view.ego.state) {
             self.monitors.on_nmpc(&out, nmpc_period_s);
+            let command = self.faults.saturate(view.t_s, command);
             self.world.command_ego(command);
         }
     }
@@ -241,10 +304,12 @@ fn run_loaded(l: &Loaded<'_>, progress: bool, observer: &mut dyn Observer) -> Re
         if observer.stop_requested() {
             return Err(Error::Interrupted { t_s: view.t_s });
         }
-        parts.drive_actors(&l.road, &view);
-        if parts.ego.schedule.ltp_due(k) {
+        let ltp_due = parts.ego.schedule.ltp_due(k);
+        parts.drive_actors(&l.road, &view, ltp_due);
+        if ltp_due {
             parts.plan(l, &view, observer)?;
         }
+        parts.ego.receive_late(view.t_s);
         if parts.ego.schedule.nmpc_due(k) {
             parts.control(&l.road, &view, sc.rates.nmpc_period_s);
         }
@@ -272,7 +337,7 @@ fn run_loaded(l: &Loaded<'_>, progress: bool, observer: &mut dyn Observer) -> Re
 /// The run's summary once its last step is done.
 fn finish(
     l: &Loaded<'_>,
-    parts: Parts<'_>,
+    mut parts: Parts<'_>,
     view: &WorldView,
     sim_s: f64,
     wall: Instant,
@@ -284,6 +349,7 @@ fn finish(
         .filter(|(_, a)| a.rear.is_some_and(|r| r.s < ego.s))
         .map(|(_, a)| a.id.clone())
         .collect();
+    parts.monitors.auditor.audit.faults = parts.faults.counts;
     let audit = parts
         .monitors
         .auditor

@@ -14,9 +14,11 @@
 
 pub mod audit;
 pub mod behaviour;
+pub mod bounds;
 pub mod closed_loop;
 pub mod ego;
 pub mod error;
+pub mod faults;
 pub mod monitors;
 pub mod observer;
 pub mod outputs;
@@ -25,9 +27,11 @@ pub mod perception;
 pub mod record;
 #[cfg(feature = "media")]
 pub mod report;
+pub mod rng;
 pub mod scenario;
 pub mod scenario_file;
 pub mod summary;
+pub mod sweep;
 pub mod timeline;
 pub mod world;
 

@@ -77,6 +77,54 @@ enum Command {
         /// A run's output directory.
         dir: PathBuf,
     },
+    /// Run the cases of a sweep spec (see the README) on every core and
+    /// write DIR/sweep.json and DIR/sweep.html; `sweep merge` joins shards.
+    Sweep(SweepArgs),
+}
+
+#[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
+struct SweepArgs {
+    #[command(subcommand)]
+    merge: Option<SweepCommand>,
+    /// The sweep spec (TOML).
+    spec: Option<PathBuf>,
+    /// The sweep's folder (with --case: that case's run folder).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Re-run one case with its full recording and report.
+    #[arg(long, value_name = "ID")]
+    case: Option<String>,
+    /// Run only the cases whose index % N == I.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Cases run at once (default: the number of cores).
+    #[arg(long, value_name = "J")]
+    jobs: Option<usize>,
+    /// Skip the cases already in DIR.
+    #[arg(long)]
+    resume: bool,
+    /// Keep the recording and report of failing cases, or of all.
+    #[arg(long, value_name = "WHICH", value_parser = ["failing", "all"])]
+    keep_recordings: Option<String>,
+    /// Internal: run one case in this process and write its result.
+    #[arg(long, hide = true, requires = "case")]
+    worker: bool,
+    /// Internal, with --worker: with its recording.
+    #[arg(long, hide = true, requires = "worker")]
+    record: bool,
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Join the folders of a sweep's shards into one.
+    Merge {
+        /// The shards' folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -129,6 +177,13 @@ fn main() -> ExitCode {
             run(scenario, out, live)
         }
         Command::Report { dir } => report(&dir),
+        Command::Sweep(args) => match sweep(args) {
+            Ok(code) => ExitCode::from(code),
+            Err(e) => {
+                eprintln!("tvapf sweep: {e}");
+                ExitCode::from(e.exit_code())
+            }
+        },
         Command::Plan { instance } => {
             let loaded = match planner::instance::Instance::load(&instance) {
                 Ok(l) => l,
@@ -235,4 +290,88 @@ fn run_scenario(
         println!("report        {}", r.display());
     }
     Ok(out.summary.audit.pass)
+}
+
+/// `tvapf sweep`: the exit code, or why it could not run.
+fn sweep(a: SweepArgs) -> Result<u8, sim::Error> {
+    use sim::sweep::{runner, spec::Spec, summary};
+    let bad = |field: &str, message: &str| sim::Error::Scenario {
+        path: a.spec.clone().unwrap_or_default(),
+        line: None,
+        field: field.into(),
+        message: message.into(),
+    };
+    if let Some(SweepCommand::Merge { dirs, out }) = &a.merge {
+        let merged = summary::merge(dirs, out)?;
+        print!("{}", merged.one_screen());
+        println!("results       {}", out.join(summary::SWEEP_FILE).display());
+        return Ok(0);
+    }
+    let spec_path = a
+        .spec
+        .clone()
+        .ok_or_else(|| bad("SPEC", "give a sweep spec"))?;
+    let out = a
+        .out
+        .clone()
+        .ok_or_else(|| bad("--out", "give the sweep's folder"))?;
+    let spec = Spec::load(&spec_path)?;
+    if let Some(id) = &a.case {
+        if a.worker {
+            sim::sweep::worker(&spec, id, &out, a.record)?;
+            return Ok(0);
+        }
+        let o = sim::sweep::rerun(&spec, id, &out)?;
+        print!("{}", o.summary.one_screen());
+        println!("audit         {}", o.audit.display());
+        for p in o.recording.iter().chain(&o.report) {
+            println!("output        {}", p.display());
+        }
+        return Ok(if o.summary.audit.pass { 0 } else { 1 });
+    }
+    let shard = match &a.shard {
+        None => None,
+        Some(s) => Some(parse_shard(s).ok_or_else(|| bad("--shard", "I/N with 0 ≤ I < N"))?),
+    };
+    let keep = match a.keep_recordings.as_deref() {
+        Some("failing") => runner::Keep::Failing,
+        Some("all") => runner::Keep::All,
+        _ => runner::Keep::None,
+    };
+    let exe = std::env::current_exe().map_err(|e| sim::Error::Io {
+        path: "tvapf".into(),
+        source: e,
+    })?;
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let started = std::time::Instant::now();
+    let options = runner::Options {
+        jobs,
+        shard,
+        resume: a.resume,
+        keep,
+        progress: true,
+        exe,
+    };
+    let result = runner::run(&spec, &out, &options)?;
+    let wall = started.elapsed().as_secs_f64();
+    print!("{}", result.one_screen());
+    println!(
+        "time          {:.1} s wall, {:.2} cases/s on {jobs} workers",
+        wall,
+        result.totals.cases as f64 / wall.max(1e-9)
+    );
+    println!("results       {}", out.join(summary::SWEEP_FILE).display());
+    println!(
+        "page          {}",
+        out.join(sim::sweep::html::HTML_FILE).display()
+    );
+    Ok(0)
+}
+
+fn parse_shard(s: &str) -> Option<(usize, usize)> {
+    let (i, n) = s.split_once('/')?;
+    let (i, n): (usize, usize) = (i.trim().parse().ok()?, n.trim().parse().ok()?);
+    (n > 0 && i < n).then_some((i, n))
 }

@@ -6,7 +6,7 @@ use planner::nmpc::NmpcOutput;
 use planner::tvapf::Actor;
 use roads::{Direction, Road};
 
-use crate::audit::{AuditEvent, Auditor};
+use crate::audit::{AuditEvent, Auditor, EventKind};
 use crate::ego::Instance;
 use crate::summary::LtpRecord;
 use crate::timeline::Timeline;
@@ -65,6 +65,11 @@ impl Monitors {
         let t = view.t_s;
         let dt = world.dt_s();
         let road = world.road();
+        for (id, reason) in self.auditor.bounds.after_step(view, dt) {
+            let message = format!("{id} left its declared bounds: {reason}");
+            self.auditor
+                .event(t, EventKind::OutOfBounds, Some(&id), message);
+        }
         for (i, dist) in world.ego_clearances() {
             let id = &view.actors[i].as_ref().expect("present").id;
             self.auditor.on_clearance(t, id, dist);

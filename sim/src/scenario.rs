@@ -12,6 +12,8 @@ use planner::PlannerConfig;
 use roads::Road;
 
 use crate::behaviour::idm::IdmParams;
+use crate::behaviour::BehaviourSetup;
+use crate::faults::FaultConfig;
 
 /// When an actor changes speed.
 #[derive(Debug, Clone, PartialEq)]
@@ -48,6 +50,8 @@ pub struct ActorSetup {
     pub changes: Vec<SpeedChange>,
     /// Its car-following model's parameters.
     pub idm: IdmParams,
+    /// How it drives (IDM traffic by default).
+    pub behaviour: BehaviourSetup,
     /// Broadcasts its intent (its current speed plan) over V2X.
     pub broadcasts_intent: bool,
 }
@@ -96,6 +100,8 @@ pub struct Scenario {
     pub rates: Rates,
     pub planner: PlannerConfig,
     pub nmpc: NmpcConfig,
+    /// Injected faults (none by default).
+    pub faults: FaultConfig,
     /// Seed of every random choice in the run (random behaviours, faults):
     /// a run is a pure function of its scenario, seed included.
     pub seed: u64,

@@ -13,7 +13,9 @@ use roads::Road;
 use serde::Deserialize;
 
 use crate::behaviour::idm::IdmParams;
+use crate::behaviour::BehaviourSetup;
 use crate::error::Error;
+use crate::faults::FaultConfig;
 use crate::scenario::{ActorSetup, EgoSetup, Rates, Scenario, SpeedChange, Trigger};
 
 /// What is wrong with one field of a scenario file (the file is named by
@@ -52,6 +54,8 @@ struct ScenarioFile {
     planner: toml::Table,
     #[serde(default)]
     nmpc: toml::Table,
+    #[serde(default)]
+    faults: FaultConfig,
     #[serde(default)]
     seed: u64,
 }
@@ -97,6 +101,8 @@ struct ActorFile {
     broadcasts_intent: bool,
     #[serde(default)]
     idm: IdmParams,
+    #[serde(default)]
+    behaviour: BehaviourSetup,
 }
 
 #[derive(Deserialize)]
@@ -171,6 +177,7 @@ fn parse(text: &str, base: &Path) -> Result<Scenario, FieldError> {
     let road =
         crate::scenario::load_road(&road_ref).map_err(|e| field_err("road", e.to_string()))?;
     check(&f)?;
+    f.faults.validate().map_err(|e| field_err("faults", e))?;
     let urdf = |u: &Option<PathBuf>| u.as_ref().map_or_else(default_urdf, |p| base.join(p));
     let (ego_d, _) = lane_centre(&road, "ego", &f.ego.lane, &f.ego.s, &line_of)?;
     check_speed("ego.speed_mps", f.ego.speed_mps)?;
@@ -196,6 +203,7 @@ fn parse(text: &str, base: &Path) -> Result<Scenario, FieldError> {
         rates: rates(f.rates.as_ref())?,
         planner: overrides::<PlannerConfig>("planner", &f.planner)?,
         nmpc: overrides::<NmpcConfig>("nmpc", &f.nmpc)?,
+        faults: f.faults,
         seed: f.seed,
     })
 }
@@ -236,6 +244,9 @@ fn actor(
     a.idm
         .validate()
         .map_err(|e| field_err(format!("{at}.idm"), e))?;
+    a.behaviour
+        .validate()
+        .map_err(|e| field_err(format!("{at}.behaviour"), e))?;
     let mut changes = Vec::new();
     for (k, c) in a.changes.iter().enumerate() {
         let trigger = match (c.at_time_s, c.when_ego_within_m) {
@@ -264,6 +275,7 @@ fn actor(
         speed_mps: a.speed_mps,
         changes,
         idm: a.idm,
+        behaviour: a.behaviour.clone(),
         broadcasts_intent: a.broadcasts_intent,
     })
 }

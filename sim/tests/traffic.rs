@@ -64,6 +64,8 @@ fn drive(road: &Road, ego: Placement<'_>, actors: Vec<Placement<'_>>, seconds: f
             road,
             view: &view,
             t_s: view.t_s,
+            ltp_instant: false,
+            first_seen_mps: &[],
         };
         for (i, me) in view.present() {
             let cmd = behaviours[i].command(me, &traffic, 0.01);

@@ -209,12 +209,12 @@ impl ActorBehaviour for Idm {
         }
     }
 
-    fn speed_plan(&self, me: &VehicleView) -> Vec<[f64; 2]> {
-        ramp_plan(
+    fn speed_plan(&self, me: &VehicleView) -> Option<Vec<[f64; 2]>> {
+        Some(ramp_plan(
             me.state.speed_mps.max(0.0),
             self.model.v0_mps,
             self.model.a_mps2,
-        )
+        ))
     }
 }
 

@@ -3,42 +3,202 @@
 //! for its driver (an acceleration and a lane to keep), and says what it
 //! would broadcast over V2X (its speed plan).
 //!
-//! Implementations: [`idm::Idm`], traffic that follows the vehicle ahead
-//! in its lane with the Intelligent Driver Model (the default), and
-//! [`scripted::Scripted`], speed changes on triggers layered on the IDM's
-//! interaction term so a scripted actor never rear-ends either.
+//! Implementations, selected per actor in a scenario (`behaviour = {
+//! kind = ... }`, [`BehaviourSetup`]):
+//! - [`idm::Idm`]: traffic that follows the vehicle ahead in its lane with
+//!   the Intelligent Driver Model (the default);
+//! - [`scripted::Scripted`]: speed changes on triggers, layered on the
+//!   IDM's interaction term so a scripted actor never rear-ends either;
+//! - [`bounded::Bounded`]: random admissible speed profiles and
+//!   adversaries that steer towards the ego's worst case, inside the
+//!   actor's declared bounds; with wider limits, the out-of-bounds class.
 
+pub mod bounded;
 pub mod idm;
 pub mod scripted;
 
+use planner::PlannerConfig;
 use roads::{Direction, Road};
+use serde::{Deserialize, Serialize};
 use vehicles::{KinematicLimits, VehicleSpec};
 
+use crate::rng::Rng;
 use crate::scenario::ActorSetup;
 use crate::world::{ActorCommand, VehicleView, WorldView};
 
-/// The behaviour a scenario gives an actor: IDM traffic, with its scripted
-/// speed changes on top when it has any. Its class limits are its
-/// vehicle's (Table 1 for the shipped ones).
-pub fn for_actor(setup: &ActorSetup, spec: &VehicleSpec) -> Box<dyn ActorBehaviour> {
+/// How an adversary picks its acceleration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Strategy {
+    /// `lead` for an actor driving the ego's way, `oncoming` otherwise.
+    #[default]
+    Auto,
+    /// Ahead of the ego: accelerates at its limit when the ego pulls out,
+    /// brakes at its limit when the ego is close behind it in its lane.
+    Lead,
+    /// Accelerates at its limit towards the ego while the ego is out of
+    /// its own lane.
+    Oncoming,
+    /// Switches between its acceleration extremes at every LTP instant.
+    Switching,
+}
+
+/// An actor's behaviour as a scenario states it.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum BehaviourSetup {
+    /// IDM traffic, with the actor's scripted `changes` on top.
+    #[default]
+    Traffic,
+    /// A random admissible speed profile: piecewise-constant accelerations
+    /// drawn uniformly within the class bounds, each held for a time drawn
+    /// from `hold_s` [s], the speed kept within the declared band.
+    Random {
+        #[serde(default = "default_hold_s")]
+        hold_s: [f64; 2],
+    },
+    /// Inside the declared bounds, steering towards the ego's worst case.
+    Adversarial {
+        #[serde(default)]
+        strategy: Strategy,
+    },
+    /// An adversary with limits beyond its class (faster than the class's
+    /// maximum speed, harder acceleration or braking) and no speed band:
+    /// the reachable sets are not meant to hold for it.
+    OutOfBounds {
+        #[serde(default)]
+        strategy: Strategy,
+        speed_max_mps: Option<f64>,
+        accel_max_mps2: Option<f64>,
+        accel_min_mps2: Option<f64>,
+    },
+}
+
+fn default_hold_s() -> [f64; 2] {
+    [1.0, 5.0]
+}
+
+impl BehaviourSetup {
+    /// Whether the actor claims to keep within its declared bounds.
+    pub fn in_bounds(&self) -> bool {
+        !matches!(self, BehaviourSetup::OutOfBounds { .. })
+    }
+
+    /// Checks ranges; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        match self {
+            BehaviourSetup::Random { hold_s }
+                if !(hold_s[0].is_finite() && hold_s[0] > 0.0 && hold_s[1] >= hold_s[0]) =>
+            {
+                return Err(format!("hold_s: need 0 < lo ≤ hi, got {hold_s:?}"));
+            }
+            BehaviourSetup::OutOfBounds {
+                speed_max_mps,
+                accel_max_mps2,
+                accel_min_mps2,
+                ..
+            } => {
+                for (name, v, ok) in [
+                    (
+                        "speed_max_mps",
+                        speed_max_mps,
+                        (|v: f64| v > 0.0) as fn(f64) -> bool,
+                    ),
+                    ("accel_max_mps2", accel_max_mps2, |v| v > 0.0),
+                    ("accel_min_mps2", accel_min_mps2, |v| v < 0.0),
+                ] {
+                    if let Some(v) = v {
+                        if !(v.is_finite() && ok(*v)) {
+                            return Err(format!("{name}: out of range, got {v}"));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// The behaviour of scenario actor `index`: its class limits are its
+/// vehicle's (Table 1 for the shipped ones); its declared speed band is
+/// the planner's no-V2X envelope about its speed when first seen; `seed`
+/// is the run's.
+pub fn for_actor(
+    index: usize,
+    setup: &ActorSetup,
+    spec: &VehicleSpec,
+    planner: &PlannerConfig,
+    seed: u64,
+) -> Box<dyn ActorBehaviour> {
     let (limits, emergency) = (spec.limits, spec.emergency_decel_mps2);
-    if setup.changes.is_empty() {
-        Box::new(idm::Idm::new(
+    let bounded = |kind, limits| {
+        Box::new(bounded::Bounded::new(
+            bounded::Setup {
+                index,
+                kind,
+                limits,
+                band_mps: Some(planner.envelope_speed_dev_mps),
+                emergency_decel_mps2: emergency,
+                lane_d_m: setup.d,
+                initial_speed_mps: setup.speed_mps,
+                idm: &setup.idm,
+            },
+            Rng::stream(seed, &format!("actor {index}")),
+        )) as Box<dyn ActorBehaviour>
+    };
+    match &setup.behaviour {
+        BehaviourSetup::Traffic if setup.changes.is_empty() => Box::new(idm::Idm::new(
             &setup.idm,
             limits,
             emergency,
             setup.d,
             setup.speed_mps,
-        ))
-    } else {
-        Box::new(scripted::Scripted::new(
+        )),
+        BehaviourSetup::Traffic => Box::new(scripted::Scripted::new(
             setup.changes.clone(),
             &setup.idm,
             limits,
             emergency,
             setup.d,
             setup.speed_mps,
-        ))
+        )),
+        BehaviourSetup::Random { hold_s } => bounded(bounded::Kind::Random(*hold_s), limits),
+        BehaviourSetup::Adversarial { strategy } => {
+            bounded(bounded::Kind::Adversary(*strategy), limits)
+        }
+        BehaviourSetup::OutOfBounds {
+            strategy,
+            speed_max_mps,
+            accel_max_mps2,
+            accel_min_mps2,
+        } => {
+            let wide = KinematicLimits {
+                speed_max_mps: speed_max_mps.unwrap_or(limits.speed_max_mps),
+                accel_max_mps2: accel_max_mps2.unwrap_or(limits.accel_max_mps2),
+                accel_min_mps2: accel_min_mps2.unwrap_or(limits.accel_min_mps2),
+                jerk_max_mps3: limits
+                    .jerk_max_mps3
+                    .max(10.0 * accel_max_mps2.unwrap_or(0.0)),
+                jerk_min_mps3: limits
+                    .jerk_min_mps3
+                    .min(10.0 * accel_min_mps2.unwrap_or(0.0)),
+                ..limits
+            };
+            Box::new(bounded::Bounded::new(
+                bounded::Setup {
+                    index,
+                    kind: bounded::Kind::Adversary(*strategy),
+                    limits: wide,
+                    band_mps: None,
+                    emergency_decel_mps2: emergency.max(-wide.accel_min_mps2),
+                    lane_d_m: setup.d,
+                    initial_speed_mps: setup.speed_mps,
+                    idm: &setup.idm,
+                },
+                Rng::stream(seed, &format!("actor {index}")),
+            ))
+        }
     }
 }
 
@@ -48,6 +208,11 @@ pub struct Traffic<'a> {
     pub view: &'a WorldView,
     /// Simulation time [s].
     pub t_s: f64,
+    /// Whether an LTP instance runs at this step.
+    pub ltp_instant: bool,
+    /// For each scenario actor, its speed when the ego's planner first
+    /// knew of it [m/s] (`None` while unseen).
+    pub first_seen_mps: &'a [Option<f64>],
 }
 
 /// The vehicle an actor follows: the nearest one ahead along its direction
@@ -68,8 +233,8 @@ pub trait ActorBehaviour: Send {
     fn command(&mut self, me: &VehicleView, traffic: &Traffic<'_>, dt_s: f64) -> ActorCommand;
 
     /// Its current speed plan, [t s from now, v m/s] knots, as it would
-    /// broadcast over V2X.
-    fn speed_plan(&self, me: &VehicleView) -> Vec<[f64; 2]>;
+    /// broadcast over V2X (`None`: it broadcasts nothing).
+    fn speed_plan(&self, me: &VehicleView) -> Option<Vec<[f64; 2]>>;
 }
 
 impl Traffic<'_> {

@@ -107,11 +107,11 @@ impl ActorBehaviour for Scripted {
         }
     }
 
-    fn speed_plan(&self, me: &VehicleView) -> Vec<[f64; 2]> {
-        idm::ramp_plan(
+    fn speed_plan(&self, me: &VehicleView) -> Option<Vec<[f64; 2]>> {
+        Some(idm::ramp_plan(
             me.state.speed_mps.max(0.0),
             self.target_mps,
             self.accel_mps2,
-        )
+        ))
     }
 }

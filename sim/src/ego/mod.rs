@@ -51,6 +51,8 @@ pub struct EgoStack {
     spec: VehicleSpec,
     nmpc_period_s: f64,
     pub control: ControlState,
+    /// Plans that arrive late (an injected fault), with when they arrive.
+    late: Vec<(f64, Plan)>,
 }
 
 impl EgoStack {
@@ -76,6 +78,7 @@ impl EgoStack {
             spec: spec.clone(),
             nmpc_period_s,
             control: ControlState::default(),
+            late: Vec::new(),
         })
     }
 
@@ -105,13 +108,15 @@ impl EgoStack {
     }
 
     /// Solves an LTP instance at `t_s` against the detected `actors`; its
-    /// plan takes over the reference from `t_s` on.
+    /// plan takes over the reference from `t_s` on, or from `t_s + late_s`
+    /// when it arrives late.
     pub fn plan<'s>(
         &'s mut self,
         road: &'s Road,
         t_s: f64,
         ego: &VehicleView,
         actors: &[Actor],
+        late_s: Option<f64>,
     ) -> Result<Instance<'s>> {
         let input = self.input(t_s, ego);
         let at = |e: planner::ltp::PlanError| Error::Run {
@@ -119,8 +124,13 @@ impl EgoStack {
             message: e.to_string(),
         };
         let plan = self.ltp.plan(road, &input, actors, t_s).map_err(at)?;
-        self.track.push(plan.clone());
-        self.track.prune(t_s);
+        match late_s {
+            Some(dt) => self.late.push((t_s + dt, plan.clone())),
+            None => {
+                self.track.push(plan.clone());
+                self.track.prune(t_s);
+            }
+        }
         let problem = self.ltp.problem(road, &input, actors).map_err(at)?;
         Ok(Instance {
             t_s,
@@ -128,6 +138,17 @@ impl EgoStack {
             problem,
             ego: input.state,
         })
+    }
+
+    /// Hands the late plans that have arrived by `t_s` to the reference.
+    pub fn receive_late(&mut self, t_s: f64) {
+        while let Some(k) = self.late.iter().position(|(at, _)| *at <= t_s + 1e-9) {
+            let (_, plan) = self.late.remove(k);
+            // A plan overtaken by a newer one while in flight is dropped.
+            if !self.track.active(t_s).is_some_and(|p| p.t0_s > plan.t0_s) {
+                self.track.push(plan);
+            }
+        }
     }
 
     /// One NMPC step on the resampled reference at `t_s`: the plant

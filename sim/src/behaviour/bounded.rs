@@ -1,0 +1,220 @@
+//! Actors that test the planner inside their declared bounds: a random
+//! admissible speed profile, or an adversary that steers towards the ego's
+//! worst case (DESIGN.md §7).
+//!
+//! The declared bounds are what the planner assumes of an actor without
+//! V2X (Eqs. 8–10): its class's acceleration limits, and a speed within
+//! the no-V2X envelope (±Δv) of its speed when the planner first knew of
+//! it, within the class's speed limits. Until it is seen an actor holds
+//! its initial speed. Within the band a behaviour picks a target
+//! acceleration; approaching the band's edge it eases off (a proportional
+//! law towards the edge), and behind a leader the IDM's interaction term
+//! caps it, so even an adversary never rear-ends. Adversaries do not
+//! broadcast over V2X: an intent they would not keep is outside any bound.
+//!
+//! With limits wider than its class and no band, the same adversary is the
+//! out-of-bounds class (faster than the class maximum, harder braking).
+
+use roads::Direction;
+use vehicles::KinematicLimits;
+
+use super::idm::{self, IdmParams, Model};
+use super::{ActorBehaviour, JerkLimited, Strategy, Traffic};
+use crate::rng::Rng;
+use crate::world::{ActorCommand, VehicleView};
+
+/// Gain of the law that keeps the speed within the band [1/s].
+const BAND_GAIN_PER_S: f64 = 0.8;
+
+/// A lead brakes when the ego, in its lane behind it, is within its
+/// comfortable stopping distance plus this margin [m].
+const CLOSE_MARGIN_M: f64 = 10.0;
+
+/// A lead accelerates while the ego, out of its own lane, is within this
+/// distance along s (behind, alongside or just ahead) [m].
+const OVERTAKE_WINDOW_M: f64 = 60.0;
+
+/// What picks the target acceleration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Kind {
+    /// Uniform accelerations held for a time uniform in [lo, hi] [s].
+    Random([f64; 2]),
+    Adversary(Strategy),
+}
+
+/// How to build a [`Bounded`] behaviour.
+pub struct Setup<'a> {
+    /// The actor's index in the scenario.
+    pub index: usize,
+    pub kind: Kind,
+    /// Its acceleration and speed limits.
+    pub limits: KinematicLimits,
+    /// Half-width Δv of its speed band about its first-seen speed [m/s];
+    /// `None`: the whole speed range of `limits`.
+    pub band_mps: Option<f64>,
+    pub emergency_decel_mps2: f64,
+    pub lane_d_m: f64,
+    pub initial_speed_mps: f64,
+    pub idm: &'a IdmParams,
+}
+
+#[derive(Debug, Clone)]
+pub struct Bounded {
+    index: usize,
+    kind: Kind,
+    limits: KinematicLimits,
+    band_mps: Option<f64>,
+    emergency_decel_mps2: f64,
+    lane_d_m: f64,
+    initial_speed_mps: f64,
+    model: Model,
+    jerk: JerkLimited,
+    rng: Rng,
+    /// The random profile's current acceleration and when it changes.
+    random_accel_mps2: f64,
+    hold_until_s: f64,
+    /// The switching adversary's current extreme.
+    high: bool,
+}
+
+impl Bounded {
+    pub fn new(s: Setup<'_>, rng: Rng) -> Self {
+        Self {
+            index: s.index,
+            kind: s.kind,
+            model: Model::new(s.idm, &s.limits, s.initial_speed_mps),
+            limits: s.limits,
+            band_mps: s.band_mps,
+            emergency_decel_mps2: s.emergency_decel_mps2,
+            lane_d_m: s.lane_d_m,
+            initial_speed_mps: s.initial_speed_mps,
+            jerk: JerkLimited::default(),
+            rng,
+            random_accel_mps2: 0.0,
+            hold_until_s: f64::NEG_INFINITY,
+            high: false,
+        }
+    }
+
+    /// The speed band [lo, hi] the actor keeps now [m/s].
+    fn band(&self, traffic: &Traffic<'_>) -> (f64, f64) {
+        let (min, max) = (self.limits.speed_min_mps, self.limits.speed_max_mps);
+        match (
+            self.band_mps,
+            traffic.first_seen_mps.get(self.index).copied().flatten(),
+        ) {
+            (None, _) => (min, max),
+            (Some(dv), Some(v1)) => ((v1 - dv).max(min), (v1 + dv).min(max).max(min)),
+            (Some(_), None) => {
+                let v0 = self.initial_speed_mps.clamp(min, max);
+                (v0, v0)
+            }
+        }
+    }
+
+    /// The acceleration the behaviour aims for, before the band and the
+    /// leader.
+    fn target(&mut self, me: &VehicleView, traffic: &Traffic<'_>) -> f64 {
+        let (a_min, a_max) = (self.limits.accel_min_mps2, self.limits.accel_max_mps2);
+        let strategy = match self.kind {
+            Kind::Random(hold) => {
+                if traffic.t_s >= self.hold_until_s {
+                    self.random_accel_mps2 = self.rng.uniform(a_min, a_max);
+                    self.hold_until_s = traffic.t_s + self.rng.uniform(hold[0], hold[1]);
+                }
+                return self.random_accel_mps2;
+            }
+            Kind::Adversary(Strategy::Auto) if me.direction == Direction::Opposite => {
+                Strategy::Oncoming
+            }
+            Kind::Adversary(Strategy::Auto) => Strategy::Lead,
+            Kind::Adversary(s) => s,
+        };
+        let ego = EgoSituation::of(me, traffic);
+        match strategy {
+            Strategy::Switching => {
+                if traffic.ltp_instant {
+                    self.high = !self.high;
+                }
+                if self.high {
+                    a_max
+                } else {
+                    a_min
+                }
+            }
+            Strategy::Oncoming if ego.out_of_lane => a_max,
+            Strategy::Lead if ego.out_of_lane && ego.along_m.abs() < OVERTAKE_WINDOW_M => a_max,
+            Strategy::Lead if ego.close_behind => a_min,
+            _ => 0.0,
+        }
+    }
+}
+
+/// Where the ego is, as an adversary sees it.
+struct EgoSituation {
+    /// The ego's rear axle is outside its own lane (pulled out to overtake).
+    out_of_lane: bool,
+    /// Ego minus actor along the actor's travel [m].
+    along_m: f64,
+    /// The ego is in the actor's lane behind it, within its comfortable
+    /// stopping distance plus a margin.
+    close_behind: bool,
+}
+
+impl EgoSituation {
+    fn of(me: &VehicleView, traffic: &Traffic<'_>) -> Self {
+        let ego = &traffic.view.ego;
+        let (Some(e), Some(c)) = (ego.rear, me.centre) else {
+            return Self {
+                out_of_lane: false,
+                along_m: f64::INFINITY,
+                close_behind: false,
+            };
+        };
+        let home = traffic
+            .road
+            .cross_section(e.s.clamp(0.0, traffic.road.length()))
+            .rightmost_lane(Direction::Same, |_| true)
+            .copied();
+        let out_of_lane = home.is_some_and(|l| !l.contains(e.d));
+        let sign = super::travel_sign(me.direction);
+        let along_m = sign * (e.s - c.s);
+        let width = traffic.lane_width_m(me, c.d);
+        let in_my_lane = (e.d - c.d).abs() < 0.5 * width;
+        let v = ego.state.speed_mps.max(0.0);
+        let gap = -along_m - 0.5 * me.length_m() - ego.half_extents_m[0] * 2.0;
+        let stopping = v * v / (2.0 * 0.9) + CLOSE_MARGIN_M;
+        Self {
+            out_of_lane,
+            along_m,
+            close_behind: in_my_lane && along_m < 0.0 && gap < stopping,
+        }
+    }
+}
+
+impl ActorBehaviour for Bounded {
+    fn command(&mut self, me: &VehicleView, traffic: &Traffic<'_>, dt_s: f64) -> ActorCommand {
+        let v = me.state.speed_mps;
+        let (lo, hi) = self.band(traffic);
+        let target = self.target(me, traffic);
+        let mut desired = target.clamp(BAND_GAIN_PER_S * (lo - v), BAND_GAIN_PER_S * (hi - v));
+        let width = traffic.lane_width_m(me, self.lane_d_m);
+        if let Some(l) = traffic.leader(me, self.lane_d_m, width) {
+            desired = desired.min(self.model.a_mps2 * (1.0 - self.model.interaction(v, &l)));
+        }
+        ActorCommand {
+            accel_mps2: idm::shape(
+                &mut self.jerk,
+                desired,
+                &self.limits,
+                self.emergency_decel_mps2,
+                dt_s,
+            ),
+            lane_d_m: self.lane_d_m,
+        }
+    }
+
+    fn speed_plan(&self, _me: &VehicleView) -> Option<Vec<[f64; 2]>> {
+        None
+    }
+}
