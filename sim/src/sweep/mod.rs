@@ -25,9 +25,8 @@ use crate::scenario::Scenario;
 /// spec, its paths relative to the spec's folder).
 pub fn scenario(spec: &Spec, case: &Case) -> Result<(String, Scenario)> {
     let text = spec.scenario_text(case)?;
-    let path = spec
-        .path
-        .with_file_name(format!("{}-{}.toml", spec.name, case.id));
+    // Errors name the spec and the case; relative paths are the spec's.
+    let path = std::path::PathBuf::from(format!("{} (case {})", spec.path.display(), case.id));
     let sc = Scenario::parse(&text, &path)?;
     Ok((text, sc))
 }

@@ -184,9 +184,10 @@ impl Spec {
             case_memory_mb: f.case_memory_mb,
             json,
         };
-        // Every case must at least be built; the first shows a bad key early.
+        // A bad key or value shows in the first case: refuse the spec then;
+        // a value that only some cases draw makes those cases errors.
         if let Some(c) = spec.all_cases().first() {
-            spec.scenario_text(c)?;
+            super::scenario(&spec, c)?;
         }
         Ok(spec)
     }
