@@ -3,6 +3,7 @@
 //! the NMPC motion controller (Eqs. 18–22). Knows nothing of Rapier.
 
 pub mod apf;
+pub mod committed;
 pub mod config;
 pub mod instance;
 pub mod ltp;

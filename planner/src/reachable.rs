@@ -12,6 +12,16 @@
 //! sets hold for actors moving in continuous time, not only for the
 //! Euler steps of Eq. (8): the property test `reachable_sound.rs` drives
 //! random admissible trajectories through them.
+//!
+//! Eq. (8) advances s at the actor's speed, which holds only along Π
+//! itself: an actor in a lane at offset d, heading ψ to its lane, moves
+//! along Π at ds/dt = v cos ψ / (1 − κ d). [`ReachableSet::propagate_along`]
+//! takes the extremes of that stretch over each step's stretch of road
+//! (a [`Stretch`]), so the sets stay sound on curves and at every offset.
+//!
+//! The bounds never invert: an actor measured above its class's maximum
+//! speed keeps its measured speed as its upper bound (and the TVAPF says
+//! it is above its class).
 
 use serde::{Deserialize, Serialize};
 
@@ -79,6 +89,20 @@ pub struct SpeedBounds {
     pub hi: Vec<f64>,
 }
 
+/// The no-V2X speed band of an actor measured at `speed_mps`: ± the
+/// deviation within the class's speed range, and never below the measured
+/// speed on top (an actor above its class keeps its speed as its bound).
+pub fn envelope_band(speed_mps: f64, deviation_mps: f64, limits: &ActorLimits) -> (f64, f64) {
+    let lo = (speed_mps - deviation_mps)
+        .max(limits.speed_min_mps)
+        .min(speed_mps.max(limits.speed_min_mps));
+    let hi = (speed_mps + deviation_mps)
+        .min(limits.speed_max_mps)
+        .max(speed_mps)
+        .max(lo);
+    (lo, hi)
+}
+
 impl SpeedBounds {
     /// No V2X: the measured speed ± `deviation`, within the class limits.
     pub fn envelope(
@@ -87,13 +111,14 @@ impl SpeedBounds {
         limits: &ActorLimits,
         steps: usize,
     ) -> Self {
-        let lo = (speed_mps - deviation_mps).max(limits.speed_min_mps);
-        let hi = (speed_mps + deviation_mps)
-            .min(limits.speed_max_mps)
-            .max(lo);
+        Self::band(envelope_band(speed_mps, deviation_mps, limits), steps)
+    }
+
+    /// A constant band [lo, hi] over the horizon.
+    pub fn band((lo, hi): (f64, f64), steps: usize) -> Self {
         Self {
             lo: vec![lo; steps + 1],
-            hi: vec![hi; steps + 1],
+            hi: vec![hi.max(lo); steps + 1],
         }
     }
 
@@ -135,10 +160,27 @@ pub struct ReachableSet {
     pub s_max: Vec<f64>,
 }
 
+/// How an actor's lane stretches distance along Π: the least and
+/// greatest ds_Π/ds_lane = cos ψ / (1 − κ d) over the actor's lane for
+/// Π between two arc lengths.
+pub trait Stretch {
+    fn range(&self, s_lo: f64, s_hi: f64) -> (f64, f64);
+}
+
+/// A lane along a straight Π (or Π itself): no stretch.
+pub struct Straight;
+
+impl Stretch for Straight {
+    fn range(&self, _s_lo: f64, _s_hi: f64) -> (f64, f64) {
+        (1.0, 1.0)
+    }
+}
+
 impl ReachableSet {
     /// Propagates an actor at arc length `s0` moving at `speed` [m/s]
-    /// along `direction`, with per-step speed bounds and the class
-    /// acceleration bounds, over `bounds.lo.len() − 1` steps of `dt`.
+    /// along `direction` on a straight lane (ds/dt = v), with per-step
+    /// speed bounds and the class acceleration bounds, over
+    /// `bounds.lo.len() − 1` steps of `dt`.
     pub fn propagate(
         s0: f64,
         speed_mps: f64,
@@ -147,38 +189,62 @@ impl ReachableSet {
         limits: &ActorLimits,
         dt_s: f64,
     ) -> Self {
+        Self::propagate_along(s0, speed_mps, direction, bounds, limits, dt_s, &Straight)
+    }
+
+    /// [`ReachableSet::propagate`] along a lane that `stretch` maps onto
+    /// Π: each step's distance in the lane is stretched by the greatest
+    /// (for the far bound) or least (near bound) ds_Π/ds_lane over the
+    /// stretch of Π that profile covers in that step.
+    pub fn propagate_along(
+        s0: f64,
+        speed_mps: f64,
+        direction: Direction,
+        bounds: &SpeedBounds,
+        limits: &ActorLimits,
+        dt_s: f64,
+        stretch: &dyn Stretch,
+    ) -> Self {
         let steps = bounds.lo.len() - 1;
-        // Distance travelled along the actor's own direction: fastest and
-        // slowest admissible speed profiles.
-        let (mut fast_v, mut slow_v) = (speed_mps, speed_mps);
-        let (mut far, mut near) = (0.0, 0.0);
-        let mut far_d = vec![0.0; steps + 1];
-        let mut near_d = vec![0.0; steps + 1];
+        let sign = if direction == Direction::Opposite {
+            -1.0
+        } else {
+            1.0
+        };
+        let (mut fast_v, mut slow_v) = (speed_mps.max(0.0), speed_mps.max(0.0));
+        let (mut far, mut near) = (vec![s0; steps + 1], vec![s0; steps + 1]);
         // Between steps the bounds are linear in time: over one step the
         // speed may reach the larger cap and the smaller floor of its ends.
         for j in 0..steps {
             let cap = bounds.hi[j].max(bounds.hi[j + 1]);
             let floor = bounds.lo[j].min(bounds.lo[j + 1]);
             let (dist, v) = ramp_to_cap(fast_v, limits.accel_max_mps2, cap, dt_s);
-            far += dist;
             fast_v = v;
+            // The stretch over the Π it covers, which itself depends on
+            // the stretch: one fixed-point pass from the lane distance.
+            let f0 = stretch
+                .range(
+                    far[j].min(far[j] + sign * dist),
+                    far[j].max(far[j] + sign * dist),
+                )
+                .1;
+            let (a, b) = sorted(far[j], far[j] + sign * dist * f0.max(1.0) * 1.05);
+            far[j + 1] = far[j] + sign * dist * stretch.range(a, b).1.max(f0);
             let (dist, v) = ramp_to_floor(slow_v, limits.accel_min_mps2, floor, dt_s);
-            near += dist;
             slow_v = v;
-            far_d[j + 1] = far;
-            near_d[j + 1] = near;
+            let (a, b) = sorted(near[j], near[j] + sign * dist);
+            near[j + 1] = near[j] + sign * dist * stretch.range(a, b).0;
         }
-        let sign = if direction == Direction::Opposite {
-            -1.0
-        } else {
-            1.0
-        };
-        let a: Vec<f64> = far_d.iter().map(|x| s0 + sign * x).collect();
-        let b: Vec<f64> = near_d.iter().map(|x| s0 + sign * x).collect();
         if sign > 0.0 {
-            Self { s_min: b, s_max: a }
+            Self {
+                s_min: near,
+                s_max: far,
+            }
         } else {
-            Self { s_min: a, s_max: b }
+            Self {
+                s_min: far,
+                s_max: near,
+            }
         }
     }
 
@@ -196,6 +262,10 @@ impl ReachableSet {
     pub fn contains(&self, j: usize, s: f64, tol: f64) -> bool {
         s >= self.s_min[j] - tol && s <= self.s_max[j] + tol
     }
+}
+
+fn sorted(a: f64, b: f64) -> (f64, f64) {
+    (a.min(b), a.max(b))
 }
 
 /// Distance and end speed over `dt` of the fastest profile: accelerate at

@@ -179,6 +179,8 @@ mod tests {
             time_s: 0.0,
             hypotheses: Vec::new(),
             fallback_verified: None,
+            actors: Vec::new(),
+            commit_events: Vec::new(),
         }
     }
 

@@ -23,7 +23,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::config::PlannerConfig;
-use crate::reachable::{ActorLimits, Direction, ReachableSet, SpeedBounds, V2xIntent};
+use crate::reachable::{
+    envelope_band, ActorLimits, Direction, ReachableSet, SpeedBounds, Straight, Stretch, V2xIntent,
+};
 
 /// What the APF block knows about one actor at planning time.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -53,6 +55,11 @@ pub struct Actor {
     /// A received intent, when V2X is on for this actor.
     #[serde(default)]
     pub intent: Option<V2xIntent>,
+    /// The speed band its earlier sets were planned against [m/s]: the
+    /// no-V2X envelope is intersected with it, so successive sets nest
+    /// (see [`crate::committed`]).
+    #[serde(default)]
+    pub band_mps: Option<[f64; 2]>,
 }
 
 impl Actor {
@@ -70,7 +77,83 @@ impl Actor {
             width_m: default_width(),
             limits: ActorLimits::default(),
             intent: None,
+            band_mps: None,
         }
+    }
+
+    /// Its no-V2X speed band: the envelope about its measured speed,
+    /// within its committed band when that still holds its speed.
+    pub fn speed_band(&self, deviation_mps: f64) -> (f64, f64) {
+        let (lo, hi) = envelope_band(self.speed_mps, deviation_mps, &self.limits);
+        match self.band_mps {
+            Some([blo, bhi]) if lo.max(blo) <= hi.min(bhi) => (lo.max(blo), hi.min(bhi)),
+            _ => (lo, hi),
+        }
+    }
+}
+
+/// What the TVAPF needs of the road around an actor.
+pub trait ActorRoad {
+    /// Width of the actor's lane [m] (the paper's l_W).
+    fn lane_width_m(&self, a: &Actor) -> f64;
+    /// How the actor's lane stretches distance along Π (Eq. 8 on curves).
+    fn stretch<'a>(&'a self, a: &Actor) -> Box<dyn Stretch + 'a>;
+}
+
+/// Straight lanes of one width (tests, instances on a straight Π).
+pub struct StraightLanes(pub f64);
+
+impl ActorRoad for StraightLanes {
+    fn lane_width_m(&self, _a: &Actor) -> f64 {
+        self.0
+    }
+
+    fn stretch<'a>(&'a self, _a: &Actor) -> Box<dyn Stretch + 'a> {
+        Box::new(Straight)
+    }
+}
+
+/// The largest heading of an actor to its lane that lane keeping allows
+/// [rad]: its cos bounds the slowest progress along the lane.
+pub const LANE_HEADING_MAX_RAD: f64 = 0.05;
+
+/// A lane [d_lo, d_hi] of a road: ds_Π/ds_lane = cos ψ / (1 − κ d).
+struct LaneStretch<'a> {
+    road: &'a roads::Road,
+    d: [f64; 2],
+}
+
+impl Stretch for LaneStretch<'_> {
+    fn range(&self, s_lo: f64, s_hi: f64) -> (f64, f64) {
+        let len = self.road.length();
+        let (a, b) = (s_lo.clamp(0.0, len), s_hi.clamp(0.0, len));
+        let n = ((b - a) / 1.0).ceil().max(1.0) as usize;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for k in 0..=n {
+            let kappa = self.road.path.curvature(a + (b - a) * k as f64 / n as f64);
+            for d in self.d {
+                let f = 1.0 / (1.0 - kappa * d).max(0.1);
+                lo = lo.min(f);
+                hi = hi.max(f);
+            }
+        }
+        (lo * LANE_HEADING_MAX_RAD.cos(), hi)
+    }
+}
+
+impl ActorRoad for roads::Road {
+    fn lane_width_m(&self, a: &Actor) -> f64 {
+        self.cross_section(a.s.clamp(0.0, self.length()))
+            .lane_at(a.d)
+            .map_or(4.0, |l| l.width())
+    }
+
+    fn stretch<'a>(&'a self, a: &Actor) -> Box<dyn Stretch + 'a> {
+        let cs = self.cross_section(a.s.clamp(0.0, self.length()));
+        let d = cs
+            .lane_at(a.d)
+            .map_or([a.d - 2.0, a.d + 2.0], |l| [l.d_right, l.d_left]);
+        Box::new(LaneStretch { road: self, d })
     }
 }
 
@@ -175,6 +258,11 @@ pub struct ActorField {
     pub direction: Direction,
     /// Whether the bounds came from a V2X intent.
     pub v2x: bool,
+    /// Measured above its class's maximum speed: its measured speed is its
+    /// upper bound (an actor outside its declared bounds).
+    pub above_class: bool,
+    /// The speed band of its no-V2X set [m/s].
+    pub band_mps: [f64; 2],
     pub reach: ReachableSet,
     /// Zones for j = 0..=N.
     pub zones: Vec<Zone>,
@@ -193,12 +281,12 @@ pub struct Tvapf {
 }
 
 impl Tvapf {
-    /// Builds the fields of `actors` whose lanes are `lane_width_of(d)` wide.
+    /// Builds the fields of `actors` on `road`.
     pub fn new(
         actors: &[Actor],
         ego: &EgoShape,
         config: &PlannerConfig,
-        lane_width_of: impl Fn(&Actor) -> f64,
+        road: &dyn ActorRoad,
     ) -> Self {
         let n = actors.len().max(1) as f64;
         let epsilon_each = config.epsilon_o / n;
@@ -220,25 +308,26 @@ impl Tvapf {
                 }) {
                     Some(b) => (b, true),
                     None => (
-                        SpeedBounds::envelope(
-                            a.speed_mps,
-                            config.envelope_speed_dev_mps,
-                            &a.limits,
+                        SpeedBounds::band(
+                            a.speed_band(config.envelope_speed_dev_mps),
                             config.steps,
                         ),
                         false,
                     ),
                 };
-                let reach = ReachableSet::propagate(
+                let reach = ReachableSet::propagate_along(
                     a.s,
                     a.speed_mps,
                     a.direction,
                     &bounds,
                     &a.limits,
                     config.dt_s,
+                    &*road.stretch(a),
                 );
-                let half_d =
-                    0.5 * lane_width_of(a).max(a.width_m) + 0.5 * ego.width_m + config.sigma_d_m;
+                let half_d = 0.5 * road.lane_width_m(a).max(a.width_m)
+                    + 0.5 * ego.width_m
+                    + config.sigma_d_m;
+                let band_mps = [bounds.lo[0], bounds.hi[0]];
                 let zones = (0..=config.steps)
                     .map(|j| {
                         let half_s = 0.5 * reach.spread(j)
@@ -259,6 +348,8 @@ impl Tvapf {
                     id: a.id.clone(),
                     direction: a.direction,
                     v2x,
+                    above_class: a.speed_mps > a.limits.speed_max_mps + 1e-9,
+                    band_mps,
                     reach,
                     zones,
                 }
@@ -301,7 +392,12 @@ mod tests {
     #[test]
     fn zone_corners_sit_on_the_threshold() {
         let config = PlannerConfig::default();
-        let t = Tvapf::new(&[lead()], &EgoShape::default(), &config, |_| 4.0);
+        let t = Tvapf::new(
+            &[lead()],
+            &EgoShape::default(),
+            &config,
+            &StraightLanes(4.0),
+        );
         let z = t.actors[0].zones[0];
         // j = 0: no spread; half length = (4.5 + 4.5)/2 + 3 = 7.5 m, half
         // width = 2 + 0.9 + 0.4 = 3.3 m; centre shifted by (0.85 − 3.65)/2.
@@ -344,7 +440,12 @@ mod tests {
     #[test]
     fn spread_grows_over_the_horizon() {
         let config = PlannerConfig::default();
-        let t = Tvapf::new(&[lead()], &EgoShape::default(), &config, |_| 4.0);
+        let t = Tvapf::new(
+            &[lead()],
+            &EgoShape::default(),
+            &config,
+            &StraightLanes(4.0),
+        );
         let a = &t.actors[0];
         assert!(!a.v2x);
         assert!(a.zones[70].half_s > a.zones[10].half_s + 50.0);

@@ -34,11 +34,7 @@ fn highway() -> Road {
 /// The plan's footprint rectangles never touch any actor's TVAPF zone.
 fn outside_every_zone(plan: &Plan, road: &Road, actors: &[Actor]) {
     let config = PlannerConfig::default();
-    let t = Tvapf::new(actors, &EgoShape::default(), &config, |a| {
-        road.cross_section(a.s)
-            .lane_at(a.d)
-            .map_or(4.0, |l| l.width())
-    });
+    let t = Tvapf::new(actors, &EgoShape::default(), &config, road);
     for (j, x) in plan.trajectory.xi.iter().enumerate() {
         assert!(
             t.violation(j, x[0], x[1]) < 1e-6,

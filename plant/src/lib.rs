@@ -225,7 +225,22 @@ impl Plant {
     }
 
     /// Height of the road surface under (x, y) [m], if there is road there.
+    /// A ray down exactly onto an edge of the surface mesh can slip
+    /// between its triangles: a miss is tried again 1 mm to each side.
     pub fn ground_height(&self, x: f64, y: f64) -> Option<f64> {
+        const NUDGE_M: f64 = 1e-3;
+        [
+            (0.0, 0.0),
+            (NUDGE_M, NUDGE_M),
+            (-NUDGE_M, NUDGE_M),
+            (NUDGE_M, -NUDGE_M),
+            (-NUDGE_M, -NUDGE_M),
+        ]
+        .iter()
+        .find_map(|(dx, dy)| self.ray_down(x + dx, y + dy))
+    }
+
+    fn ray_down(&self, x: f64, y: f64) -> Option<f64> {
         let road = &self.physics.colliders[self.road];
         let ray = Ray::new(
             Vec3::new(x as f32, y as f32, 1.0e4),

@@ -337,3 +337,32 @@ fn oncoming_actor_keeps_its_lane_and_speed() {
         "footprint centre {ahead} m from the rear axle"
     );
 }
+
+/// Every point of the paper's road has ground under it, mesh edges and
+/// vertices included (a ray exactly onto an edge can slip between two
+/// triangles; vehicles placed there could not be put down).
+#[test]
+fn there_is_ground_on_every_mesh_edge() {
+    let road = Road::paper();
+    let plant = Plant::new(&road, PlantConfig::default()).unwrap();
+    // Found by a sweep: an oncoming sedan and a van placed here.
+    for (s, d, yaw, file) in [
+        (435.999564, 2.0, std::f64::consts::PI, "sedan.urdf"),
+        (355.999605, -2.0, 0.0, "van.urdf"),
+    ] {
+        let c = road.path.to_cartesian(s, d).unwrap();
+        plant
+            .ground_pose(&vehicle(file), c.x, c.y, c.heading + yaw)
+            .unwrap_or_else(|e| panic!("{file} at s = {s}: {e}"));
+    }
+    let near = |k: i32| [0.0, 4.4e-4, -4.4e-4, 1e-6, -1e-6].map(|e| f64::from(k) + e);
+    for s in (1..1500).flat_map(near) {
+        for d in [-3.5, -2.0, -1.15, 0.0, 1.22, 2.0, 2.78, 3.5] {
+            let c = road.path.to_cartesian(s, d).unwrap();
+            assert!(
+                plant.ground_height(c.x, c.y).is_some(),
+                "no ground at s = {s}, d = {d}"
+            );
+        }
+    }
+}

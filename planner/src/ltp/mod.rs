@@ -110,6 +110,12 @@ pub struct Plan {
     /// For a fallback: whether it keeps out of every TVAPF zone and on the
     /// road over this instance's horizon.
     pub fallback_verified: Option<bool>,
+    /// The actors as planned against: within their committed bands.
+    #[serde(skip)]
+    pub actors: Vec<Actor>,
+    /// What the instance found of the actors' commitments (new actors,
+    /// actors outside their committed sets).
+    pub commit_events: Vec<crate::committed::CommitEvent>,
 }
 
 /// Why an instance could not even be posed.
@@ -125,10 +131,12 @@ pub enum PlanError {
     EgoOffRoad { s: f64, length: f64 },
 }
 
-/// The planner, with the memory of its last feasible plan.
+/// The planner, with the memory of its last feasible plan and of the sets
+/// it has planned against.
 pub struct Ltp {
     pub config: PlannerConfig,
     last_feasible: Option<Plan>,
+    commitments: crate::committed::Commitments,
 }
 
 impl Ltp {
@@ -137,11 +145,29 @@ impl Ltp {
         Ok(Self {
             config,
             last_feasible: None,
+            commitments: Default::default(),
         })
     }
 
     pub fn last_feasible(&self) -> Option<&Plan> {
         self.last_feasible.as_ref()
+    }
+
+    /// The sets planned against so far.
+    pub fn commitments(&self) -> &crate::committed::Commitments {
+        &self.commitments
+    }
+
+    /// `actors` observed at `t_s` within their committed bands, and what
+    /// is new or outside its commitment (without planning).
+    pub fn committed(
+        &self,
+        t_s: f64,
+        actors: &[Actor],
+    ) -> (Vec<Actor>, Vec<crate::committed::CommitEvent>) {
+        let mut actors = actors.to_vec();
+        let events = self.commitments.apply(t_s, &mut actors);
+        (actors, events)
     }
 
     /// Builds the FHOCP of one instance.
@@ -174,12 +200,7 @@ impl Ltp {
                 return Err(PlanError::NonFiniteActor(a.id.clone()));
             }
         }
-        let lane_width = |a: &Actor| {
-            road.cross_section(a.s.clamp(0.0, road.length()))
-                .lane_at(a.d)
-                .map_or(4.0, |l| l.width())
-        };
-        let tvapf = Tvapf::new(actors, &ego.shape, c, lane_width);
+        let tvapf = Tvapf::new(actors, &ego.shape, c, road);
         let cs = road.cross_section(ego.state[0]);
         let home = cs
             .rightmost_lane(Direction::Same, |_| true)
@@ -238,7 +259,10 @@ impl Ltp {
         time_s: f64,
     ) -> Result<Plan, PlanError> {
         let start = Instant::now();
-        let pb = self.problem(road, ego, actors)?;
+        // The actors within their committed bands (committed.rs).
+        let mut actors = actors.to_vec();
+        let commit_events = self.commitments.apply(time_s, &mut actors);
+        let pb = self.problem(road, ego, &actors)?;
         let c = &self.config;
         let previous = self.last_feasible.as_ref().map(|p| {
             let k = ((time_s - p.t0_s) / c.dt_s).round().max(0.0) as usize;
@@ -281,10 +305,17 @@ impl Ltp {
                 time_s: 0.0,
                 hypotheses: reports,
                 fallback_verified: None,
+                actors: Vec::new(),
+                commit_events: Vec::new(),
             },
             None => self.fallback(&pb, time_s, reports),
         };
+        let committed = pb.tvapf.clone();
+        let dt = c.dt_s;
+        self.commitments.commit(time_s, dt, &committed);
         let mut plan = plan;
+        plan.actors = actors;
+        plan.commit_events = commit_events;
         plan.time_s = start.elapsed().as_secs_f64();
         if matches!(
             plan.status,
@@ -368,6 +399,8 @@ impl Ltp {
             time_s: 0.0,
             hypotheses: reports,
             fallback_verified: Some(worst <= c.feasibility_tol),
+            actors: Vec::new(),
+            commit_events: Vec::new(),
         }
     }
 }

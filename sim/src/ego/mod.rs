@@ -131,7 +131,8 @@ impl EgoStack {
                 self.track.prune(t_s);
             }
         }
-        let problem = self.ltp.problem(road, &input, actors).map_err(at)?;
+        // The problem as solved: the actors within their committed bands.
+        let problem = self.ltp.problem(road, &input, &plan.actors).map_err(at)?;
         Ok(Instance {
             t_s,
             plan,

@@ -258,7 +258,13 @@ impl Spec {
             t.entry("threads").or_insert(toml::Value::Integer(1));
         }
         let spec_dir = self.path.parent().unwrap_or(Path::new("."));
-        for (k, v) in self.set.iter().chain(&case.params) {
+        // Actors are removed last, so the values set on them don't fail.
+        let (removals, values): (Vec<_>, Vec<_>) = self
+            .set
+            .iter()
+            .chain(&case.params)
+            .partition(|(k, _)| k.ends_with(".present"));
+        for (k, v) in values.into_iter().chain(removals) {
             set(&mut doc, k, v.clone(), spec_dir).map_err(|m| err(k, m))?;
         }
         doc.insert("name".into(), format!("{}-{}", self.name, case.id).into());
