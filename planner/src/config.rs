@@ -4,6 +4,17 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Which solver solves the LTP's QP subproblems (`ltp::qp`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QpSolver {
+    /// The Riccati interior point method, with Clarabel as its fallback.
+    #[default]
+    Riccati,
+    /// Clarabel on the whole sparse QP.
+    Clarabel,
+}
+
 /// The LTP's configuration. Units are SI; angles in radians.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -95,7 +106,7 @@ pub struct PlannerConfig {
     /// The QP solver inside the SQP: `riccati` (the structure-exploiting
     /// interior point method, falling back to Clarabel when it fails) or
     /// `clarabel` (Clarabel alone, the reference).
-    pub qp_solver: crate::ltp::qp::QpSolver,
+    pub qp_solver: QpSolver,
     /// Solve the hypotheses on this many threads.
     pub threads: usize,
 }

@@ -4,23 +4,11 @@
 //! Riccati method fails (iteration limit, a pivot not positive definite),
 //! the same QP goes to Clarabel, and the fallback is counted.
 
-use serde::{Deserialize, Serialize};
-
 use super::ipm::{Ipm, IpmSettings};
 use super::ocp_qp::{OcpQp, QpStep};
 use super::problem::{Problem, RoadData, Trajectory};
 use super::qp_clarabel::ClarabelQp;
-
-/// Which solver solves the QP subproblems.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum QpSolver {
-    /// The Riccati interior point method, with Clarabel as its fallback.
-    #[default]
-    Riccati,
-    /// Clarabel on the whole sparse QP.
-    Clarabel,
-}
+pub use crate::config::QpSolver;
 
 /// The (actor, step) pairs whose TVAPF constraint can become active: those
 /// where the actor's zone (with the superellipse's reach beyond its
