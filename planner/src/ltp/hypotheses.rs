@@ -6,6 +6,7 @@
 use roads::Direction;
 
 use super::problem::{Input, Problem, State, Trajectory};
+use super::stage::{D, PSI, S, V};
 use crate::safe_stop::stopping_distance;
 
 /// Where an initial guess came from.
@@ -41,12 +42,12 @@ fn policy(
 ) -> Input {
     let c = pb.config;
     let l = &pb.limits;
-    let r = pb.step_road(j, x[0]);
-    let v = x[3].max(0.0);
+    let r = pb.step_road(j, x[S]);
+    let v = x[V].max(0.0);
     // IDM towards v_ref, with the worst-case leader's rear as the obstacle.
     let mut accel = l.accel_max_mps2 * (1.0 - (v / r.v_ref.max(0.1)).powi(4));
     if let Some((rear, v_lead)) = leader {
-        let gap = (rear - x[0]).max(0.1);
+        let gap = (rear - x[S]).max(0.1);
         let wanted = 2.0
             + stopping_distance(v, c).0
             + v * (v - v_lead).max(0.0) / (2.0 * 0.9f64.sqrt() * 0.9);
@@ -54,9 +55,15 @@ fn policy(
     }
     // Lane keeping: a lateral speed towards the target, turned into a
     // heading and a yaw rate.
-    let lat_speed = (0.4 * (d_target - x[1])).clamp(-0.8, 0.8);
+    let lat_speed = (0.4 * (d_target - x[D])).clamp(-0.8, 0.8);
     let psi_target = (lat_speed / v.max(1.0)).clamp(-0.25, 0.25);
-    within_bounds(pb, r.curvature, x, prev, [accel, (psi_target - x[2]) / 1.5])
+    within_bounds(
+        pb,
+        r.curvature,
+        x,
+        prev,
+        [accel, (psi_target - x[PSI]) / 1.5],
+    )
 }
 
 /// `u` clamped to the input bounds (the vehicle's yaw rate ω + κν, with Π's
@@ -69,7 +76,7 @@ fn within_bounds(pb: &Problem, kappa: f64, x: &State, prev: &Input, u: Input) ->
         prev[0] + l.jerk_min_mps3 * dt,
         prev[0] + l.jerk_max_mps3 * dt,
     );
-    let turn = kappa * x[3].max(0.0);
+    let turn = kappa * x[V].max(0.0);
     let omega = u[1]
         .clamp(-l.yaw_rate_max_rps - turn, l.yaw_rate_max_rps - turn)
         .clamp(
@@ -82,11 +89,11 @@ fn within_bounds(pb: &Problem, kappa: f64, x: &State, prev: &Input, u: Input) ->
 /// The previous plan's input `u_ref` at a step, corrected towards its
 /// state `x_ref` from the actual `x`, within the input and rate bounds.
 fn track(pb: &Problem, x: &State, prev: &Input, u_ref: Input, x_ref: &State) -> Input {
-    let accel = u_ref[0] + 0.05 * (x_ref[0] - x[0]) + 0.3 * (x_ref[3] - x[3]);
-    let v = x[3].max(1.0);
-    let psi_wanted = x_ref[2] + (0.2 * (x_ref[1] - x[1]) / v).clamp(-0.05, 0.05);
-    let omega = u_ref[1] + 0.5 * (psi_wanted - x[2]);
-    let kappa = pb.road.path.curvature(x[0].clamp(0.0, pb.road.length()));
+    let accel = u_ref[0] + 0.05 * (x_ref[S] - x[S]) + 0.3 * (x_ref[V] - x[V]);
+    let v = x[V].max(1.0);
+    let psi_wanted = x_ref[PSI] + (0.2 * (x_ref[D] - x[D]) / v).clamp(-0.05, 0.05);
+    let omega = u_ref[1] + 0.5 * (psi_wanted - x[PSI]);
+    let kappa = pb.road.path.curvature(x[S].clamp(0.0, pb.road.length()));
     within_bounds(pb, kappa, x, prev, [accel, omega])
 }
 
@@ -135,19 +142,19 @@ fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: Option<Shifted<'_>>) ->
     let mut passed = false;
     let model = vehicles::models::FrenetPointMass;
     for j in 0..n {
-        let r = pb.step_road(j, x[0]);
+        let r = pb.step_road(j, x[S]);
         let u = if let Some(u) = fixed.and_then(|f| Some((f.inputs.get(j)?, f.states.get(j)?))) {
             track(pb, &x, &prev, *u.0, u.1)
         } else {
             let (d_target, leader) = match lateral {
-                Lateral::Home => (r.d_home, leader_at(pb, j, x[0], r.d_home)),
+                Lateral::Home => (r.d_home, leader_at(pb, j, x[S], r.d_home)),
                 Lateral::PassThenHome { lead, d_pass } => {
                     let z = &pb.tvapf.actors[lead].zones[j];
-                    if x[0] > z.s_c + z.half_s + 2.0 {
+                    if x[S] > z.s_c + z.half_s + 2.0 {
                         passed = true;
                     }
                     if passed {
-                        (r.d_home, leader_at(pb, j, x[0], r.d_home))
+                        (r.d_home, leader_at(pb, j, x[S], r.d_home))
                     } else {
                         (d_pass, None)
                     }
@@ -156,7 +163,7 @@ fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: Option<Shifted<'_>>) ->
             policy(pb, j, &x, &prev, d_target, leader)
         };
         let next = vehicles::models::ContinuousModel::step(&model, &x.into(), &u.into(), dt);
-        x = [next[0], next[1], next[2], next[3].max(0.0)];
+        x = [next[S], next[D], next[PSI], next[V].max(0.0)];
         lam.push(u);
         prev = u;
     }
@@ -202,8 +209,8 @@ pub fn initial_guesses(
     }
     // Overtake the nearest same-direction actor ahead in the ego's lane,
     // through the next lane to its left.
-    let r0 = pb.step_road(0, pb.x0[0]);
-    let cs = pb.road.cross_section(pb.x0[0]);
+    let r0 = pb.step_road(0, pb.x0[S]);
+    let cs = pb.road.cross_section(pb.x0[S]);
     let home = cs.lane_at(r0.d_home);
     let pass_lane = home.and_then(|h| {
         cs.driving_lanes()
@@ -216,7 +223,7 @@ pub fn initial_guesses(
         .enumerate()
         .filter(|(_, a)| a.direction == Direction::Same)
         .filter(|(_, a)| (a.zones[0].d_o - r0.d_home).abs() < 0.5 * home.map_or(4.0, |h| h.width()))
-        .filter(|(_, a)| a.reach.centre(0) > pb.x0[0])
+        .filter(|(_, a)| a.reach.centre(0) > pb.x0[S])
         .min_by(|a, b| a.1.reach.centre(0).total_cmp(&b.1.reach.centre(0)));
     if let (false, Some((lead, _)), Some(pass)) = (overtake_covered, lead, pass_lane) {
         out.push((

@@ -19,9 +19,10 @@
 
 use nalgebra::{Matrix2, Matrix4, SMatrix, Vector2, Vector4};
 
-use super::ocp_qp::{MatX, MatZ, OcpQp, QpStep, Row, Stage, VecX, VecZ, NX};
+use super::ocp_qp::{OcpQp, QpStep, Row, Stage};
+use super::stage::{MatX, MatZ, VecX, VecZ, ACC, ACC_PREV, D, NU, NX, PSI, S, V, YAW};
 
-type MatUX = SMatrix<f64, 2, NX>;
+type MatUX = SMatrix<f64, NU, NX>;
 
 /// Added to every W_i: caps a row's weight 1/W at 1e8, which near the
 /// solution (t → 0) would otherwise reach 1e12 and more and magnify the
@@ -97,7 +98,7 @@ fn dynamics_t(st: &Stage, w: &VecX) -> (Vector4<f64>, Vector2<f64>) {
     let w4 = w.fixed_rows::<4>(0);
     (
         st.a.transpose() * w4,
-        st.b.transpose() * w4 + w.fixed_rows::<2>(4),
+        st.b.transpose() * w4 + w.fixed_rows::<NU>(ACC_PREV),
     )
 }
 
@@ -309,8 +310,8 @@ impl Ipm {
     /// The current iterate as a step of the SQP.
     fn step(&self, n: usize) -> QpStep {
         QpStep {
-            dx: self.z.iter().map(|z| [z[0], z[1], z[2], z[3]]).collect(),
-            du: self.z[..n].iter().map(|z| [z[6], z[7]]).collect(),
+            dx: self.z.iter().map(|z| [z[S], z[D], z[PSI], z[V]]).collect(),
+            du: self.z[..n].iter().map(|z| [z[ACC], z[YAW]]).collect(),
             slack_sum: self.sig.iter().sum(),
         }
     }
@@ -416,9 +417,9 @@ impl Ipm {
                 for i in 0..4 {
                     rd[i] += ax[i];
                 }
-                rd[6] += bx[0];
-                rd[7] += bx[1];
-                let u = self.z[k].fixed_rows::<2>(NX).into_owned();
+                rd[ACC] += bx[0];
+                rd[YAW] += bx[1];
+                let u = self.z[k].fixed_rows::<NU>(ACC).into_owned();
                 let mut rb = dynamics(st, &self.z[k].fixed_rows::<NX>(0).into_owned(), &u)
                     - self.z[k + 1].fixed_rows::<NX>(0);
                 for i in 0..4 {
@@ -452,7 +453,7 @@ impl Ipm {
         }
         // Stage 0's state and stage N's input are fixed.
         self.rd[0].fixed_rows_mut::<NX>(0).fill(0.0);
-        self.rd[n].fixed_rows_mut::<2>(NX).fill(0.0);
+        self.rd[n].fixed_rows_mut::<NU>(ACC).fill(0.0);
         for rd in &self.rd {
             res_d = res_d.max(rd.amax());
         }
@@ -491,11 +492,11 @@ impl Ipm {
             let h = &self.hred[k];
             let pn = &self.p[k + 1];
             // PB = P[:, 0..4] b + P[:, 4..6].
-            let pb: SMatrix<f64, NX, 2> =
-                pn.fixed_view::<NX, 4>(0, 0) * st.b + pn.fixed_view::<NX, 2>(0, 4);
-            let rbar: Matrix2<f64> = h.fixed_view::<2, 2>(NX, NX)
+            let pb: SMatrix<f64, NX, NU> =
+                pn.fixed_view::<NX, 4>(0, 0) * st.b + pn.fixed_view::<NX, NU>(0, ACC_PREV);
+            let rbar: Matrix2<f64> = h.fixed_view::<NU, NU>(ACC, ACC)
                 + st.b.transpose() * pb.fixed_view::<4, 2>(0, 0)
-                + pb.fixed_view::<2, 2>(4, 0);
+                + pb.fixed_view::<NU, NU>(ACC_PREV, 0);
             let det = rbar[(0, 0)] * rbar[(1, 1)] - rbar[(0, 1)] * rbar[(1, 0)];
             if !(rbar[(0, 0)] > 0.0 && det > 0.0 && det.is_finite()) {
                 return Err(IpmError::Numerical);
@@ -507,9 +508,9 @@ impl Ipm {
             }
             // S̄ = H_ux + BᵀPA, Q̄ = H_xx + AᵀPA: A touches the first four
             // states only.
-            let mut sbar: MatUX = h.fixed_view::<2, NX>(NX, 0).into_owned();
+            let mut sbar: MatUX = h.fixed_view::<NU, NX>(ACC, 0).into_owned();
             let bpa = pb.fixed_view::<4, 2>(0, 0).transpose() * st.a;
-            let mut head = sbar.fixed_view_mut::<2, 4>(0, 0);
+            let mut head = sbar.fixed_view_mut::<NU, 4>(0, 0);
             head += bpa;
             let kk = -(rinv * sbar);
             let mut qbar: MatX = h.fixed_view::<NX, NX>(0, 0).into_owned();
@@ -574,7 +575,7 @@ impl Ipm {
             let st = &qp.stages[k];
             let w = self.p[k + 1] * self.rb[k] + self.pvec[k + 1];
             let (aw, bw) = dynamics_t(st, &w);
-            let rbar: Vector2<f64> = self.gred[k].fixed_rows::<2>(NX) + bw;
+            let rbar: Vector2<f64> = self.gred[k].fixed_rows::<NU>(ACC) + bw;
             self.kff[k] = -(self.rinv[k] * rbar);
             if k >= 1 {
                 let mut p = self.gred[k].fixed_rows::<NX>(0) + self.k[k].transpose() * rbar;
@@ -594,12 +595,11 @@ impl Ipm {
             } else {
                 self.k[k] * x + self.kff[k]
             };
-            self.dz[k].fixed_rows_mut::<2>(NX).copy_from(&u);
+            self.dz[k].fixed_rows_mut::<NU>(ACC).copy_from(&u);
             let xn = dynamics(st, &x, &u) + self.rb[k];
             let next = &mut self.dz[k + 1];
             next.fixed_rows_mut::<NX>(0).copy_from(&xn);
-            next[6] = 0.0;
-            next[7] = 0.0;
+            next.fixed_rows_mut::<NU>(ACC).fill(0.0);
             self.dpi[k] = self.p[k + 1] * xn + self.pvec[k + 1];
         }
     }

@@ -15,6 +15,7 @@ pub mod problem;
 pub mod qp;
 pub mod qp_clarabel;
 pub mod sqp;
+mod stage;
 
 use std::time::Instant;
 
@@ -28,6 +29,7 @@ use crate::tvapf::{Actor, EgoShape, Tvapf};
 pub use hypotheses::Hypothesis;
 pub use problem::{Input, Problem, State, Trajectory};
 pub use sqp::SolveStatus;
+use stage::{D, PSI, S, V};
 
 /// The decision a plan expresses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -160,9 +162,9 @@ impl Ltp {
         {
             return Err(PlanError::NonFiniteEgo(ego.state));
         }
-        if !(0.0..=road.length()).contains(&ego.state[0]) {
+        if !(0.0..=road.length()).contains(&ego.state[S]) {
             return Err(PlanError::EgoOffRoad {
-                s: ego.state[0],
+                s: ego.state[S],
                 length: road.length(),
             });
         }
@@ -180,12 +182,12 @@ impl Ltp {
                 .map_or(4.0, |l| l.width())
         };
         let tvapf = Tvapf::new(actors, &ego.shape, c, lane_width);
-        let cs = road.cross_section(ego.state[0]);
+        let cs = road.cross_section(ego.state[S]);
         let home = cs
             .rightmost_lane(Direction::Same, |_| true)
             .copied()
             .ok_or(PlanError::EgoOffRoad {
-                s: ego.state[0],
+                s: ego.state[S],
                 length: road.length(),
             })?;
         let edges = cs.edges_near(home.centre()).unwrap_or(roads::RoadEdges {
@@ -390,8 +392,8 @@ fn safe_stop_after(pb: &Problem, mut t: Trajectory, steer: Steer, decel_mps2: f6
     let model = vehicles::models::FrenetPointMass;
     let mut x = *t.xi.last().expect("a start state");
     let mut accel = t.lam.last().map_or(pb.u_prev[0], |u| u[0]).min(0.0);
-    while t.lam.len() < c.steps || x[3] > 1e-9 {
-        let v = x[3];
+    while t.lam.len() < c.steps || x[V] > 1e-9 {
+        let v = x[V];
         accel = (accel - c.stop_jerk_mps3 * c.dt_s).max(decel_mps2);
         // Never brake through a standstill within the step.
         let a = if v + accel * c.dt_s < 0.0 {
@@ -402,15 +404,15 @@ fn safe_stop_after(pb: &Problem, mut t: Trajectory, steer: Steer, decel_mps2: f6
         let psi_target = match steer {
             Steer::Straight => 0.0,
             Steer::Home => {
-                let d_home = pb.step_road(t.lam.len().min(c.steps), x[0]).d_home;
-                (0.4 * (d_home - x[1]) / v.max(1.0)).clamp(-0.25, 0.25)
+                let d_home = pb.step_road(t.lam.len().min(c.steps), x[S]).d_home;
+                (0.4 * (d_home - x[D]) / v.max(1.0)).clamp(-0.25, 0.25)
             }
         };
-        let omega = ((psi_target - x[2]) / 2.0)
+        let omega = ((psi_target - x[PSI]) / 2.0)
             .clamp(-pb.limits.yaw_rate_max_rps, pb.limits.yaw_rate_max_rps);
         let u = [a, omega];
         let nx = vehicles::models::ContinuousModel::step(&model, &x.into(), &u.into(), c.dt_s);
-        x = [nx[0], nx[1], nx[2], nx[3].max(0.0)];
+        x = [nx[S], nx[D], nx[PSI], nx[V].max(0.0)];
         t.lam.push(u);
         t.xi.push(x);
         if t.lam.len() > 10 * c.steps {
@@ -425,9 +427,9 @@ fn safety_violation(pb: &Problem, t: &Trajectory) -> f64 {
     let mut worst: f64 = 0.0;
     for j in 1..=pb.steps().min(t.xi.len() - 1) {
         let p = t.xi[j];
-        worst = worst.max(pb.tvapf.violation(j, p[0], p[1]));
-        let r = pb.step_road(j, p[0]);
-        worst = worst.max(p[1] - r.d_max).max(r.d_min - p[1]);
+        worst = worst.max(pb.tvapf.violation(j, p[S], p[D]));
+        let r = pb.step_road(j, p[S]);
+        worst = worst.max(p[D] - r.d_max).max(r.d_min - p[D]);
     }
     worst
 }
@@ -488,19 +490,19 @@ fn solve_all(
 /// Reads the decision off a plan.
 pub fn label(pb: &Problem, t: &Trajectory) -> Maneuver {
     let n = pb.steps();
-    let r0 = pb.step_road(0, pb.x0[0]);
-    let cs = pb.road.cross_section(pb.x0[0]);
+    let r0 = pb.step_road(0, pb.x0[S]);
+    let cs = pb.road.cross_section(pb.x0[S]);
     let half_lane = cs.lane_at(r0.d_home).map_or(2.0, |l| 0.5 * l.width());
     let out_of_home =
-        |j: usize| (t.xi[j][1] - pb.step_road(j, t.xi[j][0]).d_home).abs() > half_lane;
+        |j: usize| (t.xi[j][D] - pb.step_road(j, t.xi[j][S]).d_home).abs() > half_lane;
     let left_home = (1..=n).any(out_of_home);
-    if t.xi[n][3] < 0.5 && pb.x0[3] > 0.5 {
+    if t.xi[n][V] < 0.5 && pb.x0[V] > 0.5 {
         return Maneuver::Stop;
     }
     let passes = pb.tvapf.actors.iter().any(|a| {
         a.direction == Direction::Same
-            && a.reach.centre(0) > pb.x0[0]
-            && (1..=n).any(|j| t.xi[j][0] > a.reach.centre(j) && out_of_home(j))
+            && a.reach.centre(0) > pb.x0[S]
+            && (1..=n).any(|j| t.xi[j][S] > a.reach.centre(j) && out_of_home(j))
     });
     if left_home && passes {
         return Maneuver::Overtake;
@@ -509,12 +511,12 @@ pub fn label(pb: &Problem, t: &Trajectory) -> Maneuver {
         return Maneuver::Return;
     }
     let slowed = (1..=n).any(|j| {
-        let r = pb.step_road(j, t.xi[j][0]);
-        t.xi[j][3] < r.v_ref - 0.5
+        let r = pb.step_road(j, t.xi[j][S]);
+        t.xi[j][V] < r.v_ref - 0.5
     });
     let lead_ahead = pb.tvapf.actors.iter().any(|a| {
         a.direction == Direction::Same
-            && a.reach.centre(0) > pb.x0[0]
+            && a.reach.centre(0) > pb.x0[S]
             && (a.zones[0].d_o - r0.d_home).abs() < half_lane
     });
     if slowed && lead_ahead {
@@ -544,7 +546,7 @@ mod tests {
         assert_eq!(plan.trajectory.xi[0], first.trajectory.xi[1]);
         assert_eq!(plan.trajectory.lam[..69], first.trajectory.lam[1..]);
         let last = plan.trajectory.xi.last().unwrap();
-        assert!(last[3] < 1e-9 && plan.trajectory.xi.len() > 71);
+        assert!(last[V] < 1e-9 && plan.trajectory.xi.len() > 71);
         for u in &plan.trajectory.lam[69..] {
             assert!(u[0] >= ltp.config.stop_decel_mps2 - 1e-12 && u[0] <= 0.0);
         }
@@ -563,8 +565,8 @@ mod tests {
         let plan = ltp.fallback(&pb, 0.0, Vec::new());
         assert_eq!(plan.status, PlanStatus::Fallback);
         let last = plan.trajectory.xi.last().unwrap();
-        assert!(last[3] < 1e-9, "stopped");
-        assert!((last[1] + 2.0).abs() < 0.6, "stopped at d = {}", last[1]);
+        assert!(last[V] < 1e-9, "stopped");
+        assert!((last[D] + 2.0).abs() < 0.6, "stopped at d = {}", last[D]);
         let straight = safe_stop_after(
             &pb,
             Trajectory {

@@ -15,48 +15,21 @@
 //! sparse rows lo ≤ e·z_k ≤ hi. Only the model's blocks of A_k and B_k
 //! (4×4 and 4×2, Eq. 12) are stored: the carried inputs' rows are
 //! α₋⁺ = α, ω₋⁺ = ω. The state is augmented with the previous
-//! input, x̃ = [s, d, ψ, ν, α₋, ω₋], so the jerk bound and the comfort
-//! term's rates, which couple consecutive inputs, become stage-local.
+//! input, x̃ = [s, d, ψ, ν, α₋, ω₋] (`stage.rs`), so the jerk bound and
+//! the comfort term's rates, which couple consecutive inputs, become
+//! stage-local.
 //! x̃_0 is fixed (Δx̃_0 = 0) and stage N has no input.
 //!
 //! Two solvers read it: the Riccati interior point method of `ipm.rs`
 //! and Clarabel (`qp_clarabel.rs`), which sees the same QP as one sparse
 //! problem.
 
-use nalgebra::{Matrix4, Matrix4x2, SMatrix, SVector, Vector4};
+use nalgebra::{Matrix4, Matrix4x2, Vector4};
 use vehicles::models::{ContinuousModel, FrenetPointMass};
 
 use super::problem::{stop_distance, Problem, RoadData, Trajectory};
+use super::stage::{MatZ, VecZ, ACC, ACC_PREV, D, PSI, S, SCALE, V, YAW, YAW_PREV};
 use crate::apf;
-
-/// Augmented state size (s, d, ψ, ν, α₋, ω₋).
-pub const NX: usize = 6;
-/// Input size (α, ω).
-pub const NU: usize = 2;
-/// Stage variables [x̃; u].
-pub const NZ: usize = NX + NU;
-
-/// Local indices of a stage's variables.
-pub const S: usize = 0;
-pub const D: usize = 1;
-pub const PSI: usize = 2;
-pub const V: usize = 3;
-/// The previous stage's α and ω, carried in the state.
-pub const ACC_PREV: usize = 4;
-pub const YAW_PREV: usize = 5;
-pub const ACC: usize = 6;
-pub const YAW: usize = 7;
-
-/// Variable scales: s [m], d [m], ψ [rad], ν [m/s], then α [m/s²] and ω
-/// [rad/s] (twice: carried and current). Clarabel solves in these scaled
-/// variables (DESIGN.md §6: roughly halves its interior-point iterations);
-/// the proximal term and the step norm are measured in them.
-pub const SCALE: [f64; NZ] = [100.0, 1.0, 0.1, 10.0, 1.0, 0.05, 1.0, 0.05];
-
-pub type VecZ = SVector<f64, NZ>;
-pub type MatZ = SMatrix<f64, NZ, NZ>;
-pub type VecX = SVector<f64, NX>;
-pub type MatX = SMatrix<f64, NX, NX>;
 
 /// Structurally non-zero entries of a stage Hessian (upper triangle): the
 /// TVAPF's (s,s), (s,d), (d,d); (ψ,ψ) from the proximal term; (ν,ν) and
@@ -247,19 +220,19 @@ impl OcpQp {
             // ---- Cost.
             // W_v: tracking residual (on ν_j) and lateral excess (ν_j, ω_j).
             let ((r1, _), (r2, dv2, dw2)) =
-                apf::speed_cost(x[3], omega, r.v_ref, c.lateral_accel_max_mps2);
+                apf::speed_cost(x[V], omega, r.v_ref, c.lateral_accel_max_mps2);
             let kv2 = 2.0 * c.k_v;
             // Lateral acceleration residuals: W_v's excess and W_c's
             // (ν ω / a_l), both Gauss–Newton in (ν_j, ω_j).
             let wl = c.k_c * cf.w_lateral / (cf.a_lat_max * cf.a_lat_max);
             let (gv, gw) = (
-                kv2 * r2 * dv2 + 2.0 * wl * x[3] * omega * omega,
-                kv2 * r2 * dw2 + 2.0 * wl * x[3] * x[3] * omega,
+                kv2 * r2 * dv2 + 2.0 * wl * x[V] * omega * omega,
+                kv2 * r2 * dw2 + 2.0 * wl * x[V] * x[V] * omega,
             );
             let (hvv, hvw, hww) = (
                 kv2 * dv2 * dv2 + 2.0 * wl * omega * omega,
-                kv2 * dv2 * dw2 + 2.0 * wl * x[3] * omega,
-                kv2 * dw2 * dw2 + 2.0 * wl * x[3] * x[3],
+                kv2 * dv2 * dw2 + 2.0 * wl * x[V] * omega,
+                kv2 * dw2 * dw2 + 2.0 * wl * x[V] * x[V],
             );
             h[(V, V)] += kv2 + hvv;
             g[V] += kv2 * r1 + gv;
@@ -271,12 +244,12 @@ impl OcpQp {
             }
             if j >= 1 {
                 // Static lateral field (Eqs. 3–5): clipped Newton in d.
-                let f = pb.field.at(x[1], &r.edges, r.d_keep);
+                let f = pb.field.at(x[D], &r.edges, r.d_keep);
                 g[D] += f.d1;
                 h[(D, D)] += f.d2.max(0.0);
                 // TVAPF term K_o·O: gradient, and the PSD part ∇W∇Wᵀ/W.
                 for af in &pb.tvapf.actors {
-                    let w = af.zones[j].field(x[0], x[1], pb.tvapf.c);
+                    let w = af.zones[j].field(x[S], x[D], pb.tvapf.c);
                     if w.value > 1e-12 {
                         let k = c.k_o;
                         g[S] += k * w.ds;
@@ -345,7 +318,7 @@ impl OcpQp {
                 // The yaw-rate bound is on the vehicle's yaw rate ω + κ(s)·ν,
                 // so curves count.
                 let kappa = r.curvature;
-                let turn = u[1] + kappa * x[3];
+                let turn = u[1] + kappa * x[V];
                 rows.push(Row::new(
                     &[(YAW, 1.0), (V, kappa)],
                     -lim.yaw_rate_max_rps - turn,
@@ -364,14 +337,14 @@ impl OcpQp {
             if j >= 1 {
                 rows.push(Row::new(
                     &[(V, 1.0)],
-                    -x[3],
-                    lim.speed_max_mps - x[3],
+                    -x[V],
+                    lim.speed_max_mps - x[V],
                     false,
                 ));
-                rows.push(Row::new(&[(D, 1.0)], r.d_min - x[1], r.d_max - x[1], false));
+                rows.push(Row::new(&[(D, 1.0)], r.d_min - x[D], r.d_max - x[D], false));
                 let rho = pb.tvapf.norm_threshold;
                 for &i in &self.pairs_by_stage[j] {
-                    let hn = pb.tvapf.actors[i].zones[j].norm(x[0], x[1], pb.tvapf.c);
+                    let hn = pb.tvapf.actors[i].zones[j].norm(x[S], x[D], pb.tvapf.c);
                     // h̄ + ∇h·Δ ≥ ρ; far-away rows are clipped to keep the
                     // QP's numbers in range.
                     rows.push(Row::new(
@@ -384,29 +357,29 @@ impl OcpQp {
             }
             if j == n {
                 let term = rd.terminal;
-                let (dist, slope) = stop_distance(x[3], c);
+                let (dist, slope) = stop_distance(x[V], c);
                 rows.push(Row::new(
                     &[(D, 1.0)],
-                    term.d_centre - term.d_tol - x[1],
-                    term.d_centre + term.d_tol - x[1],
+                    term.d_centre - term.d_tol - x[D],
+                    term.d_centre + term.d_tol - x[D],
                     true,
                 ));
                 rows.push(Row::new(
                     &[(PSI, 1.0)],
-                    -term.psi_tol - x[2],
-                    term.psi_tol - x[2],
+                    -term.psi_tol - x[PSI],
+                    term.psi_tol - x[PSI],
                     false,
                 ));
                 rows.push(Row::new(
                     &[(V, 1.0)],
                     f64::NEG_INFINITY,
-                    term.v_max - x[3],
+                    term.v_max - x[V],
                     false,
                 ));
                 rows.push(Row::new(
                     &[(S, 1.0), (V, slope)],
                     f64::NEG_INFINITY,
-                    (term.s_limit - x[0] - dist).min(1e4),
+                    (term.s_limit - x[S] - dist).min(1e4),
                     true,
                 ));
             }

@@ -6,6 +6,7 @@ use roads::{Direction, LaneKind, Road};
 use vehicles::models::{ContinuousModel, FrenetPointMass};
 use vehicles::KinematicLimits;
 
+use super::stage::{D, S, V};
 use crate::apf::{self, Comfort, StaticField};
 use crate::config::PlannerConfig;
 use crate::safe_stop::{stopping_distance, TerminalSet};
@@ -147,11 +148,11 @@ impl<'a> Problem<'a> {
     /// The terminal set of Eq. (17) seen from the iterate's final state.
     pub fn terminal_set(&self, x_n: &State) -> TerminalSet {
         let n = self.steps();
-        let r = self.step_road(n, x_n[0]);
+        let r = self.step_road(n, x_n[S]);
         let lane_half = 0.5
             * self
                 .road
-                .cross_section(x_n[0].clamp(0.0, self.road.length()))
+                .cross_section(x_n[S].clamp(0.0, self.road.length()))
                 .lane_at(r.d_home)
                 .map_or(4.0, |l| l.width());
         let mut s_limit = self.road.length() - self.ego.front_m;
@@ -160,7 +161,7 @@ impl<'a> Problem<'a> {
                 continue;
             }
             let z = &a.zones[n];
-            if (z.d_o - r.d_home).abs() < lane_half && x_n[0] < z.s_c {
+            if (z.d_o - r.d_home).abs() < lane_half && x_n[S] < z.s_c {
                 // The worst-case rear of the actor, minus both clearances.
                 let rear = z.s_c - z.half_s;
                 s_limit = s_limit.min(rear);
@@ -179,7 +180,7 @@ impl<'a> Problem<'a> {
     pub fn road_data(&self, t: &Trajectory) -> RoadData {
         RoadData {
             steps: (0..=self.steps())
-                .map(|j| self.step_road(j, t.xi[j][0]))
+                .map(|j| self.step_road(j, t.xi[j][S]))
                 .collect(),
             terminal: self.terminal_set(&t.xi[self.steps()]),
         }
@@ -195,16 +196,16 @@ impl<'a> Problem<'a> {
             let r = rd.steps[j];
             let omega = if j < n { t.lam[j][1] } else { 0.0 };
             let ((r1, _), (r2, _, _)) =
-                apf::speed_cost(x[3], omega, r.v_ref, c.lateral_accel_max_mps2);
+                apf::speed_cost(x[V], omega, r.v_ref, c.lateral_accel_max_mps2);
             j_total += c.k_v * (r1 * r1 + r2 * r2);
-            j_total += self.field.at(x[1], &r.edges, r.d_keep).value;
-            j_total += c.k_o * self.tvapf.total(j, x[0], x[1]);
+            j_total += self.field.at(x[D], &r.edges, r.d_keep).value;
+            j_total += c.k_o * self.tvapf.total(j, x[S], x[D]);
             if j < n {
                 let prev = if j == 0 { self.u_prev } else { t.lam[j - 1] };
                 j_total += c.k_c
                     * self
                         .comfort
-                        .value(x[3], t.lam[j][0], t.lam[j][1], prev[0], prev[1]);
+                        .value(x[V], t.lam[j][0], t.lam[j][1], prev[0], prev[1]);
             }
         }
         j_total
@@ -228,19 +229,19 @@ impl<'a> Problem<'a> {
             let prev = if j == 0 { self.u_prev } else { t.lam[j - 1] };
             add(u[0] - l.accel_max_mps2);
             add(l.accel_min_mps2 - u[0]);
-            add((u[1] + rd.steps[j].curvature * t.xi[j][3]).abs() - l.yaw_rate_max_rps);
+            add((u[1] + rd.steps[j].curvature * t.xi[j][V]).abs() - l.yaw_rate_max_rps);
             add((u[0] - prev[0]) - l.jerk_max_mps3 * c.dt_s);
             add(l.jerk_min_mps3 * c.dt_s - (u[0] - prev[0]));
         }
         for j in 1..=n {
             let x = t.xi[j];
             let r = rd.steps[j];
-            add(x[3] - l.speed_max_mps);
-            add(-x[3]);
-            add(x[1] - r.d_max);
-            add(r.d_min - x[1]);
+            add(x[V] - l.speed_max_mps);
+            add(-x[V]);
+            add(x[D] - r.d_max);
+            add(r.d_min - x[D]);
             for a in &self.tvapf.actors {
-                add(self.tvapf.norm_threshold - a.zones[j].norm(x[0], x[1], self.tvapf.c).value);
+                add(self.tvapf.norm_threshold - a.zones[j].norm(x[S], x[D], self.tvapf.c).value);
             }
         }
         add(rd.terminal.violation(&t.xi[n], c));

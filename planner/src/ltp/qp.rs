@@ -8,6 +8,7 @@ use super::ipm::{Ipm, IpmSettings};
 use super::ocp_qp::{OcpQp, QpStep};
 use super::problem::{Problem, RoadData, Trajectory};
 use super::qp_clarabel::ClarabelQp;
+use super::stage::{S, V};
 pub use crate::config::QpSolver;
 
 /// The (actor, step) pairs whose TVAPF constraint can become active: those
@@ -20,8 +21,8 @@ pub fn relevant_pairs(pb: &Problem) -> Vec<(usize, usize)> {
     let c = pb.config;
     let l = &pb.limits;
     let n = c.steps;
-    let (mut lo, mut hi) = (pb.x0[0], pb.x0[0]);
-    let (mut v_lo, mut v_hi) = (pb.x0[3], pb.x0[3]);
+    let (mut lo, mut hi) = (pb.x0[S], pb.x0[S]);
+    let (mut v_lo, mut v_hi) = (pb.x0[V], pb.x0[V]);
     let reach = 2f64.powf(1.0 / pb.tvapf.c as f64);
     let mut pairs = Vec::new();
     for j in 1..=n {

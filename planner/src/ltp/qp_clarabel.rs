@@ -17,15 +17,19 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use super::ocp_qp::{OcpQp, QpStep, A_ENTRIES, B_ENTRIES, H_ENTRIES, NX, SCALE};
+use super::ocp_qp::{OcpQp, QpStep, A_ENTRIES, B_ENTRIES, H_ENTRIES};
+use super::stage::{ACC, ACC_PREV, D, NU, PSI, S, SCALE, V, YAW, YAW_PREV};
 use crate::sparse::FixedPattern;
+
+/// Columns per stage k ≥ 1: λ_{k−1}, then ξ_k.
+const STAGE_COLS: usize = NU + 4;
 
 /// Column of stage k's local variable `i`, or `None` if it is fixed.
 fn column(n: usize, k: usize, i: usize) -> Option<usize> {
     match i {
-        0..=3 if k >= 1 => Some(6 * (k - 1) + 2 + i),
-        4 | 5 if k >= 1 => Some(6 * (k - 1) + i - 4),
-        6 | 7 if k < n => Some(6 * k + i - 6),
+        S..=V if k >= 1 => Some(STAGE_COLS * (k - 1) + NU + i - S),
+        ACC_PREV | YAW_PREV if k >= 1 => Some(STAGE_COLS * (k - 1) + i - ACC_PREV),
+        ACC | YAW if k < n => Some(STAGE_COLS * k + i - ACC),
         _ => None,
     }
 }
@@ -50,15 +54,15 @@ fn constraints(
                 }
             }
             for (rr, cc) in B_ENTRIES.iter().filter(|e| e.0 == r) {
-                let col = column(n, k, NX + cc).expect("input");
-                emit(row + rr, col, -st.b[(*rr, *cc)] * SCALE[NX + cc]);
+                let col = column(n, k, ACC + cc).expect("input");
+                emit(row + rr, col, -st.b[(*rr, *cc)] * SCALE[ACC + cc]);
             }
             rhs(row + r, st.c[r]);
         }
         row += 4;
     }
     let n_eq = row;
-    let mut slack = 6 * n;
+    let mut slack = STAGE_COLS * n;
     for (k, st) in qp.stages.iter().enumerate() {
         for r in &st.rows {
             // lo side: e·z − lo (+ σ) ≥ 0; hi side: hi − e·z (+ σ) ≥ 0.
@@ -80,7 +84,7 @@ fn constraints(
             }
         }
     }
-    for s in 6 * n..slack {
+    for s in STAGE_COLS * n..slack {
         emit(row, s, -1.0);
         rhs(row, 0.0);
         row += 1;
@@ -175,7 +179,7 @@ impl ClarabelQp {
 
     fn with_settings(qp: &OcpQp, settings: DefaultSettings<f64>, strict: bool) -> Self {
         let n = qp.steps();
-        let vars = 6 * n + soft_sides(qp);
+        let vars = STAGE_COLS * n + soft_sides(qp);
         let mut pos: HashMap<(usize, usize), usize> = HashMap::new();
         let mut pe = Vec::new();
         let mut p_slot = Vec::new();
@@ -226,7 +230,7 @@ impl ClarabelQp {
             },
             |c, g| q[c] += g,
         );
-        q[6 * self.n..]
+        q[STAGE_COLS * self.n..]
             .iter_mut()
             .for_each(|v| *v = qp.slack_penalty);
         let (av, b) = (&mut self.a.values, &mut self.b);
@@ -280,10 +284,13 @@ impl ClarabelQp {
         let at = |k: usize, i: usize| column(n, k, i).map_or(0.0, |c| x[c] * SCALE[i]);
         Ok(QpStep {
             dx: (0..=n)
-                .map(|k| [at(k, 0), at(k, 1), at(k, 2), at(k, 3)])
+                .map(|k| [at(k, S), at(k, D), at(k, PSI), at(k, V)])
                 .collect(),
-            du: (0..n).map(|k| [at(k, 6), at(k, 7)]).collect(),
-            slack_sum: x[6 * n..self.vars].iter().map(|v| v.max(0.0)).sum(),
+            du: (0..n).map(|k| [at(k, ACC), at(k, YAW)]).collect(),
+            slack_sum: x[STAGE_COLS * n..self.vars]
+                .iter()
+                .map(|v| v.max(0.0))
+                .sum(),
         })
     }
 }
