@@ -1,7 +1,7 @@
 //! The static artificial potential fields and the speed objective
 //! (Section 3.1–3.2): the effective reference speed and speed cost
 //! (Eqs. 1–2), the road-boundary Gaussians (Eqs. 3–4), the keep-right
-//! sigmoid (Eq. 5), and the comfort term W_c.
+//! sigmoid (Eq. 5), and the comfort term W_c's weights.
 //!
 //! Lateral fields are functions of d alone (the remark after Eq. 5); each
 //! returns its value and first and second derivatives in d, which the LTP
@@ -164,9 +164,11 @@ pub fn speed_cost(v: f64, omega: f64, v_ref: f64, a_lat_max: f64) -> ((f64, f64)
     (track, lat)
 }
 
-/// The comfort term W_c as weighted least-squares residuals: lateral
-/// acceleration v·ω over a_l,max, acceleration over a_max, jerk over
-/// j_max·T_s and yaw acceleration over ω̇_max·T_s.
+/// The weights and scales of the comfort term W_c, a sum of weighted
+/// least-squares residuals: lateral acceleration v·ω over a_l,max, yaw
+/// rate over ω_max, acceleration over a_max, jerk over j_max·T_s and yaw
+/// acceleration over ω̇_max·T_s (the residuals are
+/// `ltp::cost_terms::comfort`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Comfort {
     pub w_lateral: f64,
@@ -181,18 +183,6 @@ pub struct Comfort {
     pub a_max: f64,
     pub jerk_step: f64,
     pub yaw_accel_step: f64,
-}
-
-impl Comfort {
-    /// W_c for one step with inputs (α, ω), previous inputs (α⁻, ω⁻) and
-    /// speed v.
-    pub fn value(&self, v: f64, alpha: f64, omega: f64, prev_alpha: f64, prev_omega: f64) -> f64 {
-        self.w_lateral * (v * omega / self.a_lat_max).powi(2)
-            + self.w_yaw_rate * (omega / self.yaw_rate_max).powi(2)
-            + self.w_accel * (alpha / self.a_max).powi(2)
-            + self.w_jerk * ((alpha - prev_alpha) / self.jerk_step).powi(2)
-            + self.w_yaw_accel * ((omega - prev_omega) / self.yaw_accel_step).powi(2)
-    }
 }
 
 #[cfg(test)]

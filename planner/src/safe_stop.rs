@@ -16,7 +16,8 @@ pub fn stopping_distance(v_mps: f64, config: &PlannerConfig) -> (f64, f64) {
 /// centred at `d_centre`, nearly aligned with Π, at most at ν_ter, and able
 /// to stop before `s_limit` (the worst-case rear of the nearest actor ahead
 /// in that lane, minus the clearances: the DESIGN.md §6 reading of
-/// s_t = s_o − δs − D, with D(ν_N) left in the constraint).
+/// s_t = s_o − δs − D, with D(ν_N) left in the constraint). The
+/// constraints it makes are `ltp::constraints::terminal`.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct TerminalSet {
     pub d_centre: f64,
@@ -25,23 +26,6 @@ pub struct TerminalSet {
     pub v_max: f64,
     /// s_N + D(ν_N) ≤ s_limit [m].
     pub s_limit: f64,
-}
-
-impl TerminalSet {
-    /// Largest violation of the set by (s, d, ψ, ν) [m-equivalent].
-    pub fn violation(&self, x: &[f64; 4], config: &PlannerConfig) -> f64 {
-        let [s, d, psi, v] = *x;
-        let (dist, _) = stopping_distance(v, config);
-        [
-            (d - self.d_centre).abs() - self.d_tol,
-            psi.abs() - self.psi_tol,
-            v - self.v_max,
-            -v,
-            s + dist - self.s_limit,
-        ]
-        .into_iter()
-        .fold(0.0, f64::max)
-    }
 }
 
 #[cfg(test)]
@@ -56,18 +40,5 @@ mod tests {
         assert!((d - 28.8).abs() < 1e-12);
         assert!((dd - (0.9 + 3.0)).abs() < 1e-12);
         assert_eq!(stopping_distance(0.0, &c).0, 0.0);
-        let t = TerminalSet {
-            d_centre: -2.0,
-            d_tol: 0.3,
-            psi_tol: 0.05,
-            v_max: 12.5,
-            s_limit: 500.0,
-        };
-        assert_eq!(t.violation(&[400.0, -2.1, 0.01, 10.0], &c), 0.0);
-        assert!(
-            (t.violation(&[480.0, -2.0, 0.0, 10.0], &c) - (480.0 + 10.0 * 0.9 + 12.5 - 500.0))
-                .abs()
-                < 1e-9
-        );
     }
 }

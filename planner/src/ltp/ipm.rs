@@ -330,7 +330,7 @@ impl Ipm {
                 let first = self.sides.len();
                 let mut row = *r;
                 if !r.lo.is_finite() {
-                    row.coef.iter_mut().for_each(|c| *c = -*c);
+                    row.e = row.e.scaled(-1.0);
                 }
                 for f in [r.lo, -r.hi].into_iter().filter(|f| f.is_finite()) {
                     self.sides.push(Side { f, soft: r.soft });

@@ -8,6 +8,8 @@
 //! fallback of Section 4's recursive-feasibility argument: the rest of the
 //! last feasible plan continued by the Safe-Stop braking manoeuvre.
 
+mod constraints;
+mod cost_terms;
 pub mod hypotheses;
 pub mod ipm;
 pub mod ocp_qp;

@@ -1,23 +1,22 @@
 //! The QP subproblem of the SQP, stage by stage: in the step Δ = z − z̄
-//! around an iterate z̄, a convex model of the cost (Gauss–Newton for the
-//! least-squares terms, clipped second derivatives for the fields, a
-//! proximal term μ‖Δ‖² in scaled variables), the linearised dynamics
-//! (Eq. 12), the input, jerk, speed and road bounds, the TVAPF constraints
-//! linearised as tangent planes of the convex superellipse norm (a safe
-//! inner approximation: a step that satisfies them keeps W_o ≤ ε_o
-//! exactly) and the Safe-Stop terminal set (Eqs. 16–17). The TVAPF and
-//! terminal rows are elastic: each side of such a row has its own slack,
-//! L1-penalised, so an infeasible linearisation still gives a step.
+//! around an iterate z̄, the convex model of every cost term
+//! (`cost_terms.rs`: Gauss–Newton for the least-squares terms, clipped
+//! second derivatives for the lateral field, the TVAPF with its exponent
+//! linearised) plus a proximal term μ‖Δ‖² in scaled variables, the
+//! linearised dynamics (Eq. 12) and every constraint's row
+//! (`constraints.rs`): the input, jerk, yaw-rate, speed and road bounds,
+//! the TVAPF constraints as tangent planes of the convex superellipse norm
+//! (a safe inner approximation: a step that satisfies them keeps
+//! W_o ≤ ε_o exactly) and the Safe-Stop terminal set (Eqs. 16–17). The
+//! TVAPF and terminal rows are elastic: each side of such a row has its own
+//! slack, L1-penalised, so an infeasible linearisation still gives a step.
 //!
 //! The form is the optimal-control QP of structure-exploiting solvers
-//! (HPIPM's OCP QP): stage k has variables z_k = [x̃_k; u_k], a dense
-//! 8×8 Hessian, dynamics x̃_{k+1} = A_k x̃_k + B_k u_k + c_k and a few
-//! sparse rows lo ≤ e·z_k ≤ hi. Only the model's blocks of A_k and B_k
-//! (4×4 and 4×2, Eq. 12) are stored: the carried inputs' rows are
-//! α₋⁺ = α, ω₋⁺ = ω. The state is augmented with the previous
-//! input, x̃ = [s, d, ψ, ν, α₋, ω₋] (`stage.rs`), so the jerk bound and
-//! the comfort term's rates, which couple consecutive inputs, become
-//! stage-local.
+//! (HPIPM's OCP QP): stage k has variables z_k = [x̃_k; u_k] (`stage.rs`:
+//! the state augmented with the previous input), a dense 8×8 Hessian,
+//! dynamics x̃_{k+1} = A_k x̃_k + B_k u_k + c_k and a few sparse rows
+//! lo ≤ e·z_k ≤ hi. Only the model's blocks of A_k and B_k (4×4 and 4×2,
+//! Eq. 12) are stored: the carried inputs' rows are α₋⁺ = α, ω₋⁺ = ω.
 //! x̃_0 is fixed (Δx̃_0 = 0) and stage N has no input.
 //!
 //! Two solvers read it: the Riccati interior point method of `ipm.rs`
@@ -27,9 +26,11 @@
 use nalgebra::{Matrix4, Matrix4x2, Vector4};
 use vehicles::models::{ContinuousModel, FrenetPointMass};
 
-use super::problem::{stop_distance, Problem, RoadData, Trajectory};
-use super::stage::{MatZ, VecZ, ACC, ACC_PREV, D, PSI, S, SCALE, V, YAW, YAW_PREV};
-use crate::apf;
+use super::problem::{Problem, RoadData, Trajectory};
+use super::stage::{
+    MatZ, Sparse, StagePoint, VecZ, ACC, ACC_PREV, D, PSI, S, SCALE, V, YAW, YAW_PREV,
+};
+use super::{constraints, cost_terms};
 
 /// Structurally non-zero entries of a stage Hessian (upper triangle): the
 /// TVAPF's (s,s), (s,d), (d,d); (ψ,ψ) from the proximal term; (ν,ν) and
@@ -66,48 +67,28 @@ pub const A_ENTRIES: [(usize, usize); 8] = [
 ];
 pub const B_ENTRIES: [(usize, usize); 6] = [(S, 0), (S, 1), (D, 0), (D, 1), (PSI, 1), (V, 0)];
 
-/// One row lo ≤ Σ coef·z[idx] ≤ hi over a stage's variables (a side may
-/// be infinite). A soft row's sides each get an L1-penalised slack.
+/// One row lo ≤ e·z ≤ hi over a stage's variables (a side may be
+/// infinite). A soft row's sides each get an L1-penalised slack.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Row {
-    pub idx: [usize; 3],
-    pub coef: [f64; 3],
-    pub nnz: usize,
+    pub(crate) e: Sparse,
     pub lo: f64,
     pub hi: f64,
     pub soft: bool,
 }
 
 impl Row {
-    fn new(entries: &[(usize, f64)], lo: f64, hi: f64, soft: bool) -> Self {
-        let mut r = Self {
-            idx: [0; 3],
-            coef: [0.0; 3],
-            nnz: entries.len(),
-            lo,
-            hi,
-            soft,
-        };
-        for (k, &(i, c)) in entries.iter().enumerate() {
-            r.idx[k] = i;
-            r.coef[k] = c;
-        }
-        r
-    }
-
     pub fn entries(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
-        (0..self.nnz).map(|k| (self.idx[k], self.coef[k]))
+        self.e.entries()
     }
 
     pub fn dot(&self, z: &VecZ) -> f64 {
-        self.entries().map(|(i, c)| c * z[i]).sum()
+        self.e.dot(z)
     }
 
     /// z += a·e.
     pub fn axpy(&self, a: f64, z: &mut VecZ) {
-        for (i, c) in self.entries() {
-            z[i] += a * c;
-        }
+        self.e.axpy(a, z);
     }
 }
 
@@ -197,106 +178,39 @@ impl OcpQp {
     }
 
     /// Writes the model at iterate `t` (road data `rd`) with proximal
-    /// weight `mu`. The number and kind of rows of every stage depend only
-    /// on N and the pairs, so Clarabel's symbolic factorisation stays valid.
+    /// weight `mu`: every cost term's convex model (`cost_terms.rs`), the
+    /// dynamics and every constraint's row (`constraints.rs`). The number
+    /// and kind of rows of every stage depend only on N and the pairs, so
+    /// Clarabel's symbolic factorisation stays valid.
     pub fn fill(&mut self, pb: &Problem, t: &Trajectory, rd: &RoadData, mu: f64) {
         let n = self.steps();
-        let c = pb.config;
-        let lim = &pb.limits;
-        let cf = &pb.comfort;
-        let dt = c.dt_s;
-        let model = FrenetPointMass;
-        self.slack_penalty = c.slack_penalty;
+        self.slack_penalty = pb.config.slack_penalty;
         for j in 0..=n {
+            let p = StagePoint::new(pb, rd, t, j);
             let st = &mut self.stages[j];
-            let (h, g) = (&mut st.h, &mut st.g);
-            h.fill(0.0);
-            g.fill(0.0);
+            st.h.fill(0.0);
+            st.g.fill(0.0);
             st.rows.clear();
-            let x = t.xi[j];
-            let r = rd.steps[j];
-            let omega = if j < n { t.lam[j][1] } else { 0.0 };
 
-            // ---- Cost.
-            // W_v: tracking residual (on ν_j) and lateral excess (ν_j, ω_j).
-            let ((r1, _), (r2, dv2, dw2)) =
-                apf::speed_cost(x[V], omega, r.v_ref, c.lateral_accel_max_mps2);
-            let kv2 = 2.0 * c.k_v;
-            // Lateral acceleration residuals: W_v's excess and W_c's
-            // (ν ω / a_l), both Gauss–Newton in (ν_j, ω_j).
-            let wl = c.k_c * cf.w_lateral / (cf.a_lat_max * cf.a_lat_max);
-            let (gv, gw) = (
-                kv2 * r2 * dv2 + 2.0 * wl * x[V] * omega * omega,
-                kv2 * r2 * dw2 + 2.0 * wl * x[V] * x[V] * omega,
-            );
-            let (hvv, hvw, hww) = (
-                kv2 * dv2 * dv2 + 2.0 * wl * omega * omega,
-                kv2 * dv2 * dw2 + 2.0 * wl * x[V] * omega,
-                kv2 * dw2 * dw2 + 2.0 * wl * x[V] * x[V],
-            );
-            h[(V, V)] += kv2 + hvv;
-            g[V] += kv2 * r1 + gv;
-            if j < n {
-                g[YAW] += gw;
-                h[(YAW, YAW)] += hww;
-                h[(V, YAW)] += hvw;
-                h[(YAW, V)] += hvw;
-            }
-            if j >= 1 {
-                // Static lateral field (Eqs. 3–5): clipped Newton in d.
-                let f = pb.field.at(x[D], &r.edges, r.d_keep);
-                g[D] += f.d1;
-                h[(D, D)] += f.d2.max(0.0);
-                // TVAPF term K_o·O: gradient, and the PSD part ∇W∇Wᵀ/W.
-                for af in &pb.tvapf.actors {
-                    let w = af.zones[j].field(x[S], x[D], pb.tvapf.c);
-                    if w.value > 1e-12 {
-                        let k = c.k_o;
-                        g[S] += k * w.ds;
-                        g[D] += k * w.dd;
-                        h[(S, S)] += k * w.ds * w.ds / w.value;
-                        let sd = k * w.ds * w.dd / w.value;
-                        h[(S, D)] += sd;
-                        h[(D, S)] += sd;
-                        h[(D, D)] += k * w.dd * w.dd / w.value;
-                    }
+            // ---- Cost (Eq. 13). ξ_0 is fixed: at stage 0 the fields, functions
+            // of (s, d) alone, are constants; the other terms involve λ_0
+            // (their entries on ν_0 are inert).
+            cost_terms::for_each(&p, |term| {
+                if p.state_free() || !term.kind.is_field() {
+                    term.add_to(&mut st.h, &mut st.g);
                 }
-            }
-            if j < n {
-                // W_c: acceleration, yaw rate, jerk and yaw acceleration;
-                // the rates against the carried inputs.
-                let u = t.lam[j];
-                let prev = if j == 0 { pb.u_prev } else { t.lam[j - 1] };
-                let wr = 2.0 * c.k_c * cf.w_yaw_rate / (cf.yaw_rate_max * cf.yaw_rate_max);
-                g[YAW] += wr * u[1];
-                h[(YAW, YAW)] += wr;
-                let wa = 2.0 * c.k_c * cf.w_accel / (cf.a_max * cf.a_max);
-                g[ACC] += wa * u[0];
-                h[(ACC, ACC)] += wa;
-                let wj = 2.0 * c.k_c * cf.w_jerk / (cf.jerk_step * cf.jerk_step);
-                let wy = 2.0 * c.k_c * cf.w_yaw_accel / (cf.yaw_accel_step * cf.yaw_accel_step);
-                for (k, w) in [(0usize, wj), (1, wy)] {
-                    let diff = u[k] - prev[k];
-                    g[ACC + k] += w * diff;
-                    h[(ACC + k, ACC + k)] += w;
-                    if j >= 1 {
-                        g[ACC_PREV + k] -= w * diff;
-                        h[(ACC_PREV + k, ACC_PREV + k)] += w;
-                        h[(ACC_PREV + k, ACC + k)] -= w;
-                        h[(ACC + k, ACC_PREV + k)] -= w;
-                    }
-                }
-            }
-            // Proximal term, once per variable: the carried inputs are
-            // the previous stage's.
+            });
+            // Proximal term, once per variable: the carried inputs are the
+            // previous stage's.
             for i in [S, D, PSI, V, ACC, YAW] {
-                h[(i, i)] += mu / (SCALE[i] * SCALE[i]);
+                st.h[(i, i)] += mu / (SCALE[i] * SCALE[i]);
             }
 
-            // ---- Dynamics (Eq. 12) and the defect of the iterate (zero
-            // for a rollout).
-            if j < n {
-                let dm = model.discretise(&t.xi[j].into(), &t.lam[j].into(), dt);
+            // ---- Dynamics (Eq. 12) and the defect of the iterate (zero for
+            // a rollout).
+            if p.has_input() {
+                let dm =
+                    FrenetPointMass.discretise(&t.xi[j].into(), &t.lam[j].into(), pb.config.dt_s);
                 st.a = dm.a;
                 st.b = dm.b;
                 for i in 0..4 {
@@ -304,84 +218,18 @@ impl OcpQp {
                 }
             }
 
-            // ---- Rows, in a fixed order.
+            // ---- Rows (Eq. 15), in a fixed order.
             let rows = &mut st.rows;
-            if j < n {
-                let u = t.lam[j];
-                let prev = if j == 0 { pb.u_prev } else { t.lam[j - 1] };
-                rows.push(Row::new(
-                    &[(ACC, 1.0)],
-                    lim.accel_min_mps2 - u[0],
-                    lim.accel_max_mps2 - u[0],
-                    false,
-                ));
-                // The yaw-rate bound is on the vehicle's yaw rate ω + κ(s)·ν,
-                // so curves count.
-                let kappa = r.curvature;
-                let turn = u[1] + kappa * x[V];
-                rows.push(Row::new(
-                    &[(YAW, 1.0), (V, kappa)],
-                    -lim.yaw_rate_max_rps - turn,
-                    lim.yaw_rate_max_rps - turn,
-                    false,
-                ));
-                // Jerk bound on α (Table 1); ω's rate is a comfort cost only.
-                let diff = u[0] - prev[0];
-                rows.push(Row::new(
-                    &[(ACC, 1.0), (ACC_PREV, -1.0)],
-                    lim.jerk_min_mps3 * dt - diff,
-                    lim.jerk_max_mps3 * dt - diff,
-                    false,
-                ));
+            if p.has_input() {
+                rows.extend(constraints::input_bounds(&p).map(|c| c.row()));
             }
-            if j >= 1 {
-                rows.push(Row::new(
-                    &[(V, 1.0)],
-                    -x[V],
-                    lim.speed_max_mps - x[V],
-                    false,
-                ));
-                rows.push(Row::new(&[(D, 1.0)], r.d_min - x[D], r.d_max - x[D], false));
-                let rho = pb.tvapf.norm_threshold;
-                for &i in &self.pairs_by_stage[j] {
-                    let hn = pb.tvapf.actors[i].zones[j].norm(x[S], x[D], pb.tvapf.c);
-                    // h̄ + ∇h·Δ ≥ ρ; far-away rows are clipped to keep the
-                    // QP's numbers in range.
-                    rows.push(Row::new(
-                        &[(S, hn.ds), (D, hn.dd)],
-                        (rho - hn.value).max(-1e3),
-                        f64::INFINITY,
-                        true,
-                    ));
-                }
+            if p.state_free() {
+                rows.extend(constraints::state_bounds(&p).map(|c| c.row()));
+                let pairs = &self.pairs_by_stage[j];
+                rows.extend(pairs.iter().map(|&i| constraints::zone_row(&p, i)));
             }
             if j == n {
-                let term = rd.terminal;
-                let (dist, slope) = stop_distance(x[V], c);
-                rows.push(Row::new(
-                    &[(D, 1.0)],
-                    term.d_centre - term.d_tol - x[D],
-                    term.d_centre + term.d_tol - x[D],
-                    true,
-                ));
-                rows.push(Row::new(
-                    &[(PSI, 1.0)],
-                    -term.psi_tol - x[PSI],
-                    term.psi_tol - x[PSI],
-                    false,
-                ));
-                rows.push(Row::new(
-                    &[(V, 1.0)],
-                    f64::NEG_INFINITY,
-                    term.v_max - x[V],
-                    false,
-                ));
-                rows.push(Row::new(
-                    &[(S, 1.0), (V, slope)],
-                    f64::NEG_INFINITY,
-                    (term.s_limit - x[S] - dist).min(1e4),
-                    true,
-                ));
+                rows.extend(constraints::terminal_rows(&p, &rd.terminal));
             }
         }
     }

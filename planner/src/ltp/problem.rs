@@ -1,15 +1,17 @@
-//! The FHOCP of Eqs. (13)–(15) for one LTP instance: its data, its cost and
-//! its constraints evaluated on a trajectory. The SQP (`sqp.rs`) builds its
-//! QP models from the derivatives computed here.
+//! The FHOCP of Eqs. (13)–(15) for one LTP instance: its data and the road
+//! data along a trajectory. Its cost, term by term, is in `cost_terms.rs`
+//! ([`Problem::cost`]), its constraints in `constraints.rs`
+//! ([`Problem::violation`]); the SQP (`sqp.rs`) builds its QP models from
+//! both.
 
 use roads::{Direction, LaneKind, Road};
 use vehicles::models::{ContinuousModel, FrenetPointMass};
 use vehicles::KinematicLimits;
 
-use super::stage::{D, S, V};
+use super::stage::S;
 use crate::apf::{self, Comfort, StaticField};
 use crate::config::PlannerConfig;
-use crate::safe_stop::{stopping_distance, TerminalSet};
+use crate::safe_stop::TerminalSet;
 use crate::tvapf::{EgoShape, Tvapf};
 
 /// ξ = [s, d, ψ, ν] (Eq. 11).
@@ -185,73 +187,6 @@ impl<'a> Problem<'a> {
             terminal: self.terminal_set(&t.xi[self.steps()]),
         }
     }
-
-    /// The cost J of Eq. (13) on a trajectory, with road data `rd`.
-    pub fn cost(&self, t: &Trajectory, rd: &RoadData) -> f64 {
-        let c = self.config;
-        let n = self.steps();
-        let mut j_total = 0.0;
-        for j in 0..=n {
-            let x = t.xi[j];
-            let r = rd.steps[j];
-            let omega = if j < n { t.lam[j][1] } else { 0.0 };
-            let ((r1, _), (r2, _, _)) =
-                apf::speed_cost(x[V], omega, r.v_ref, c.lateral_accel_max_mps2);
-            j_total += c.k_v * (r1 * r1 + r2 * r2);
-            j_total += self.field.at(x[D], &r.edges, r.d_keep).value;
-            j_total += c.k_o * self.tvapf.total(j, x[S], x[D]);
-            if j < n {
-                let prev = if j == 0 { self.u_prev } else { t.lam[j - 1] };
-                j_total += c.k_c
-                    * self
-                        .comfort
-                        .value(x[V], t.lam[j][0], t.lam[j][1], prev[0], prev[1]);
-            }
-        }
-        j_total
-    }
-
-    /// The largest violation of any constraint of Eq. (15) on a trajectory
-    /// (metres for positions and the TVAPF's normalised distance, SI units
-    /// otherwise), and the L1 sum used by the merit function.
-    pub fn violation(&self, t: &Trajectory, rd: &RoadData) -> (f64, f64) {
-        let c = self.config;
-        let l = &self.limits;
-        let n = self.steps();
-        let (mut max, mut sum) = (0.0f64, 0.0);
-        let mut add = |v: f64| {
-            let v = v.max(0.0);
-            max = max.max(v);
-            sum += v;
-        };
-        for j in 0..n {
-            let u = t.lam[j];
-            let prev = if j == 0 { self.u_prev } else { t.lam[j - 1] };
-            add(u[0] - l.accel_max_mps2);
-            add(l.accel_min_mps2 - u[0]);
-            add((u[1] + rd.steps[j].curvature * t.xi[j][V]).abs() - l.yaw_rate_max_rps);
-            add((u[0] - prev[0]) - l.jerk_max_mps3 * c.dt_s);
-            add(l.jerk_min_mps3 * c.dt_s - (u[0] - prev[0]));
-        }
-        for j in 1..=n {
-            let x = t.xi[j];
-            let r = rd.steps[j];
-            add(x[V] - l.speed_max_mps);
-            add(-x[V]);
-            add(x[D] - r.d_max);
-            add(r.d_min - x[D]);
-            for a in &self.tvapf.actors {
-                add(self.tvapf.norm_threshold - a.zones[j].norm(x[S], x[D], self.tvapf.c).value);
-            }
-        }
-        add(rd.terminal.violation(&t.xi[n], c));
-        (max, sum)
-    }
-}
-
-/// Stopping distance and slope, re-exported for the QP builder.
-pub fn stop_distance(v: f64, config: &PlannerConfig) -> (f64, f64) {
-    stopping_distance(v, config)
 }
 
 /// The effective reference speed v̄ at arc length `s` with the lane's speed

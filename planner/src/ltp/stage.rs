@@ -2,9 +2,14 @@
 //! z_j = [x̃_j; u_j] = [s, d, ψ, ν, α₋, ω₋, α, ω], the state ξ_j of Eq.
 //! (11) augmented with the previous input, so that the jerk bound and the
 //! comfort term's rates, which couple consecutive inputs, are stage-local.
-//! Here are their names, sizes and scales.
+//! Here are their names, sizes and scales, the sparse linear forms the
+//! cost terms (`cost_terms.rs`) and constraints (`constraints.rs`) are
+//! written in, and a stage at an iterate ([`StagePoint`]), which both read
+//! and the QP (`ocp_qp.rs`) linearises around.
 
 use nalgebra::{SMatrix, SVector};
+
+use super::problem::{Problem, RoadData, StepRoad, Trajectory};
 
 /// Augmented state size (s, d, ψ, ν, α₋, ω₋).
 pub(crate) const NX: usize = 6;
@@ -35,3 +40,103 @@ pub(crate) type VecZ = SVector<f64, NZ>;
 pub(crate) type MatZ = SMatrix<f64, NZ, NZ>;
 pub(crate) type VecX = SVector<f64, NX>;
 pub(crate) type MatX = SMatrix<f64, NX, NX>;
+
+/// A linear form Σ c·z[i] over at most two of a stage's variables: a
+/// constraint's gradient, a QP row, a cost term's direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Sparse {
+    idx: [usize; 2],
+    coef: [f64; 2],
+    len: usize,
+}
+
+impl Sparse {
+    pub(crate) fn new(entries: &[(usize, f64)]) -> Self {
+        let mut e = Self {
+            idx: [0; 2],
+            coef: [0.0; 2],
+            len: entries.len(),
+        };
+        for (k, &(i, c)) in entries.iter().enumerate() {
+            e.idx[k] = i;
+            e.coef[k] = c;
+        }
+        e
+    }
+
+    pub(crate) fn entries(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        (0..self.len).map(|k| (self.idx[k], self.coef[k]))
+    }
+
+    pub(crate) fn dot(&self, z: &VecZ) -> f64 {
+        self.entries().map(|(i, c)| c * z[i]).sum()
+    }
+
+    /// z += a·e.
+    pub(crate) fn axpy(&self, a: f64, z: &mut VecZ) {
+        for (i, c) in self.entries() {
+            z[i] += a * c;
+        }
+    }
+
+    /// a·e.
+    pub(crate) fn scaled(mut self, a: f64) -> Self {
+        self.coef.iter_mut().for_each(|c| *c *= a);
+        self
+    }
+
+    /// h += w·e·eᵀ, exactly symmetric.
+    pub(crate) fn add_outer(&self, w: f64, h: &mut MatZ) {
+        for (k, (a, ca)) in self.entries().enumerate() {
+            for (b, cb) in self.entries().skip(k) {
+                let v = w * ca * cb;
+                h[(a, b)] += v;
+                if a != b {
+                    h[(b, a)] += v;
+                }
+            }
+        }
+    }
+}
+
+/// Stage j of the FHOCP at an iterate: the values of its variables and
+/// the data its cost terms and constraints read.
+#[derive(Clone, Copy)]
+pub(crate) struct StagePoint<'a> {
+    pub pb: &'a Problem<'a>,
+    /// The road data of step j, frozen at the iterate.
+    pub road: &'a StepRoad,
+    pub j: usize,
+    /// z_j: ξ_j, the previous input (at j = 0 the one applied before the
+    /// instance, a constant) and λ_j (zero at j = N, which has none).
+    pub z: VecZ,
+}
+
+impl<'a> StagePoint<'a> {
+    pub(crate) fn new(pb: &'a Problem<'a>, rd: &'a RoadData, t: &Trajectory, j: usize) -> Self {
+        let mut z = VecZ::zeros();
+        z.fixed_rows_mut::<4>(S).copy_from_slice(&t.xi[j]);
+        let prev = if j == 0 { pb.u_prev } else { t.lam[j - 1] };
+        z.fixed_rows_mut::<2>(ACC_PREV).copy_from_slice(&prev);
+        if j < pb.steps() {
+            z.fixed_rows_mut::<2>(ACC).copy_from_slice(&t.lam[j]);
+        }
+        Self {
+            pb,
+            road: &rd.steps[j],
+            j,
+            z,
+        }
+    }
+
+    /// Whether the stage has an input (j < N).
+    pub(crate) fn has_input(&self) -> bool {
+        self.j < self.pb.steps()
+    }
+
+    /// Whether ξ_j and the carried input are variables (j ≥ 1: ξ_0 and
+    /// the input before the instance are given).
+    pub(crate) fn state_free(&self) -> bool {
+        self.j >= 1
+    }
+}

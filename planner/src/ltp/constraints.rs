@@ -1,0 +1,235 @@
+//! The FHOCP's constraints (Eq. 15, with the Safe-Stop terminal set of
+//! Eqs. 16–17), each in one place: its value at a stage of an iterate, its
+//! bounds and its gradient in the stage's variables (`stage.rs`).
+//! [`Problem::violation`] measures them on a trajectory; `OcpQp::fill`
+//! linearises them into the QP's rows.
+
+use super::ocp_qp::Row;
+use super::problem::{Problem, RoadData, Trajectory};
+use super::stage::{Sparse, StagePoint, ACC, ACC_PREV, D, PSI, S, V, YAW};
+use crate::safe_stop::{stopping_distance, TerminalSet};
+
+/// lo ≤ c(z) ≤ hi at a stage (a side may be infinite): c and ∇c at the
+/// iterate. A soft constraint's row in the QP is elastic.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Constraint {
+    pub value: f64,
+    pub grad: Sparse,
+    pub lo: f64,
+    pub hi: f64,
+    pub soft: bool,
+}
+
+impl Constraint {
+    fn new(value: f64, grad: &[(usize, f64)], lo: f64, hi: f64, soft: bool) -> Self {
+        Self {
+            value,
+            grad: Sparse::new(grad),
+            lo,
+            hi,
+            soft,
+        }
+    }
+
+    /// How far c lies above hi and below lo (positive where violated).
+    pub(crate) fn excess(&self) -> [f64; 2] {
+        [self.value - self.hi, self.lo - self.value]
+    }
+
+    /// The QP row lo − c̄ ≤ ∇c·Δ ≤ hi − c̄.
+    pub(crate) fn row(&self) -> Row {
+        Row {
+            e: self.grad,
+            lo: self.lo - self.value,
+            hi: self.hi - self.value,
+            soft: self.soft,
+        }
+    }
+}
+
+/// λ_j ∈ A_λ and Δλ_j ∈ A_Δλ at a stage with an input (Table 1): α within
+/// its bounds; the vehicle's yaw rate ω + κ(s)·ν, not only ω, within ±ω_max,
+/// so curves count; the jerk α − α₋ within [j_min, j_max]·T_s (ω's rate is
+/// a comfort cost only).
+pub(crate) fn input_bounds(p: &StagePoint) -> [Constraint; 3] {
+    let (l, z) = (&p.pb.limits, &p.z);
+    let dt = p.pb.config.dt_s;
+    let kappa = p.road.curvature;
+    [
+        Constraint::new(
+            z[ACC],
+            &[(ACC, 1.0)],
+            l.accel_min_mps2,
+            l.accel_max_mps2,
+            false,
+        ),
+        Constraint::new(
+            z[YAW] + kappa * z[V],
+            &[(YAW, 1.0), (V, kappa)],
+            -l.yaw_rate_max_rps,
+            l.yaw_rate_max_rps,
+            false,
+        ),
+        Constraint::new(
+            z[ACC] - z[ACC_PREV],
+            &[(ACC, 1.0), (ACC_PREV, -1.0)],
+            l.jerk_min_mps3 * dt,
+            l.jerk_max_mps3 * dt,
+            false,
+        ),
+    ]
+}
+
+/// ξ_j ∈ A_ξ at j ≥ 1: 0 ≤ ν ≤ ν_max, and the reference point within the
+/// road's hard lateral bounds.
+pub(crate) fn state_bounds(p: &StagePoint) -> [Constraint; 2] {
+    let z = &p.z;
+    [
+        Constraint::new(z[V], &[(V, 1.0)], 0.0, p.pb.limits.speed_max_mps, false),
+        Constraint::new(z[D], &[(D, 1.0)], p.road.d_min, p.road.d_max, false),
+    ]
+}
+
+/// O(j) ≤ ε_o (Eqs. 14–15) for actor `i`, as W_o,i ≤ ε_o/n_o in the
+/// superellipse norm of its zone: h_i(s, d) ≥ ρ, soft.
+pub(crate) fn zone_clearance(p: &StagePoint, i: usize) -> Constraint {
+    let tv = &p.pb.tvapf;
+    let h = tv.actors[i].zones[p.j].norm(p.z[S], p.z[D], tv.c);
+    Constraint::new(
+        h.value,
+        &[(S, h.ds), (D, h.dd)],
+        tv.norm_threshold,
+        f64::INFINITY,
+        true,
+    )
+}
+
+/// The row of [`zone_clearance`]: the tangent plane h̄ + ∇h·Δ ≥ ρ of the
+/// convex norm, a safe inner approximation; far-away rows are clipped to
+/// keep the QP's numbers in range.
+pub(crate) fn zone_row(p: &StagePoint, i: usize) -> Row {
+    let mut row = zone_clearance(p, i).row();
+    row.lo = row.lo.max(-1e3);
+    row
+}
+
+/// ξ_N ∈ A_ξ,f (Eq. 17): |d − d_centre| ≤ ε_d (soft), |ψ| ≤ ε_ψ,
+/// 0 ≤ ν ≤ ν_ter, and s + D(ν) ≤ s_limit (soft), D of Eq. (16).
+pub(crate) fn terminal(p: &StagePoint, set: &TerminalSet) -> [Constraint; 4] {
+    let z = &p.z;
+    let (dist, slope) = stopping_distance(z[V], p.pb.config);
+    let inf = f64::INFINITY;
+    [
+        Constraint::new(
+            z[D],
+            &[(D, 1.0)],
+            set.d_centre - set.d_tol,
+            set.d_centre + set.d_tol,
+            true,
+        ),
+        Constraint::new(z[PSI], &[(PSI, 1.0)], -set.psi_tol, set.psi_tol, false),
+        Constraint::new(z[V], &[(V, 1.0)], 0.0, set.v_max, false),
+        Constraint::new(
+            z[S] + dist,
+            &[(S, 1.0), (V, slope)],
+            -inf,
+            set.s_limit,
+            true,
+        ),
+    ]
+}
+
+/// The rows of [`terminal`]: ν ≥ 0 is stage N's speed row already, and
+/// the stopping row's bound is clipped to keep the QP's numbers in range.
+pub(crate) fn terminal_rows(p: &StagePoint, set: &TerminalSet) -> [Row; 4] {
+    let mut rows = terminal(p, set).map(|c| c.row());
+    rows[2].lo = f64::NEG_INFINITY;
+    rows[3].hi = rows[3].hi.min(1e4);
+    rows
+}
+
+impl Problem<'_> {
+    /// The largest violation of any constraint of Eq. (15) on a trajectory
+    /// (metres for positions and the TVAPF's normalised distance, SI units
+    /// otherwise), and the L1 sum used by the merit function; the terminal
+    /// set counts once, by its largest violation.
+    pub fn violation(&self, t: &Trajectory, rd: &RoadData) -> (f64, f64) {
+        let n = self.steps();
+        let (mut max, mut sum) = (0.0f64, 0.0);
+        let mut add = |v: f64| {
+            let v = v.max(0.0);
+            max = max.max(v);
+            sum += v;
+        };
+        for j in 0..n {
+            let p = StagePoint::new(self, rd, t, j);
+            input_bounds(&p)
+                .iter()
+                .flat_map(|c| c.excess())
+                .for_each(&mut add);
+        }
+        for j in 1..=n {
+            let p = StagePoint::new(self, rd, t, j);
+            state_bounds(&p)
+                .iter()
+                .flat_map(|c| c.excess())
+                .for_each(&mut add);
+            for i in 0..self.tvapf.actors.len() {
+                zone_clearance(&p, i)
+                    .excess()
+                    .into_iter()
+                    .for_each(&mut add);
+            }
+        }
+        let p = StagePoint::new(self, rd, t, n);
+        let terminal = terminal(&p, &rd.terminal);
+        add(terminal.iter().flat_map(|c| c.excess()).fold(0.0, f64::max));
+        (max, sum)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ltp::ocp_qp::fixtures::load;
+    use crate::ltp::stage::VecZ;
+    use crate::ltp::Ltp;
+
+    /// The terminal set by hand (Eqs. 16–17): with τ = 0.5 s, j = 10 m/s³
+    /// and a = 4 m/s² the ego stops from 10 m/s in 10·(0.5 + 0.4 + 1.25) =
+    /// 21.5 m.
+    #[test]
+    fn the_terminal_set_by_hand() {
+        let l = load("paper_free_road.json");
+        let ltp = Ltp::new(l.config.clone()).unwrap();
+        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
+        let set = TerminalSet {
+            d_centre: -2.0,
+            d_tol: 0.3,
+            psi_tol: 0.05,
+            v_max: 12.5,
+            s_limit: 500.0,
+        };
+        let road = pb.step_road(pb.steps(), 400.0);
+        let worst = |x: [f64; 4]| {
+            let mut z = VecZ::zeros();
+            z.fixed_rows_mut::<4>(S).copy_from_slice(&x);
+            let p = StagePoint {
+                pb: &pb,
+                road: &road,
+                j: pb.steps(),
+                z,
+            };
+            terminal(&p, &set)
+                .iter()
+                .flat_map(|c| c.excess())
+                .fold(0.0, f64::max)
+        };
+        assert_eq!(worst([400.0, -2.1, 0.01, 10.0]), 0.0);
+        assert!((worst([480.0, -2.0, 0.0, 10.0]) - (480.0 + 21.5 - 500.0)).abs() < 1e-9);
+        assert!((worst([400.0, -2.5, 0.0, 10.0]) - 0.2).abs() < 1e-9);
+        assert!((worst([400.0, -2.0, -0.08, 10.0]) - 0.03).abs() < 1e-9);
+        assert!((worst([400.0, -2.0, 0.0, 13.0]) - 0.5).abs() < 1e-9);
+        assert!((worst([400.0, -2.0, 0.0, -1.0]) - 1.0).abs() < 1e-9);
+    }
+}
