@@ -190,10 +190,57 @@ impl Problem<'_> {
 
 #[cfg(test)]
 mod tests {
+    use proptest::array::uniform8;
+    use proptest::prelude::*;
+
     use super::*;
     use crate::ltp::ocp_qp::fixtures::load;
-    use crate::ltp::stage::VecZ;
+    use crate::ltp::stage::fixtures::{central, close, with_point};
+    use crate::ltp::stage::{VecZ, NZ, SCALE};
     use crate::ltp::Ltp;
+
+    /// Every constraint of a stage, in a fixed order.
+    fn all(p: &StagePoint, set: &TerminalSet) -> Vec<Constraint> {
+        let mut cs = Vec::new();
+        if p.has_input() {
+            cs.extend(input_bounds(p));
+        }
+        if p.state_free() {
+            cs.extend(state_bounds(p));
+            cs.extend((0..p.pb.tvapf.actors.len()).map(|i| zone_clearance(p, i)));
+        }
+        if !p.has_input() {
+            cs.extend(terminal(p, set));
+        }
+        cs
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// Every constraint's gradient is the central difference of its
+        /// value in each free variable of its stage (zero in those it does
+        /// not list).
+        #[test]
+        fn every_constraint_s_gradient_is_the_derivative_of_its_value(
+            j in 0..=70usize, actor in 0..2usize, u in uniform8(0.0f64..1.0)
+        ) {
+            with_point(j, actor, u, |p| {
+                let set = p.pb.terminal_set(&[p.z[S], p.z[D], p.z[PSI], p.z[V]]);
+                let base = all(p, &set);
+                for i in (0..NZ).filter(|&i| p.is_free(i)) {
+                    let value = |k: usize, h: f64| all(&p.moved(i, h * SCALE[i]), &set)[k].value;
+                    for (k, c) in base.iter().enumerate() {
+                        let fd = central(|h| value(k, h), 1e-6) / SCALE[i];
+                        let mut grad = VecZ::zeros();
+                        c.grad.axpy(1.0, &mut grad);
+                        let g = grad[i];
+                        assert!(close(g, fd, 1e-6), "constraint {k} ∂/∂z[{i}]: {g} vs {fd}");
+                    }
+                }
+            });
+        }
+    }
 
     /// The terminal set by hand (Eqs. 16–17): with τ = 0.5 s, j = 10 m/s³
     /// and a = 4 m/s² the ego stops from 10 m/s in 10·(0.5 + 0.4 + 1.25) =

@@ -59,6 +59,14 @@ pub(crate) struct Term {
 }
 
 impl Term {
+    /// The gradient φ′·v and the Hessian model φ″·v·vᵀ, dense.
+    #[cfg(test)]
+    pub(crate) fn dense(&self) -> (VecZ, MatZ) {
+        let (mut h, mut g) = (MatZ::zeros(), VecZ::zeros());
+        self.add_to(&mut h, &mut g);
+        (g, h)
+    }
+
     /// Adds the model to a stage's Hessian and gradient.
     pub(crate) fn add_to(&self, h: &mut MatZ, g: &mut VecZ) {
         self.dir.axpy(self.slope, g);
@@ -213,5 +221,137 @@ impl Problem<'_> {
             });
         }
         total
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::array::uniform8;
+    use proptest::prelude::*;
+
+    use super::*;
+    use crate::ltp::stage::fixtures::{central, close, free_part, hessian, with_point};
+    use crate::ltp::stage::{NZ, SCALE};
+
+    fn terms(p: &StagePoint) -> Vec<Term> {
+        let mut all = Vec::new();
+        for_each(p, |t| all.push(t));
+        all
+    }
+
+    fn residuals(p: &StagePoint) -> Vec<Residual> {
+        let mut all = speed(p).to_vec();
+        if p.has_input() {
+            all.extend(comfort(p));
+        }
+        all
+    }
+
+    /// ∇r, dense.
+    fn dense(e: &Sparse) -> VecZ {
+        let mut v = VecZ::zeros();
+        e.axpy(1.0, &mut v);
+        v
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// Every term's gradient is the central difference of its value in
+        /// each free variable of its stage (zero in those it does not
+        /// list), and its curvature is not negative.
+        #[test]
+        fn every_term_s_gradient_is_the_derivative_of_its_value(
+            j in 0..=70usize, actor in 0..2usize, u in uniform8(0.0f64..1.0)
+        ) {
+            with_point(j, actor, u, |p| {
+                let base = terms(p);
+                for i in (0..NZ).filter(|&i| p.is_free(i)) {
+                    let h = 1e-6 * SCALE[i];
+                    let (plus, minus) = (terms(&p.moved(i, h)), terms(&p.moved(i, -h)));
+                    for (k, t) in base.iter().enumerate() {
+                        let fd = (plus[k].value - minus[k].value) / (2.0 * h);
+                        let g = t.dense().0[i];
+                        let kind = t.kind;
+                        assert!(close(g, fd, 1e-6), "{kind:?} ∂/∂z[{i}]: {g} vs {fd}");
+                    }
+                }
+                assert!(base.iter().all(|t| t.curvature >= 0.0));
+            });
+        }
+
+        /// Gauss–Newton: each least-squares term's model is 2w·∇r∇rᵀ, with
+        /// ∇r the central difference of its residual, and it is the term's
+        /// Hessian but for 2w·r·∇²r: exact where r is linear.
+        #[test]
+        fn the_least_squares_models_are_gauss_newton(
+            j in 0..=70usize, u in uniform8(0.0f64..1.0)
+        ) {
+            with_point(j, 0, u, |p| {
+                let a_l = p.pb.config.lateral_accel_max_mps2;
+                // Away from the kink of the lateral excess, relu(|νω| − a_l).
+                if ((p.z[V] * p.z[YAW]).abs() - a_l).abs() < 1e-2 {
+                    return;
+                }
+                for (k, res) in residuals(p).iter().enumerate() {
+                    let r_at = |q: &StagePoint| residuals(q)[k].r;
+                    for i in (0..NZ).filter(|&i| p.is_free(i)) {
+                        let fd = central(|h| r_at(&p.moved(i, h * SCALE[i])), 1e-6) / SCALE[i];
+                        let dr = dense(&res.dr)[i];
+                        assert!(close(dr, fd, 1e-7), "residual {k} ∂/∂z[{i}]: {dr} vs {fd}");
+                    }
+                    let model = free_part(p, res.term(TermKind::Speed).dense().1);
+                    let value = hessian(p, 1e-3, |q| residuals(q)[k].term(TermKind::Speed).value);
+                    let r_hess = hessian(p, 1e-3, r_at);
+                    let w = res.weight;
+                    let scale = model.amax().max(1.0);
+                    let rest = value - model - 2.0 * w * res.r * r_hess;
+                    assert!(rest.amax() < 1e-5 * scale, "residual {k}: {rest}");
+                    if r_hess.amax() == 0.0 {
+                        assert!((value - model).amax() < 1e-5 * scale);
+                    }
+                }
+            });
+        }
+
+        /// The lateral field's curvature is its second derivative in d,
+        /// clipped at zero.
+        #[test]
+        fn the_lateral_field_is_clipped_newton(j in 1..=70usize, u in uniform8(0.0f64..1.0)) {
+            with_point(j, 0, u, |p| {
+                let t = lateral_field(p);
+                let d2 = hessian(p, 1e-4, |q| lateral_field(q).value)[(D, D)];
+                assert!(close(t.curvature, d2.max(0.0), 1e-5), "{} vs {d2}", t.curvature);
+            });
+        }
+
+        /// Each zone's model is K_o·∇W∇Wᵀ/W (∇W the central difference of
+        /// W): convex, and at least as curved as the term itself.
+        #[test]
+        fn the_zone_model_is_convex_and_bounds_the_zone_s_curvature(
+            j in 1..=70usize, actor in 0..2usize, u in uniform8(0.0f64..1.0)
+        ) {
+            with_point(j, actor, u, |p| {
+                let a = &p.pb.tvapf.actors[actor];
+                let k = p.pb.config.k_o;
+                let t = zone(p, a);
+                let w = t.value / k;
+                if w <= ZONE_MODEL_MIN {
+                    return;
+                }
+                let grad_w = |i: usize| central(|h| zone(&p.moved(i, h), a).value / k, 1e-6);
+                let (_, model) = t.dense();
+                let outer = |x: usize, y: usize| k * grad_w(x) * grad_w(y) / w;
+                let scale = model.amax().max(1.0);
+                for (x, y) in [(S, S), (S, D), (D, D)] {
+                    assert!((model[(x, y)] - outer(x, y)).abs() < 1e-6 * scale);
+                }
+                let exact = hessian(p, 1e-4, |q| zone(q, a).value);
+                let gap = model.fixed_view::<2, 2>(S, S) - exact.fixed_view::<2, 2>(S, S);
+                let tol = 1e-4 * scale;
+                assert!(gap[(0, 0)] > -tol && gap[(1, 1)] > -tol, "{gap}");
+                assert!(gap.determinant() > -tol * scale, "{gap}");
+            });
+        }
     }
 }

@@ -386,3 +386,243 @@ pub(crate) mod fixtures {
         assert!(soft <= slack + 1e-4 * slack.max(1.0), "{soft} > {slack}");
     }
 }
+
+/// The QP's model against finite differences of the FHOCP it linearises
+/// (`cost_terms.rs` and `constraints.rs` test each term and constraint
+/// alone): at random iterates of the shipped instances, the gradient
+/// against [`Problem::cost`], the Hessian where its model is exact, and
+/// the rows against the constraint values they are offsets of.
+#[cfg(test)]
+mod tests {
+    use nalgebra::SymmetricEigen;
+    use proptest::collection::vec;
+    use proptest::prelude::*;
+
+    use super::fixtures::{load, PAPER_INSTANCES};
+    use super::*;
+    use crate::ltp::hypotheses::initial_guesses;
+    use crate::ltp::qp::relevant_pairs;
+    use crate::ltp::stage::fixtures::close;
+    use crate::ltp::stage::{NU, NX, NZ};
+    use crate::ltp::Ltp;
+
+    /// Calls `f` at every hypothesis's guess of a shipped instance with
+    /// its inputs shifted by `noise` (one pair a step), rolled out, with
+    /// the road data there.
+    fn at_iterates(
+        name: &str,
+        noise: &[(f64, f64)],
+        mut f: impl FnMut(&Problem, &Trajectory, &RoadData),
+    ) {
+        let l = load(name);
+        let ltp = Ltp::new(l.config.clone()).unwrap();
+        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
+        assert_eq!(noise.len(), pb.steps());
+        for (_, g) in initial_guesses(&pb, None) {
+            let lam = g.lam.iter().zip(noise);
+            let lam = lam.map(|(u, e)| [u[0] + e.0, u[1] + e.1]).collect();
+            let t = Trajectory::rollout(pb.x0, lam, pb.config.dt_s);
+            f(&pb, &t, &pb.road_data(&t));
+        }
+    }
+
+    fn filled(pb: &Problem, t: &Trajectory, rd: &RoadData, mu: f64) -> OcpQp {
+        let mut qp = OcpQp::new(pb.steps(), &relevant_pairs(pb));
+        qp.fill(pb, t, rd, mu);
+        qp
+    }
+
+    /// The trajectory's free variables (j, i): the states i of steps
+    /// 1..=N and the inputs i (ACC, YAW) of steps 0..N.
+    fn variables(n: usize) -> impl Iterator<Item = (usize, usize)> {
+        let states = (1..=n).flat_map(|j| [S, D, PSI, V].map(|i| (j, i)));
+        states.chain((0..n).flat_map(|j| [ACC, YAW].map(|i| (j, i))))
+    }
+
+    /// `t` with variable (j, i) moved by h, the other states kept.
+    fn moved(t: &Trajectory, j: usize, i: usize, h: f64) -> Trajectory {
+        let mut t = t.clone();
+        match i {
+            ACC | YAW => t.lam[j][i - ACC] += h,
+            _ => t.xi[j][i] += h,
+        }
+        t
+    }
+
+    /// The (stage, local index) entries of variable (j, i): a state's is
+    /// its stage's; an input's is its stage's and the next stage's carried
+    /// input.
+    fn entries(n: usize, j: usize, i: usize) -> Vec<(usize, usize)> {
+        match i {
+            ACC | YAW if j < n => vec![(j, i), (j + 1, i - ACC + ACC_PREV)],
+            _ => vec![(j, i)],
+        }
+    }
+
+    /// dJ/dλ_k along the rollout from the QP's stage gradients and
+    /// dynamics: the adjoint recursion p_k = g_x̃,k + Ãᵀp_{k+1}, with
+    /// Ã = [A 0; 0 0] and B̃ = [B; I].
+    fn rollout_gradient(qp: &OcpQp) -> Vec<[f64; 2]> {
+        let n = qp.steps();
+        let mut p = qp.stages[n].g.fixed_rows::<NX>(S).into_owned();
+        let mut out = vec![[0.0; 2]; n];
+        for k in (0..n).rev() {
+            let st = &qp.stages[k];
+            let (p4, carried) = (p.fixed_rows::<4>(S), p.fixed_rows::<NU>(ACC_PREV));
+            let du = st.g.fixed_rows::<NU>(ACC) + st.b.transpose() * p4 + carried;
+            out[k] = [du[0], du[1]];
+            let ap = st.a.transpose() * p4;
+            p = st.g.fixed_rows::<NX>(S).into_owned();
+            p.fixed_rows_mut::<4>(S).zip_apply(&ap, |a, b| *a += b);
+        }
+        out
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(12))]
+
+        /// The QP's gradient is that of Problem::cost: per variable at a
+        /// fixed trajectory (an input's is its stage's entry plus the next
+        /// stage's carried one), and along the rollout through the QP's
+        /// dynamics (which tests A_k and B_k).
+        #[test]
+        fn the_qp_gradient_is_the_cost_s(
+            instance in 0..4usize, noise in vec((-0.5f64..0.5, -0.03f64..0.03), 70)
+        ) {
+            at_iterates(PAPER_INSTANCES[instance], &noise, |pb, t, rd| {
+                let (n, dt) = (pb.steps(), pb.config.dt_s);
+                let qp = filled(pb, t, rd, 0.1);
+                for (j, i) in variables(n) {
+                    let h = 1e-5 * SCALE[i];
+                    let cost = |h: f64| pb.cost(&moved(t, j, i, h), rd);
+                    let fd = (cost(h) - cost(-h)) / (2.0 * h);
+                    let g: f64 = entries(n, j, i).iter().map(|&(k, l)| qp.stages[k].g[l]).sum();
+                    assert!(close(g, fd, 1e-5), "∂J/∂z_{j}[{i}]: {g} vs {fd}");
+                }
+                for (j, g) in rollout_gradient(&qp).iter().enumerate() {
+                    for (k, &g) in g.iter().enumerate() {
+                        let h = 1e-5 * SCALE[ACC + k];
+                        let cost = |h: f64| {
+                            let mut lam = t.lam.clone();
+                            lam[j][k] += h;
+                            pb.cost(&Trajectory::rollout(pb.x0, lam, dt), rd)
+                        };
+                        let fd = (cost(h) - cost(-h)) / (2.0 * h);
+                        assert!(close(g, fd, 1e-5), "dJ/dλ_{j}[{k}]: {g} vs {fd}");
+                    }
+                }
+            });
+        }
+
+        /// With μ = 0 every stage's Hessian is PSD, has no entry outside
+        /// H_ENTRIES (all Clarabel reads), and is the cost's where its model
+        /// is exact: in ν_j, α_j and ω_j, and between consecutive α and
+        /// consecutive ω, the terms are quadratic (relu(|νω| − a_l)²
+        /// piecewise so). μ adds μ/SCALE² to each variable's diagonal once.
+        #[test]
+        fn the_qp_hessian_is_psd_and_the_cost_s_where_exact(
+            instance in 0..4usize, noise in vec((-0.5f64..0.5, -0.03f64..0.03), 70)
+        ) {
+            at_iterates(PAPER_INSTANCES[instance], &noise, |pb, t, rd| {
+                let n = pb.steps();
+                let (qp, prox) = (filled(pb, t, rd, 0.0), filled(pb, t, rd, 0.3));
+                for (st, sp) in qp.stages.iter().zip(&prox.stages) {
+                    let scale = st.h.amax().max(1.0);
+                    let min = SymmetricEigen::new(st.h).eigenvalues.min();
+                    assert!(min > -1e-9 * scale, "eigenvalue {min}");
+                    for (a, b) in (0..NZ).flat_map(|a| (0..NZ).map(move |b| (a, b))) {
+                        let listed = H_ENTRIES.contains(&(a.min(b), a.max(b)));
+                        assert!(listed || st.h[(a, b)] == 0.0, "H[({a}, {b})] = {}", st.h[(a, b)]);
+                        let mu = if a == b && a != ACC_PREV && a != YAW_PREV {
+                            0.3 / (SCALE[a] * SCALE[a])
+                        } else {
+                            0.0
+                        };
+                        assert!(close(sp.h[(a, b)] - st.h[(a, b)], mu, 1e-12));
+                    }
+                }
+                let a_l = pb.config.lateral_accel_max_mps2;
+                let kinked = |t: &Trajectory, j: usize| {
+                    let omega = if j < n { t.lam[j][1] } else { 0.0 };
+                    (t.xi[j][V] * omega).abs() > a_l
+                };
+                let pairs = variables(n).filter(|&(_, i)| matches!(i, V | ACC | YAW));
+                let pairs = pairs.map(|v| (v, v)).chain((1..n).flat_map(|j| {
+                    [ACC, YAW].map(|i| ((j - 1, i), (j, i)))
+                }));
+                for ((ja, ia), (jb, ib)) in pairs {
+                    let (ha, hb) = (1e-2 * SCALE[ia], 1e-2 * SCALE[ib]);
+                    let at = |da: f64, db: f64| moved(&moved(t, ja, ia, da), jb, ib, db);
+                    let corners = [(ha, hb), (ha, -hb), (-ha, hb), (-ha, -hb)];
+                    let corners = corners.map(|(a, b)| at(a, b));
+                    if corners.iter().any(|c| (ja..=jb).any(|j| kinked(c, j) != kinked(t, j))) {
+                        continue;
+                    }
+                    let [pp, pm, mp, mm] = corners.map(|c| pb.cost(&c, rd));
+                    let fd = (pp - pm - mp + mm) / (4.0 * ha * hb);
+                    // The stage entries both variables share.
+                    let mut h = 0.0;
+                    for (ka, la) in entries(n, ja, ia) {
+                        for (kb, lb) in entries(n, jb, ib) {
+                            if ka == kb {
+                                h += qp.stages[ka].h[(la, lb)];
+                            }
+                        }
+                    }
+                    assert!(
+                        close(h, fd, 1e-6),
+                        "∂²J/∂z_{ja}[{ia}]∂z_{jb}[{ib}]: {h} vs {fd}"
+                    );
+                }
+            });
+        }
+
+        /// Every row's coefficients are the derivatives of its constraint:
+        /// the central differences of its offsets lo − c(z) (or hi − c(z))
+        /// over QPs filled at iterates moved in each variable, the road
+        /// data frozen; a row that does not list a variable does not move
+        /// with it. (The rows clipped to keep the QP's numbers in range are
+        /// left out, and ν_N where the iterate's is not positive.)
+        #[test]
+        fn the_qp_rows_are_the_constraints_linearised(
+            instance in 0..4usize, noise in vec((-0.5f64..0.5, -0.03f64..0.03), 70)
+        ) {
+            at_iterates(PAPER_INSTANCES[instance], &noise, |pb, t, rd| {
+                let n = pb.steps();
+                let qp = filled(pb, t, rd, 0.1);
+                let offset = |r: &Row| if r.lo.is_finite() { r.lo } else { r.hi };
+                let clipped = |r: &Row| r.lo == -1e3 || r.hi == 1e4;
+                for (j, i) in variables(n) {
+                    let h = 1e-5 * SCALE[i];
+                    // Below ν = 0 the stopping distance D(ν) of Eq. (16) is
+                    // flat, and the terminal row keeps its slope at 0⁺.
+                    if (j, i) == (n, V) && t.xi[n][V] <= h {
+                        continue;
+                    }
+                    let (plus, minus) = (
+                        filled(pb, &moved(t, j, i, h), rd, 0.1),
+                        filled(pb, &moved(t, j, i, -h), rd, 0.1),
+                    );
+                    let mine = entries(n, j, i);
+                    for (k, st) in qp.stages.iter().enumerate() {
+                        let local = mine.iter().find(|e| e.0 == k).map(|e| e.1);
+                        for (r, row) in st.rows.iter().enumerate() {
+                            let (p, m) = (&plus.stages[k].rows[r], &minus.stages[k].rows[r]);
+                            if [row, p, m].into_iter().any(clipped) {
+                                continue;
+                            }
+                            let fd = -(offset(p) - offset(m)) / (2.0 * h);
+                            let coef = local.map_or(0.0, |l| {
+                                row.entries().filter(|e| e.0 == l).map(|e| e.1).sum()
+                            });
+                            assert!(
+                                close(coef, fd, 1e-6),
+                                "stage {k} row {r} ∂/∂z_{j}[{i}]: {coef} vs {fd}"
+                            );
+                        }
+                    }
+                }
+            });
+        }
+    }
+}

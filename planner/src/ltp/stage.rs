@@ -140,3 +140,102 @@ impl<'a> StagePoint<'a> {
         self.j >= 1
     }
 }
+
+/// Stage points and finite differences for the linearisation's tests.
+#[cfg(test)]
+pub(crate) mod fixtures {
+    use super::*;
+    use crate::ltp::ocp_qp::fixtures::load;
+    use crate::ltp::Ltp;
+
+    impl StagePoint<'_> {
+        /// Whether variable `i` of the stage is free: the partial
+        /// derivatives a stage's terms and rows have.
+        pub(crate) fn is_free(&self, i: usize) -> bool {
+            if i < NX {
+                self.state_free()
+            } else {
+                self.has_input()
+            }
+        }
+
+        /// The point with z[i] moved by `dz`.
+        pub(crate) fn moved(&self, i: usize, dz: f64) -> Self {
+            let mut p = *self;
+            p.z[i] += dz;
+            p
+        }
+    }
+
+    /// Calls `f` with a point of stage j of the paper's lead-and-oncoming
+    /// instance, drawn from `u` (eight numbers in [0, 1]): (s, d) within
+    /// 1.5 half-sizes of actor `actor`'s zone at step j, ψ within ±0.3 rad,
+    /// ν in [0.5, 16] m/s, α, α₋ in [−4, 2] m/s², ω, ω₋ within ±0.3 rad/s.
+    pub(crate) fn with_point(j: usize, actor: usize, u: [f64; NZ], f: impl FnOnce(&StagePoint)) {
+        let l = load("paper_lead_and_oncoming.json");
+        let ltp = Ltp::new(l.config.clone()).unwrap();
+        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
+        let zone = pb.tvapf.actors[actor % pb.tvapf.actors.len()].zones[j];
+        let span = |u: f64, lo: f64, hi: f64| lo + u * (hi - lo);
+        let z = VecZ::from([
+            span(u[0], -1.5, 1.5) * zone.half_s + zone.s_c,
+            span(u[1], -1.5, 1.5) * zone.half_d + zone.d_o,
+            span(u[2], -0.3, 0.3),
+            span(u[3], 0.5, 16.0),
+            span(u[4], -4.0, 2.0),
+            span(u[5], -0.3, 0.3),
+            span(u[6], -4.0, 2.0),
+            span(u[7], -0.3, 0.3),
+        ]);
+        let road = pb.step_road(j, z[S]);
+        let mut p = StagePoint {
+            pb: &pb,
+            road: &road,
+            j,
+            z,
+        };
+        if !p.has_input() {
+            p.z.fixed_rows_mut::<NU>(ACC).fill(0.0);
+        }
+        f(&p);
+    }
+
+    /// The central difference of f at 0 with step h.
+    pub(crate) fn central(f: impl Fn(f64) -> f64, h: f64) -> f64 {
+        (f(h) - f(-h)) / (2.0 * h)
+    }
+
+    /// The Hessian of f(z) over the free variables of `p`, by second
+    /// differences with steps `rel`·SCALE.
+    pub(crate) fn hessian(p: &StagePoint, rel: f64, f: impl Fn(&StagePoint) -> f64) -> MatZ {
+        let mut hess = MatZ::zeros();
+        let free: Vec<usize> = (0..NZ).filter(|&i| p.is_free(i)).collect();
+        for &a in &free {
+            for &b in &free {
+                let (ha, hb) = (rel * SCALE[a], rel * SCALE[b]);
+                let at = |da: f64, db: f64| f(&p.moved(a, da).moved(b, db));
+                hess[(a, b)] = if a == b {
+                    (f(&p.moved(a, ha)) - 2.0 * f(p) + f(&p.moved(a, -ha))) / (ha * ha)
+                } else {
+                    (at(ha, hb) - at(ha, -hb) - at(-ha, hb) + at(-ha, -hb)) / (4.0 * ha * hb)
+                };
+            }
+        }
+        hess
+    }
+
+    /// `m` on the free variables of `p` only (a term's entries on a fixed
+    /// variable are inert).
+    pub(crate) fn free_part(p: &StagePoint, mut m: MatZ) -> MatZ {
+        for i in (0..NZ).filter(|&i| !p.is_free(i)) {
+            m.row_mut(i).fill(0.0);
+            m.column_mut(i).fill(0.0);
+        }
+        m
+    }
+
+    /// |got − want| ≤ tol·max(1, |want|).
+    pub(crate) fn close(got: f64, want: f64, tol: f64) -> bool {
+        (got - want).abs() <= tol * want.abs().max(1.0)
+    }
+}
