@@ -37,7 +37,7 @@ const WARM_FLOOR: f64 = 1e-2;
 
 /// Why the method stopped without a solution.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum IpmError {
+pub(crate) enum IpmError {
     /// The iteration limit came first.
     MaxIterations,
     /// A Riccati pivot was not positive definite, or a value not finite.
@@ -46,15 +46,15 @@ pub enum IpmError {
 
 /// Tolerances and limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct IpmSettings {
-    pub max_iter: u32,
+pub(crate) struct IpmSettings {
+    pub(crate) max_iter: u32,
     /// On the ∞-norm of the primal residuals (dynamics, rows), and,
     /// times 1 + ‖g‖∞, of the dual ones (stationarity, slacks).
-    pub tol_residual: f64,
+    pub(crate) tol_residual: f64,
     /// On the mean complementarity t·λ, σ·ν, times 1 + ‖g‖∞.
-    pub tol_complementarity: f64,
+    pub(crate) tol_complementarity: f64,
     /// Fraction of the distance to the boundary a step may take.
-    pub step_fraction: f64,
+    pub(crate) step_fraction: f64,
 }
 
 impl Default for IpmSettings {
@@ -105,8 +105,8 @@ fn dynamics_t(st: &Stage, w: &VecX) -> (Vector4<f64>, Vector2<f64>) {
 /// The iterate of the interior point method and its workspace, reused
 /// across solves.
 #[derive(Default)]
-pub struct Ipm {
-    pub settings: IpmSettings,
+pub(crate) struct Ipm {
+    pub(crate) settings: IpmSettings,
     rows: Vec<Span>,
     sides: Vec<Side>,
     z: Vec<VecZ>,
@@ -150,14 +150,14 @@ pub struct Ipm {
     kff: Vec<Vector2<f64>>,
     gred: Vec<VecZ>,
     /// Interior-point iterations of the last solve.
-    pub iterations: u32,
+    pub(crate) iterations: u32,
     /// The multipliers of the last converged solve, for a warm start.
     warm_lam: Vec<f64>,
     warm_nu: Vec<f64>,
 }
 
 impl Ipm {
-    pub fn new(settings: IpmSettings) -> Self {
+    pub(crate) fn new(settings: IpmSettings) -> Self {
         Self {
             settings,
             ..Default::default()
@@ -165,7 +165,7 @@ impl Ipm {
     }
 
     /// Solves `qp` from a cold start.
-    pub fn solve(&mut self, qp: &OcpQp) -> Result<QpStep, IpmError> {
+    pub(crate) fn solve(&mut self, qp: &OcpQp) -> Result<QpStep, IpmError> {
         self.solve_from(qp, false)
     }
 
@@ -174,7 +174,7 @@ impl Ipm {
     /// relative to the new iterate, so z starts at zero again), with the
     /// slacks of `qp`'s rows at z = 0; every value floored at
     /// [`WARM_FLOOR`]. Cold without such a solve.
-    pub fn solve_warm(&mut self, qp: &OcpQp) -> Result<QpStep, IpmError> {
+    pub(crate) fn solve_warm(&mut self, qp: &OcpQp) -> Result<QpStep, IpmError> {
         self.solve_from(qp, true)
     }
 

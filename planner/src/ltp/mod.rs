@@ -11,11 +11,11 @@
 mod constraints;
 mod cost_terms;
 pub mod hypotheses;
-pub mod ipm;
-pub mod ocp_qp;
+pub(crate) mod ipm;
+pub(crate) mod ocp_qp;
 pub mod problem;
 pub mod qp;
-pub mod qp_clarabel;
+pub(crate) mod qp_clarabel;
 pub mod sqp;
 mod stage;
 

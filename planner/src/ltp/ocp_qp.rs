@@ -36,7 +36,7 @@ use super::{constraints, cost_terms};
 /// TVAPF's (s,s), (s,d), (d,d); (ψ,ψ) from the proximal term; (ν,ν) and
 /// (ν,ω) from the speed and lateral-acceleration terms; the inputs and
 /// their rates against the carried inputs.
-pub const H_ENTRIES: [(usize, usize); 12] = [
+pub(crate) const H_ENTRIES: [(usize, usize); 12] = [
     (S, S),
     (S, D),
     (D, D),
@@ -55,7 +55,7 @@ pub const H_ENTRIES: [(usize, usize); 12] = [
 /// Jacobians (Eq. 12): s⁺ and d⁺ depend on their own coordinate, ψ, ν and
 /// both inputs; ψ⁺ on ψ and ω; ν⁺ on ν and α. The carried inputs'
 /// rows of B are the identity and A has none.
-pub const A_ENTRIES: [(usize, usize); 8] = [
+pub(crate) const A_ENTRIES: [(usize, usize); 8] = [
     (S, S),
     (S, PSI),
     (S, V),
@@ -65,51 +65,52 @@ pub const A_ENTRIES: [(usize, usize); 8] = [
     (PSI, PSI),
     (V, V),
 ];
-pub const B_ENTRIES: [(usize, usize); 6] = [(S, 0), (S, 1), (D, 0), (D, 1), (PSI, 1), (V, 0)];
+pub(crate) const B_ENTRIES: [(usize, usize); 6] =
+    [(S, 0), (S, 1), (D, 0), (D, 1), (PSI, 1), (V, 0)];
 
 /// One row lo ≤ e·z ≤ hi over a stage's variables (a side may be
 /// infinite). A soft row's sides each get an L1-penalised slack.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Row {
+pub(crate) struct Row {
     pub(crate) e: Sparse,
-    pub lo: f64,
-    pub hi: f64,
-    pub soft: bool,
+    pub(crate) lo: f64,
+    pub(crate) hi: f64,
+    pub(crate) soft: bool,
 }
 
 impl Row {
-    pub fn entries(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+    pub(crate) fn entries(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
         self.e.entries()
     }
 
-    pub fn dot(&self, z: &VecZ) -> f64 {
+    pub(crate) fn dot(&self, z: &VecZ) -> f64 {
         self.e.dot(z)
     }
 
     /// z += a·e.
-    pub fn axpy(&self, a: f64, z: &mut VecZ) {
+    pub(crate) fn axpy(&self, a: f64, z: &mut VecZ) {
         self.e.axpy(a, z);
     }
 }
 
 /// One stage: ½zᵀHz + gᵀz, the dynamics to the next stage and the rows.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Stage {
-    pub h: MatZ,
-    pub g: VecZ,
+pub(crate) struct Stage {
+    pub(crate) h: MatZ,
+    pub(crate) g: VecZ,
     /// ξ_{k+1} = a ξ_k + b λ_k + c (the model's part of the dynamics).
-    pub a: Matrix4<f64>,
-    pub b: Matrix4x2<f64>,
-    pub c: Vector4<f64>,
-    pub rows: Vec<Row>,
+    pub(crate) a: Matrix4<f64>,
+    pub(crate) b: Matrix4x2<f64>,
+    pub(crate) c: Vector4<f64>,
+    pub(crate) rows: Vec<Row>,
 }
 
 /// The QP of one SQP iterate, stages 0..=N.
 #[derive(Debug, Clone, PartialEq)]
-pub struct OcpQp {
-    pub stages: Vec<Stage>,
+pub(crate) struct OcpQp {
+    pub(crate) stages: Vec<Stage>,
     /// L1 penalty per unit of slack.
-    pub slack_penalty: f64,
+    pub(crate) slack_penalty: f64,
     /// Actors whose TVAPF row is kept at each stage.
     pairs_by_stage: Vec<Vec<usize>>,
 }
@@ -117,18 +118,18 @@ pub struct OcpQp {
 /// The solution of the QP: the step of every state and input, and the
 /// total slack the elastic rows needed.
 #[derive(Debug, Clone, PartialEq)]
-pub struct QpStep {
+pub(crate) struct QpStep {
     /// Δξ_k, k = 0..=N (Δξ_0 = 0).
-    pub dx: Vec<[f64; 4]>,
+    pub(crate) dx: Vec<[f64; 4]>,
     /// Δλ_k, k = 0..N−1.
-    pub du: Vec<[f64; 2]>,
+    pub(crate) du: Vec<[f64; 2]>,
     /// Σ of the slacks [row units].
-    pub slack_sum: f64,
+    pub(crate) slack_sum: f64,
 }
 
 impl QpStep {
     /// λ_k + α·Δλ_k.
-    pub fn inputs_after(&self, t: &Trajectory, alpha: f64) -> Vec<[f64; 2]> {
+    pub(crate) fn inputs_after(&self, t: &Trajectory, alpha: f64) -> Vec<[f64; 2]> {
         t.lam
             .iter()
             .zip(&self.du)
@@ -137,7 +138,7 @@ impl QpStep {
     }
 
     /// ∞-norm of the step in scaled variables.
-    pub fn norm(&self) -> f64 {
+    pub(crate) fn norm(&self) -> f64 {
         let x = self
             .dx
             .iter()
@@ -153,7 +154,7 @@ impl QpStep {
 impl OcpQp {
     /// An empty model for N steps with the TVAPF rows of `pairs`
     /// ((actor, step) pairs, see [`super::qp::relevant_pairs`]).
-    pub fn new(n: usize, pairs: &[(usize, usize)]) -> Self {
+    pub(crate) fn new(n: usize, pairs: &[(usize, usize)]) -> Self {
         let mut pairs_by_stage = vec![Vec::new(); n + 1];
         for &(i, j) in pairs {
             pairs_by_stage[j].push(i);
@@ -173,7 +174,7 @@ impl OcpQp {
         }
     }
 
-    pub fn steps(&self) -> usize {
+    pub(crate) fn steps(&self) -> usize {
         self.stages.len() - 1
     }
 
@@ -182,7 +183,7 @@ impl OcpQp {
     /// dynamics and every constraint's row (`constraints.rs`). The number
     /// and kind of rows of every stage depend only on N and the pairs, so
     /// Clarabel's symbolic factorisation stays valid.
-    pub fn fill(&mut self, pb: &Problem, t: &Trajectory, rd: &RoadData, mu: f64) {
+    pub(crate) fn fill(&mut self, pb: &Problem, t: &Trajectory, rd: &RoadData, mu: f64) {
         let n = self.steps();
         self.slack_penalty = pb.config.slack_penalty;
         for j in 0..=n {
@@ -240,7 +241,7 @@ impl OcpQp {
 impl OcpQp {
     /// Stage k's variables z_k of a step (the carried inputs are the
     /// previous stage's; x̃_0 and stage N's input are zero).
-    pub fn stage_vars(&self, step: &QpStep, k: usize) -> VecZ {
+    pub(crate) fn stage_vars(&self, step: &QpStep, k: usize) -> VecZ {
         let mut z = VecZ::zeros();
         if k >= 1 {
             z.fixed_rows_mut::<4>(0).copy_from_slice(&step.dx[k]);
@@ -256,7 +257,7 @@ impl OcpQp {
 
     /// The QP's objective at a step, with the least slacks the step
     /// needs (ρ times the soft rows' violation).
-    pub fn objective(&self, step: &QpStep) -> f64 {
+    pub(crate) fn objective(&self, step: &QpStep) -> f64 {
         let quad: f64 = (0..=self.steps())
             .map(|k| {
                 let (st, z) = (&self.stages[k], self.stage_vars(step, k));
@@ -268,7 +269,7 @@ impl OcpQp {
 
     /// The largest violation of the dynamics and of the hard rows at a
     /// step, and the total violation of the soft rows.
-    pub fn violation(&self, step: &QpStep) -> (f64, f64) {
+    pub(crate) fn violation(&self, step: &QpStep) -> (f64, f64) {
         let n = self.steps();
         let (mut hard, mut soft) = (0.0f64, 0.0);
         for k in 0..=n {
@@ -307,14 +308,14 @@ pub(crate) mod fixtures {
     use crate::ltp::{Ltp, Trajectory};
 
     /// The bench's instances from the paper's scenario.
-    pub const PAPER_INSTANCES: [&str; 4] = [
+    pub(crate) const PAPER_INSTANCES: [&str; 4] = [
         "paper_free_road.json",
         "paper_lead_only.json",
         "paper_lead_and_oncoming.json",
         "paper_mid_overtake.json",
     ];
 
-    pub fn load(name: &str) -> Loaded {
+    pub(crate) fn load(name: &str) -> Loaded {
         let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("../examples/instances")
             .join(name);
@@ -323,7 +324,7 @@ pub(crate) mod fixtures {
 
     /// The QP of every hypothesis's first SQP iterate of a shipped
     /// instance, with its inputs shifted by `du` [m/s², rad/s].
-    pub fn first_qps(l: &Loaded, du: [f64; 2]) -> Vec<OcpQp> {
+    pub(crate) fn first_qps(l: &Loaded, du: [f64; 2]) -> Vec<OcpQp> {
         let ltp = Ltp::new(l.config.clone()).unwrap();
         let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
         initial_guesses(&pb, None)
@@ -342,7 +343,7 @@ pub(crate) mod fixtures {
     /// For every hypothesis of a shipped instance whose first QP needs no
     /// slack: that QP, and the QP at the iterate its full step leads to
     /// (the SQP's second QP).
-    pub fn second_qps(l: &Loaded) -> Vec<(OcpQp, OcpQp)> {
+    pub(crate) fn second_qps(l: &Loaded) -> Vec<(OcpQp, OcpQp)> {
         let ltp = Ltp::new(l.config.clone()).unwrap();
         let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
         let qp_at = |t: &Trajectory| {
@@ -368,7 +369,7 @@ pub(crate) mod fixtures {
     /// (relative, or absolute below 1) and satisfies the dynamics and hard
     /// rows to `hard_tol`, its slacks covering the soft rows' violation (to
     /// the fast Clarabel's feasibility tolerance).
-    pub fn assert_same_optimum(
+    pub(crate) fn assert_same_optimum(
         qp: &OcpQp,
         ours: &QpStep,
         reference: &QpStep,

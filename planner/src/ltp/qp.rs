@@ -17,7 +17,7 @@ pub use crate::config::QpSolver;
 /// that step under its speed and acceleration limits. The others hold for
 /// every admissible ego trajectory, so the QP leaves them out (the
 /// nonlinear check still covers every pair).
-pub fn relevant_pairs(pb: &Problem) -> Vec<(usize, usize)> {
+pub(crate) fn relevant_pairs(pb: &Problem) -> Vec<(usize, usize)> {
     let c = pb.config;
     let l = &pb.limits;
     let n = c.steps;
@@ -50,15 +50,15 @@ pub struct QpModel {
     ipm: Ipm,
     clarabel: Option<ClarabelQp>,
     /// Interior-point iterations of the last solve.
-    pub last_iterations: u32,
+    pub(crate) last_iterations: u32,
     /// QP solves so far.
-    pub solves: u32,
+    pub(crate) solves: u32,
     /// Solves the Riccati method gave to Clarabel.
-    pub fallbacks: u32,
+    pub(crate) fallbacks: u32,
 }
 
 /// What the QP gives back: the step, or that no solver found one.
-pub enum QpOutcome {
+pub(crate) enum QpOutcome {
     Step(QpStep),
     Failed,
 }
@@ -70,7 +70,7 @@ impl QpModel {
         Self::new(pb.steps(), relevant_pairs(pb), pb.config.qp_solver)
     }
 
-    pub fn new(n: usize, pairs: Vec<(usize, usize)>, solver: QpSolver) -> Self {
+    pub(crate) fn new(n: usize, pairs: Vec<(usize, usize)>, solver: QpSolver) -> Self {
         Self {
             ocp: OcpQp::new(n, &pairs),
             solver,
@@ -85,7 +85,7 @@ impl QpModel {
     /// Fills the model at iterate `t` with proximal weight `mu` and solves,
     /// if `warm`, from the multipliers of the last QP (the previous SQP
     /// iteration's, when its step needed no slack).
-    pub fn solve(
+    pub(crate) fn solve(
         &mut self,
         pb: &Problem,
         t: &Trajectory,

@@ -121,7 +121,7 @@ fn soft_sides(qp: &OcpQp) -> usize {
 }
 
 /// Clarabel and the fixed patterns of one model's structure.
-pub struct ClarabelQp {
+pub(crate) struct ClarabelQp {
     n: usize,
     vars: usize,
     p: FixedPattern,
@@ -137,12 +137,12 @@ pub struct ClarabelQp {
     /// Whether "almost solved" (Clarabel's reduced tolerances) counts as
     /// a failure.
     strict: bool,
-    pub last_iterations: u32,
+    pub(crate) last_iterations: u32,
 }
 
 impl ClarabelQp {
     /// The patterns of `qp`'s structure, with the SQP's settings.
-    pub fn new(qp: &OcpQp) -> Self {
+    pub(crate) fn new(qp: &OcpQp) -> Self {
         // Presolve off keeps the structure; the variables are scaled in
         // `ocp_qp.rs`, and equilibration and iterative refinement cost more
         // time than they save on these QPs (measured: 0.8 vs 1.6 ms on a
@@ -164,7 +164,7 @@ impl ClarabelQp {
     /// A reference for the tests: tolerances of 1e-10, with equilibration
     /// and iterative refinement, and only a full solve counts.
     #[cfg(test)]
-    pub fn accurate(qp: &OcpQp) -> Self {
+    pub(crate) fn accurate(qp: &OcpQp) -> Self {
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .presolve_enable(false)
@@ -217,7 +217,7 @@ impl ClarabelQp {
     }
 
     /// Solves `qp`, which must have the structure this model was built for.
-    pub fn solve(&mut self, qp: &OcpQp) -> Result<QpStep, SolverStatus> {
+    pub(crate) fn solve(&mut self, qp: &OcpQp) -> Result<QpStep, SolverStatus> {
         self.p.values.iter_mut().for_each(|v| *v = 0.0);
         self.q.iter_mut().for_each(|v| *v = 0.0);
         let (pv, slots, q) = (&mut self.p.values, &self.p_slot, &mut self.q);
