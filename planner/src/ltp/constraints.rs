@@ -195,8 +195,8 @@ mod tests {
 
     use super::*;
     use crate::ltp::ocp_qp::fixtures::load;
-    use crate::ltp::stage::fixtures::{central, close, with_point};
-    use crate::ltp::stage::{VecZ, NZ, SCALE};
+    use crate::ltp::stage::fixtures::{assert_gradients, with_point};
+    use crate::ltp::stage::VecZ;
     use crate::ltp::Ltp;
 
     /// Every constraint of a stage, in a fixed order.
@@ -227,17 +227,7 @@ mod tests {
         ) {
             with_point(j, actor, u, |p| {
                 let set = p.pb.terminal_set(&[p.z[S], p.z[D], p.z[PSI], p.z[V]]);
-                let base = all(p, &set);
-                for i in (0..NZ).filter(|&i| p.is_free(i)) {
-                    let value = |k: usize, h: f64| all(&p.moved(i, h * SCALE[i]), &set)[k].value;
-                    for (k, c) in base.iter().enumerate() {
-                        let fd = central(|h| value(k, h), 1e-6) / SCALE[i];
-                        let mut grad = VecZ::zeros();
-                        c.grad.axpy(1.0, &mut grad);
-                        let g = grad[i];
-                        assert!(close(g, fd, 1e-6), "constraint {k} ∂/∂z[{i}]: {g} vs {fd}");
-                    }
-                }
+                assert_gradients(p, |q| all(q, &set).iter().map(|c| (c.value, c.grad)).collect());
             });
         }
     }

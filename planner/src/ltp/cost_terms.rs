@@ -230,7 +230,9 @@ mod tests {
     use proptest::prelude::*;
 
     use super::*;
-    use crate::ltp::stage::fixtures::{central, close, free_part, hessian, with_point};
+    use crate::ltp::stage::fixtures::{
+        assert_gradients, central, close, free_part, hessian, with_point,
+    };
     use crate::ltp::stage::{NZ, SCALE};
 
     fn terms(p: &StagePoint) -> Vec<Term> {
@@ -247,13 +249,6 @@ mod tests {
         all
     }
 
-    /// ∇r, dense.
-    fn dense(e: &Sparse) -> VecZ {
-        let mut v = VecZ::zeros();
-        e.axpy(1.0, &mut v);
-        v
-    }
-
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
 
@@ -265,18 +260,10 @@ mod tests {
             j in 0..=70usize, actor in 0..2usize, u in uniform8(0.0f64..1.0)
         ) {
             with_point(j, actor, u, |p| {
-                let base = terms(p);
-                for i in (0..NZ).filter(|&i| p.is_free(i)) {
-                    let h = 1e-6 * SCALE[i];
-                    let (plus, minus) = (terms(&p.moved(i, h)), terms(&p.moved(i, -h)));
-                    for (k, t) in base.iter().enumerate() {
-                        let fd = (plus[k].value - minus[k].value) / (2.0 * h);
-                        let g = t.dense().0[i];
-                        let kind = t.kind;
-                        assert!(close(g, fd, 1e-6), "{kind:?} ∂/∂z[{i}]: {g} vs {fd}");
-                    }
-                }
-                assert!(base.iter().all(|t| t.curvature >= 0.0));
+                assert_gradients(p, |q| {
+                    terms(q).iter().map(|t| (t.value, t.dir.scaled(t.slope))).collect()
+                });
+                assert!(terms(p).iter().all(|t| t.curvature >= 0.0));
             });
         }
 
@@ -297,7 +284,7 @@ mod tests {
                     let r_at = |q: &StagePoint| residuals(q)[k].r;
                     for i in (0..NZ).filter(|&i| p.is_free(i)) {
                         let fd = central(|h| r_at(&p.moved(i, h * SCALE[i])), 1e-6) / SCALE[i];
-                        let dr = dense(&res.dr)[i];
+                        let dr = res.dr.dense()[i];
                         assert!(close(dr, fd, 1e-7), "residual {k} ∂/∂z[{i}]: {dr} vs {fd}");
                     }
                     let model = free_part(p, res.term(TermKind::Speed).dense().1);

@@ -200,6 +200,33 @@ pub(crate) mod fixtures {
         f(&p);
     }
 
+    impl Sparse {
+        pub(crate) fn dense(&self) -> VecZ {
+            let mut v = VecZ::zeros();
+            self.axpy(1.0, &mut v);
+            v
+        }
+    }
+
+    /// Each (value, gradient) that `items` gives at `p` has as its
+    /// gradient the central difference of its value in every free variable
+    /// of `p` (zero in those it lists no entry for).
+    pub(crate) fn assert_gradients(
+        p: &StagePoint,
+        items: impl Fn(&StagePoint) -> Vec<(f64, Sparse)>,
+    ) {
+        let base = items(p);
+        for i in (0..NZ).filter(|&i| p.is_free(i)) {
+            let h = 1e-6 * SCALE[i];
+            let (plus, minus) = (items(&p.moved(i, h)), items(&p.moved(i, -h)));
+            for (k, (_, grad)) in base.iter().enumerate() {
+                let fd = (plus[k].0 - minus[k].0) / (2.0 * h);
+                let g = grad.dense()[i];
+                assert!(close(g, fd, 1e-6), "item {k} ∂/∂z[{i}]: {g} vs {fd}");
+            }
+        }
+    }
+
     /// The central difference of f at 0 with step h.
     pub(crate) fn central(f: impl Fn(f64) -> f64, h: f64) -> f64 {
         (f(h) - f(-h)) / (2.0 * h)
