@@ -1,68 +1,42 @@
 //! The QP subproblem of the SQP, stage by stage: in the step Δ = z − z̄
-//! around an iterate z̄, a convex model of the cost (Gauss–Newton for the
-//! least-squares terms, clipped second derivatives for the fields, a
-//! proximal term μ‖Δ‖² in scaled variables), the linearised dynamics
-//! (Eq. 12), the input, jerk, speed and road bounds, the TVAPF constraints
-//! linearised as tangent planes of the convex superellipse norm (a safe
-//! inner approximation: a step that satisfies them keeps W_o ≤ ε_o
-//! exactly) and the Safe-Stop terminal set (Eqs. 16–17). The TVAPF and
-//! terminal rows are elastic: each side of such a row has its own slack,
-//! L1-penalised, so an infeasible linearisation still gives a step.
+//! around an iterate z̄, the convex model of every cost term
+//! (`cost_terms.rs`: Gauss–Newton for the least-squares terms, clipped
+//! second derivatives for the lateral field, the TVAPF with its exponent
+//! linearised) plus a proximal term μ‖Δ‖² in scaled variables, the
+//! linearised dynamics (Eq. 12) and every constraint's row
+//! (`constraints.rs`): the input, jerk, yaw-rate, speed and road bounds,
+//! the TVAPF constraints as tangent planes of the convex superellipse norm
+//! (a safe inner approximation: a step that satisfies them keeps
+//! W_o ≤ ε_o exactly) and the Safe-Stop terminal set (Eqs. 16–17). The
+//! TVAPF and terminal rows are elastic: each side of such a row has its own
+//! slack, L1-penalised, so an infeasible linearisation still gives a step.
 //!
 //! The form is the optimal-control QP of structure-exploiting solvers
-//! (HPIPM's OCP QP): stage k has variables z_k = [x̃_k; u_k], a dense
-//! 8×8 Hessian, dynamics x̃_{k+1} = A_k x̃_k + B_k u_k + c_k and a few
-//! sparse rows lo ≤ e·z_k ≤ hi. Only the model's blocks of A_k and B_k
-//! (4×4 and 4×2, Eq. 12) are stored: the carried inputs' rows are
-//! α₋⁺ = α, ω₋⁺ = ω. The state is augmented with the previous
-//! input, x̃ = [s, d, ψ, ν, α₋, ω₋], so the jerk bound and the comfort
-//! term's rates, which couple consecutive inputs, become stage-local.
+//! (HPIPM's OCP QP): stage k has variables z_k = [x̃_k; u_k] (`stage.rs`:
+//! the state augmented with the previous input), a dense 8×8 Hessian,
+//! dynamics x̃_{k+1} = A_k x̃_k + B_k u_k + c_k and a few sparse rows
+//! lo ≤ e·z_k ≤ hi. Only the model's blocks of A_k and B_k (4×4 and 4×2,
+//! Eq. 12) are stored: the carried inputs' rows are α₋⁺ = α, ω₋⁺ = ω.
 //! x̃_0 is fixed (Δx̃_0 = 0) and stage N has no input.
 //!
 //! Two solvers read it: the Riccati interior point method of `ipm.rs`
 //! and Clarabel (`qp_clarabel.rs`), which sees the same QP as one sparse
 //! problem.
 
-use nalgebra::{Matrix4, Matrix4x2, SMatrix, SVector, Vector4};
+use nalgebra::{Matrix4, Matrix4x2, Vector4};
 use vehicles::models::{ContinuousModel, FrenetPointMass};
 
-use super::problem::{stop_distance, Problem, RoadData, Trajectory};
-use crate::apf;
-
-/// Augmented state size (s, d, ψ, ν, α₋, ω₋).
-pub const NX: usize = 6;
-/// Input size (α, ω).
-pub const NU: usize = 2;
-/// Stage variables [x̃; u].
-pub const NZ: usize = NX + NU;
-
-/// Local indices of a stage's variables.
-pub const S: usize = 0;
-pub const D: usize = 1;
-pub const PSI: usize = 2;
-pub const V: usize = 3;
-/// The previous stage's α and ω, carried in the state.
-pub const ACC_PREV: usize = 4;
-pub const YAW_PREV: usize = 5;
-pub const ACC: usize = 6;
-pub const YAW: usize = 7;
-
-/// Variable scales: s [m], d [m], ψ [rad], ν [m/s], then α [m/s²] and ω
-/// [rad/s] (twice: carried and current). Clarabel solves in these scaled
-/// variables (DESIGN.md §6: roughly halves its interior-point iterations);
-/// the proximal term and the step norm are measured in them.
-pub const SCALE: [f64; NZ] = [100.0, 1.0, 0.1, 10.0, 1.0, 0.05, 1.0, 0.05];
-
-pub type VecZ = SVector<f64, NZ>;
-pub type MatZ = SMatrix<f64, NZ, NZ>;
-pub type VecX = SVector<f64, NX>;
-pub type MatX = SMatrix<f64, NX, NX>;
+use super::problem::{Problem, RoadData, Trajectory};
+use super::stage::{
+    MatZ, Sparse, StagePoint, VecZ, ACC, ACC_PREV, D, PSI, S, SCALE, V, YAW, YAW_PREV,
+};
+use super::{constraints, cost_terms};
 
 /// Structurally non-zero entries of a stage Hessian (upper triangle): the
 /// TVAPF's (s,s), (s,d), (d,d); (ψ,ψ) from the proximal term; (ν,ν) and
 /// (ν,ω) from the speed and lateral-acceleration terms; the inputs and
 /// their rates against the carried inputs.
-pub const H_ENTRIES: [(usize, usize); 12] = [
+pub(crate) const H_ENTRIES: [(usize, usize); 12] = [
     (S, S),
     (S, D),
     (D, D),
@@ -81,7 +55,7 @@ pub const H_ENTRIES: [(usize, usize); 12] = [
 /// Jacobians (Eq. 12): s⁺ and d⁺ depend on their own coordinate, ψ, ν and
 /// both inputs; ψ⁺ on ψ and ω; ν⁺ on ν and α. The carried inputs'
 /// rows of B are the identity and A has none.
-pub const A_ENTRIES: [(usize, usize); 8] = [
+pub(crate) const A_ENTRIES: [(usize, usize); 8] = [
     (S, S),
     (S, PSI),
     (S, V),
@@ -91,71 +65,52 @@ pub const A_ENTRIES: [(usize, usize); 8] = [
     (PSI, PSI),
     (V, V),
 ];
-pub const B_ENTRIES: [(usize, usize); 6] = [(S, 0), (S, 1), (D, 0), (D, 1), (PSI, 1), (V, 0)];
+pub(crate) const B_ENTRIES: [(usize, usize); 6] =
+    [(S, 0), (S, 1), (D, 0), (D, 1), (PSI, 1), (V, 0)];
 
-/// One row lo ≤ Σ coef·z[idx] ≤ hi over a stage's variables (a side may
-/// be infinite). A soft row's sides each get an L1-penalised slack.
+/// One row lo ≤ e·z ≤ hi over a stage's variables (a side may be
+/// infinite). A soft row's sides each get an L1-penalised slack.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Row {
-    pub idx: [usize; 3],
-    pub coef: [f64; 3],
-    pub nnz: usize,
-    pub lo: f64,
-    pub hi: f64,
-    pub soft: bool,
+pub(crate) struct Row {
+    pub(crate) e: Sparse,
+    pub(crate) lo: f64,
+    pub(crate) hi: f64,
+    pub(crate) soft: bool,
 }
 
 impl Row {
-    fn new(entries: &[(usize, f64)], lo: f64, hi: f64, soft: bool) -> Self {
-        let mut r = Self {
-            idx: [0; 3],
-            coef: [0.0; 3],
-            nnz: entries.len(),
-            lo,
-            hi,
-            soft,
-        };
-        for (k, &(i, c)) in entries.iter().enumerate() {
-            r.idx[k] = i;
-            r.coef[k] = c;
-        }
-        r
+    pub(crate) fn entries(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.e.entries()
     }
 
-    pub fn entries(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
-        (0..self.nnz).map(|k| (self.idx[k], self.coef[k]))
-    }
-
-    pub fn dot(&self, z: &VecZ) -> f64 {
-        self.entries().map(|(i, c)| c * z[i]).sum()
+    pub(crate) fn dot(&self, z: &VecZ) -> f64 {
+        self.e.dot(z)
     }
 
     /// z += a·e.
-    pub fn axpy(&self, a: f64, z: &mut VecZ) {
-        for (i, c) in self.entries() {
-            z[i] += a * c;
-        }
+    pub(crate) fn axpy(&self, a: f64, z: &mut VecZ) {
+        self.e.axpy(a, z);
     }
 }
 
 /// One stage: ½zᵀHz + gᵀz, the dynamics to the next stage and the rows.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Stage {
-    pub h: MatZ,
-    pub g: VecZ,
+pub(crate) struct Stage {
+    pub(crate) h: MatZ,
+    pub(crate) g: VecZ,
     /// ξ_{k+1} = a ξ_k + b λ_k + c (the model's part of the dynamics).
-    pub a: Matrix4<f64>,
-    pub b: Matrix4x2<f64>,
-    pub c: Vector4<f64>,
-    pub rows: Vec<Row>,
+    pub(crate) a: Matrix4<f64>,
+    pub(crate) b: Matrix4x2<f64>,
+    pub(crate) c: Vector4<f64>,
+    pub(crate) rows: Vec<Row>,
 }
 
 /// The QP of one SQP iterate, stages 0..=N.
 #[derive(Debug, Clone, PartialEq)]
-pub struct OcpQp {
-    pub stages: Vec<Stage>,
+pub(crate) struct OcpQp {
+    pub(crate) stages: Vec<Stage>,
     /// L1 penalty per unit of slack.
-    pub slack_penalty: f64,
+    pub(crate) slack_penalty: f64,
     /// Actors whose TVAPF row is kept at each stage.
     pairs_by_stage: Vec<Vec<usize>>,
 }
@@ -163,18 +118,18 @@ pub struct OcpQp {
 /// The solution of the QP: the step of every state and input, and the
 /// total slack the elastic rows needed.
 #[derive(Debug, Clone, PartialEq)]
-pub struct QpStep {
+pub(crate) struct QpStep {
     /// Δξ_k, k = 0..=N (Δξ_0 = 0).
-    pub dx: Vec<[f64; 4]>,
+    pub(crate) dx: Vec<[f64; 4]>,
     /// Δλ_k, k = 0..N−1.
-    pub du: Vec<[f64; 2]>,
+    pub(crate) du: Vec<[f64; 2]>,
     /// Σ of the slacks [row units].
-    pub slack_sum: f64,
+    pub(crate) slack_sum: f64,
 }
 
 impl QpStep {
     /// λ_k + α·Δλ_k.
-    pub fn inputs_after(&self, t: &Trajectory, alpha: f64) -> Vec<[f64; 2]> {
+    pub(crate) fn inputs_after(&self, t: &Trajectory, alpha: f64) -> Vec<[f64; 2]> {
         t.lam
             .iter()
             .zip(&self.du)
@@ -183,7 +138,7 @@ impl QpStep {
     }
 
     /// ∞-norm of the step in scaled variables.
-    pub fn norm(&self) -> f64 {
+    pub(crate) fn norm(&self) -> f64 {
         let x = self
             .dx
             .iter()
@@ -199,7 +154,7 @@ impl QpStep {
 impl OcpQp {
     /// An empty model for N steps with the TVAPF rows of `pairs`
     /// ((actor, step) pairs, see [`super::qp::relevant_pairs`]).
-    pub fn new(n: usize, pairs: &[(usize, usize)]) -> Self {
+    pub(crate) fn new(n: usize, pairs: &[(usize, usize)]) -> Self {
         let mut pairs_by_stage = vec![Vec::new(); n + 1];
         for &(i, j) in pairs {
             pairs_by_stage[j].push(i);
@@ -219,111 +174,44 @@ impl OcpQp {
         }
     }
 
-    pub fn steps(&self) -> usize {
+    pub(crate) fn steps(&self) -> usize {
         self.stages.len() - 1
     }
 
     /// Writes the model at iterate `t` (road data `rd`) with proximal
-    /// weight `mu`. The number and kind of rows of every stage depend only
-    /// on N and the pairs, so Clarabel's symbolic factorisation stays valid.
-    pub fn fill(&mut self, pb: &Problem, t: &Trajectory, rd: &RoadData, mu: f64) {
+    /// weight `mu`: every cost term's convex model (`cost_terms.rs`), the
+    /// dynamics and every constraint's row (`constraints.rs`). The number
+    /// and kind of rows of every stage depend only on N and the pairs, so
+    /// Clarabel's symbolic factorisation stays valid.
+    pub(crate) fn fill(&mut self, pb: &Problem, t: &Trajectory, rd: &RoadData, mu: f64) {
         let n = self.steps();
-        let c = pb.config;
-        let lim = &pb.limits;
-        let cf = &pb.comfort;
-        let dt = c.dt_s;
-        let model = FrenetPointMass;
-        self.slack_penalty = c.slack_penalty;
+        self.slack_penalty = pb.config.slack_penalty;
         for j in 0..=n {
+            let p = StagePoint::new(pb, rd, t, j);
             let st = &mut self.stages[j];
-            let (h, g) = (&mut st.h, &mut st.g);
-            h.fill(0.0);
-            g.fill(0.0);
+            st.h.fill(0.0);
+            st.g.fill(0.0);
             st.rows.clear();
-            let x = t.xi[j];
-            let r = rd.steps[j];
-            let omega = if j < n { t.lam[j][1] } else { 0.0 };
 
-            // ---- Cost.
-            // W_v: tracking residual (on ν_j) and lateral excess (ν_j, ω_j).
-            let ((r1, _), (r2, dv2, dw2)) =
-                apf::speed_cost(x[3], omega, r.v_ref, c.lateral_accel_max_mps2);
-            let kv2 = 2.0 * c.k_v;
-            // Lateral acceleration residuals: W_v's excess and W_c's
-            // (ν ω / a_l), both Gauss–Newton in (ν_j, ω_j).
-            let wl = c.k_c * cf.w_lateral / (cf.a_lat_max * cf.a_lat_max);
-            let (gv, gw) = (
-                kv2 * r2 * dv2 + 2.0 * wl * x[3] * omega * omega,
-                kv2 * r2 * dw2 + 2.0 * wl * x[3] * x[3] * omega,
-            );
-            let (hvv, hvw, hww) = (
-                kv2 * dv2 * dv2 + 2.0 * wl * omega * omega,
-                kv2 * dv2 * dw2 + 2.0 * wl * x[3] * omega,
-                kv2 * dw2 * dw2 + 2.0 * wl * x[3] * x[3],
-            );
-            h[(V, V)] += kv2 + hvv;
-            g[V] += kv2 * r1 + gv;
-            if j < n {
-                g[YAW] += gw;
-                h[(YAW, YAW)] += hww;
-                h[(V, YAW)] += hvw;
-                h[(YAW, V)] += hvw;
-            }
-            if j >= 1 {
-                // Static lateral field (Eqs. 3–5): clipped Newton in d.
-                let f = pb.field.at(x[1], &r.edges, r.d_keep);
-                g[D] += f.d1;
-                h[(D, D)] += f.d2.max(0.0);
-                // TVAPF term K_o·O: gradient, and the PSD part ∇W∇Wᵀ/W.
-                for af in &pb.tvapf.actors {
-                    let w = af.zones[j].field(x[0], x[1], pb.tvapf.c);
-                    if w.value > 1e-12 {
-                        let k = c.k_o;
-                        g[S] += k * w.ds;
-                        g[D] += k * w.dd;
-                        h[(S, S)] += k * w.ds * w.ds / w.value;
-                        let sd = k * w.ds * w.dd / w.value;
-                        h[(S, D)] += sd;
-                        h[(D, S)] += sd;
-                        h[(D, D)] += k * w.dd * w.dd / w.value;
-                    }
+            // ---- Cost (Eq. 13). ξ_0 is fixed: at stage 0 the fields, functions
+            // of (s, d) alone, are constants; the other terms involve λ_0
+            // (their entries on ν_0 are inert).
+            cost_terms::for_each(&p, |term| {
+                if p.state_free() || !term.kind.is_field() {
+                    term.add_to(&mut st.h, &mut st.g);
                 }
-            }
-            if j < n {
-                // W_c: acceleration, yaw rate, jerk and yaw acceleration;
-                // the rates against the carried inputs.
-                let u = t.lam[j];
-                let prev = if j == 0 { pb.u_prev } else { t.lam[j - 1] };
-                let wr = 2.0 * c.k_c * cf.w_yaw_rate / (cf.yaw_rate_max * cf.yaw_rate_max);
-                g[YAW] += wr * u[1];
-                h[(YAW, YAW)] += wr;
-                let wa = 2.0 * c.k_c * cf.w_accel / (cf.a_max * cf.a_max);
-                g[ACC] += wa * u[0];
-                h[(ACC, ACC)] += wa;
-                let wj = 2.0 * c.k_c * cf.w_jerk / (cf.jerk_step * cf.jerk_step);
-                let wy = 2.0 * c.k_c * cf.w_yaw_accel / (cf.yaw_accel_step * cf.yaw_accel_step);
-                for (k, w) in [(0usize, wj), (1, wy)] {
-                    let diff = u[k] - prev[k];
-                    g[ACC + k] += w * diff;
-                    h[(ACC + k, ACC + k)] += w;
-                    if j >= 1 {
-                        g[ACC_PREV + k] -= w * diff;
-                        h[(ACC_PREV + k, ACC_PREV + k)] += w;
-                        h[(ACC_PREV + k, ACC + k)] -= w;
-                        h[(ACC + k, ACC_PREV + k)] -= w;
-                    }
-                }
-            }
-            // Proximal term, once per variable: the carried inputs are
-            // the previous stage's.
+            });
+            // Proximal term, once per variable: the carried inputs are the
+            // previous stage's.
             for i in [S, D, PSI, V, ACC, YAW] {
-                h[(i, i)] += mu / (SCALE[i] * SCALE[i]);
+                st.h[(i, i)] += mu / (SCALE[i] * SCALE[i]);
             }
 
-            // ---- Dynamics (Eq. 12) and the defect of the iterate (zero
-            // for a rollout).
-            if j < n {
-                let dm = model.discretise(&t.xi[j].into(), &t.lam[j].into(), dt);
+            // ---- Dynamics (Eq. 12) and the defect of the iterate (zero for
+            // a rollout).
+            if p.has_input() {
+                let dm =
+                    FrenetPointMass.discretise(&t.xi[j].into(), &t.lam[j].into(), pb.config.dt_s);
                 st.a = dm.a;
                 st.b = dm.b;
                 for i in 0..4 {
@@ -331,84 +219,18 @@ impl OcpQp {
                 }
             }
 
-            // ---- Rows, in a fixed order.
+            // ---- Rows (Eq. 15), in a fixed order.
             let rows = &mut st.rows;
-            if j < n {
-                let u = t.lam[j];
-                let prev = if j == 0 { pb.u_prev } else { t.lam[j - 1] };
-                rows.push(Row::new(
-                    &[(ACC, 1.0)],
-                    lim.accel_min_mps2 - u[0],
-                    lim.accel_max_mps2 - u[0],
-                    false,
-                ));
-                // The yaw-rate bound is on the vehicle's yaw rate ω + κ(s)·ν,
-                // so curves count.
-                let kappa = r.curvature;
-                let turn = u[1] + kappa * x[3];
-                rows.push(Row::new(
-                    &[(YAW, 1.0), (V, kappa)],
-                    -lim.yaw_rate_max_rps - turn,
-                    lim.yaw_rate_max_rps - turn,
-                    false,
-                ));
-                // Jerk bound on α (Table 1); ω's rate is a comfort cost only.
-                let diff = u[0] - prev[0];
-                rows.push(Row::new(
-                    &[(ACC, 1.0), (ACC_PREV, -1.0)],
-                    lim.jerk_min_mps3 * dt - diff,
-                    lim.jerk_max_mps3 * dt - diff,
-                    false,
-                ));
+            if p.has_input() {
+                rows.extend(constraints::input_bounds(&p).map(|c| c.row()));
             }
-            if j >= 1 {
-                rows.push(Row::new(
-                    &[(V, 1.0)],
-                    -x[3],
-                    lim.speed_max_mps - x[3],
-                    false,
-                ));
-                rows.push(Row::new(&[(D, 1.0)], r.d_min - x[1], r.d_max - x[1], false));
-                let rho = pb.tvapf.norm_threshold;
-                for &i in &self.pairs_by_stage[j] {
-                    let hn = pb.tvapf.actors[i].zones[j].norm(x[0], x[1], pb.tvapf.c);
-                    // h̄ + ∇h·Δ ≥ ρ; far-away rows are clipped to keep the
-                    // QP's numbers in range.
-                    rows.push(Row::new(
-                        &[(S, hn.ds), (D, hn.dd)],
-                        (rho - hn.value).max(-1e3),
-                        f64::INFINITY,
-                        true,
-                    ));
-                }
+            if p.state_free() {
+                rows.extend(constraints::state_bounds(&p).map(|c| c.row()));
+                let pairs = &self.pairs_by_stage[j];
+                rows.extend(pairs.iter().map(|&i| constraints::zone_row(&p, i)));
             }
             if j == n {
-                let term = rd.terminal;
-                let (dist, slope) = stop_distance(x[3], c);
-                rows.push(Row::new(
-                    &[(D, 1.0)],
-                    term.d_centre - term.d_tol - x[1],
-                    term.d_centre + term.d_tol - x[1],
-                    true,
-                ));
-                rows.push(Row::new(
-                    &[(PSI, 1.0)],
-                    -term.psi_tol - x[2],
-                    term.psi_tol - x[2],
-                    false,
-                ));
-                rows.push(Row::new(
-                    &[(V, 1.0)],
-                    f64::NEG_INFINITY,
-                    term.v_max - x[3],
-                    false,
-                ));
-                rows.push(Row::new(
-                    &[(S, 1.0), (V, slope)],
-                    f64::NEG_INFINITY,
-                    (term.s_limit - x[0] - dist).min(1e4),
-                    true,
-                ));
+                rows.extend(constraints::terminal_rows(&p, &rd.terminal));
             }
         }
     }
@@ -419,7 +241,7 @@ impl OcpQp {
 impl OcpQp {
     /// Stage k's variables z_k of a step (the carried inputs are the
     /// previous stage's; x̃_0 and stage N's input are zero).
-    pub fn stage_vars(&self, step: &QpStep, k: usize) -> VecZ {
+    pub(crate) fn stage_vars(&self, step: &QpStep, k: usize) -> VecZ {
         let mut z = VecZ::zeros();
         if k >= 1 {
             z.fixed_rows_mut::<4>(0).copy_from_slice(&step.dx[k]);
@@ -435,7 +257,7 @@ impl OcpQp {
 
     /// The QP's objective at a step, with the least slacks the step
     /// needs (ρ times the soft rows' violation).
-    pub fn objective(&self, step: &QpStep) -> f64 {
+    pub(crate) fn objective(&self, step: &QpStep) -> f64 {
         let quad: f64 = (0..=self.steps())
             .map(|k| {
                 let (st, z) = (&self.stages[k], self.stage_vars(step, k));
@@ -447,7 +269,7 @@ impl OcpQp {
 
     /// The largest violation of the dynamics and of the hard rows at a
     /// step, and the total violation of the soft rows.
-    pub fn violation(&self, step: &QpStep) -> (f64, f64) {
+    pub(crate) fn violation(&self, step: &QpStep) -> (f64, f64) {
         let n = self.steps();
         let (mut hard, mut soft) = (0.0f64, 0.0);
         for k in 0..=n {
@@ -486,14 +308,14 @@ pub(crate) mod fixtures {
     use crate::ltp::{Ltp, Trajectory};
 
     /// The bench's instances from the paper's scenario.
-    pub const PAPER_INSTANCES: [&str; 4] = [
+    pub(crate) const PAPER_INSTANCES: [&str; 4] = [
         "paper_free_road.json",
         "paper_lead_only.json",
         "paper_lead_and_oncoming.json",
         "paper_mid_overtake.json",
     ];
 
-    pub fn load(name: &str) -> Loaded {
+    pub(crate) fn load(name: &str) -> Loaded {
         let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("../examples/instances")
             .join(name);
@@ -502,7 +324,7 @@ pub(crate) mod fixtures {
 
     /// The QP of every hypothesis's first SQP iterate of a shipped
     /// instance, with its inputs shifted by `du` [m/s², rad/s].
-    pub fn first_qps(l: &Loaded, du: [f64; 2]) -> Vec<OcpQp> {
+    pub(crate) fn first_qps(l: &Loaded, du: [f64; 2]) -> Vec<OcpQp> {
         let ltp = Ltp::new(l.config.clone()).unwrap();
         let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
         initial_guesses(&pb, None)
@@ -521,7 +343,7 @@ pub(crate) mod fixtures {
     /// For every hypothesis of a shipped instance whose first QP needs no
     /// slack: that QP, and the QP at the iterate its full step leads to
     /// (the SQP's second QP).
-    pub fn second_qps(l: &Loaded) -> Vec<(OcpQp, OcpQp)> {
+    pub(crate) fn second_qps(l: &Loaded) -> Vec<(OcpQp, OcpQp)> {
         let ltp = Ltp::new(l.config.clone()).unwrap();
         let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
         let qp_at = |t: &Trajectory| {
@@ -547,7 +369,7 @@ pub(crate) mod fixtures {
     /// (relative, or absolute below 1) and satisfies the dynamics and hard
     /// rows to `hard_tol`, its slacks covering the soft rows' violation (to
     /// the fast Clarabel's feasibility tolerance).
-    pub fn assert_same_optimum(
+    pub(crate) fn assert_same_optimum(
         qp: &OcpQp,
         ours: &QpStep,
         reference: &QpStep,
@@ -563,5 +385,245 @@ pub(crate) mod fixtures {
         assert!(hard < hard_tol, "hard violation {hard}");
         let slack = ours.slack_sum;
         assert!(soft <= slack + 1e-4 * slack.max(1.0), "{soft} > {slack}");
+    }
+}
+
+/// The QP's model against finite differences of the FHOCP it linearises
+/// (`cost_terms.rs` and `constraints.rs` test each term and constraint
+/// alone): at random iterates of the shipped instances, the gradient
+/// against [`Problem::cost`], the Hessian where its model is exact, and
+/// the rows against the constraint values they are offsets of.
+#[cfg(test)]
+mod tests {
+    use nalgebra::SymmetricEigen;
+    use proptest::collection::vec;
+    use proptest::prelude::*;
+
+    use super::fixtures::{load, PAPER_INSTANCES};
+    use super::*;
+    use crate::ltp::hypotheses::initial_guesses;
+    use crate::ltp::qp::relevant_pairs;
+    use crate::ltp::stage::fixtures::close;
+    use crate::ltp::stage::{NU, NX, NZ};
+    use crate::ltp::Ltp;
+
+    /// Calls `f` at every hypothesis's guess of a shipped instance with
+    /// its inputs shifted by `noise` (one pair a step), rolled out, with
+    /// the road data there.
+    fn at_iterates(
+        name: &str,
+        noise: &[(f64, f64)],
+        mut f: impl FnMut(&Problem, &Trajectory, &RoadData),
+    ) {
+        let l = load(name);
+        let ltp = Ltp::new(l.config.clone()).unwrap();
+        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
+        assert_eq!(noise.len(), pb.steps());
+        for (_, g) in initial_guesses(&pb, None) {
+            let lam = g.lam.iter().zip(noise);
+            let lam = lam.map(|(u, e)| [u[0] + e.0, u[1] + e.1]).collect();
+            let t = Trajectory::rollout(pb.x0, lam, pb.config.dt_s);
+            f(&pb, &t, &pb.road_data(&t));
+        }
+    }
+
+    fn filled(pb: &Problem, t: &Trajectory, rd: &RoadData, mu: f64) -> OcpQp {
+        let mut qp = OcpQp::new(pb.steps(), &relevant_pairs(pb));
+        qp.fill(pb, t, rd, mu);
+        qp
+    }
+
+    /// The trajectory's free variables (j, i): the states i of steps
+    /// 1..=N and the inputs i (ACC, YAW) of steps 0..N.
+    fn variables(n: usize) -> impl Iterator<Item = (usize, usize)> {
+        let states = (1..=n).flat_map(|j| [S, D, PSI, V].map(|i| (j, i)));
+        states.chain((0..n).flat_map(|j| [ACC, YAW].map(|i| (j, i))))
+    }
+
+    /// `t` with variable (j, i) moved by h, the other states kept.
+    fn moved(t: &Trajectory, j: usize, i: usize, h: f64) -> Trajectory {
+        let mut t = t.clone();
+        match i {
+            ACC | YAW => t.lam[j][i - ACC] += h,
+            _ => t.xi[j][i] += h,
+        }
+        t
+    }
+
+    /// The (stage, local index) entries of variable (j, i): a state's is
+    /// its stage's; an input's is its stage's and the next stage's carried
+    /// input.
+    fn entries(n: usize, j: usize, i: usize) -> Vec<(usize, usize)> {
+        match i {
+            ACC | YAW if j < n => vec![(j, i), (j + 1, i - ACC + ACC_PREV)],
+            _ => vec![(j, i)],
+        }
+    }
+
+    /// dJ/dλ_k along the rollout from the QP's stage gradients and
+    /// dynamics: the adjoint recursion p_k = g_x̃,k + Ãᵀp_{k+1}, with
+    /// Ã = [A 0; 0 0] and B̃ = [B; I].
+    fn rollout_gradient(qp: &OcpQp) -> Vec<[f64; 2]> {
+        let n = qp.steps();
+        let mut p = qp.stages[n].g.fixed_rows::<NX>(S).into_owned();
+        let mut out = vec![[0.0; 2]; n];
+        for k in (0..n).rev() {
+            let st = &qp.stages[k];
+            let (p4, carried) = (p.fixed_rows::<4>(S), p.fixed_rows::<NU>(ACC_PREV));
+            let du = st.g.fixed_rows::<NU>(ACC) + st.b.transpose() * p4 + carried;
+            out[k] = [du[0], du[1]];
+            let ap = st.a.transpose() * p4;
+            p = st.g.fixed_rows::<NX>(S).into_owned();
+            p.fixed_rows_mut::<4>(S).zip_apply(&ap, |a, b| *a += b);
+        }
+        out
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(12))]
+
+        /// The QP's gradient is that of Problem::cost: per variable at a
+        /// fixed trajectory (an input's is its stage's entry plus the next
+        /// stage's carried one), and along the rollout through the QP's
+        /// dynamics (which tests A_k and B_k).
+        #[test]
+        fn the_qp_gradient_is_the_cost_s(
+            instance in 0..4usize, noise in vec((-0.5f64..0.5, -0.03f64..0.03), 70)
+        ) {
+            at_iterates(PAPER_INSTANCES[instance], &noise, |pb, t, rd| {
+                let (n, dt) = (pb.steps(), pb.config.dt_s);
+                let qp = filled(pb, t, rd, 0.1);
+                for (j, i) in variables(n) {
+                    let h = 1e-5 * SCALE[i];
+                    let cost = |h: f64| pb.cost(&moved(t, j, i, h), rd);
+                    let fd = (cost(h) - cost(-h)) / (2.0 * h);
+                    let g: f64 = entries(n, j, i).iter().map(|&(k, l)| qp.stages[k].g[l]).sum();
+                    assert!(close(g, fd, 1e-5), "∂J/∂z_{j}[{i}]: {g} vs {fd}");
+                }
+                for (j, g) in rollout_gradient(&qp).iter().enumerate() {
+                    for (k, &g) in g.iter().enumerate() {
+                        let h = 1e-5 * SCALE[ACC + k];
+                        let cost = |h: f64| {
+                            let mut lam = t.lam.clone();
+                            lam[j][k] += h;
+                            pb.cost(&Trajectory::rollout(pb.x0, lam, dt), rd)
+                        };
+                        let fd = (cost(h) - cost(-h)) / (2.0 * h);
+                        assert!(close(g, fd, 1e-5), "dJ/dλ_{j}[{k}]: {g} vs {fd}");
+                    }
+                }
+            });
+        }
+
+        /// With μ = 0 every stage's Hessian is PSD, has no entry outside
+        /// H_ENTRIES (all Clarabel reads), and is the cost's where its model
+        /// is exact: in ν_j, α_j and ω_j, and between consecutive α and
+        /// consecutive ω, the terms are quadratic (relu(|νω| − a_l)²
+        /// piecewise so). μ adds μ/SCALE² to each variable's diagonal once.
+        #[test]
+        fn the_qp_hessian_is_psd_and_the_cost_s_where_exact(
+            instance in 0..4usize, noise in vec((-0.5f64..0.5, -0.03f64..0.03), 70)
+        ) {
+            at_iterates(PAPER_INSTANCES[instance], &noise, |pb, t, rd| {
+                let n = pb.steps();
+                let (qp, prox) = (filled(pb, t, rd, 0.0), filled(pb, t, rd, 0.3));
+                for (st, sp) in qp.stages.iter().zip(&prox.stages) {
+                    let scale = st.h.amax().max(1.0);
+                    let min = SymmetricEigen::new(st.h).eigenvalues.min();
+                    assert!(min > -1e-9 * scale, "eigenvalue {min}");
+                    for (a, b) in (0..NZ).flat_map(|a| (0..NZ).map(move |b| (a, b))) {
+                        let listed = H_ENTRIES.contains(&(a.min(b), a.max(b)));
+                        assert!(listed || st.h[(a, b)] == 0.0, "H[({a}, {b})] = {}", st.h[(a, b)]);
+                        let mu = if a == b && a != ACC_PREV && a != YAW_PREV {
+                            0.3 / (SCALE[a] * SCALE[a])
+                        } else {
+                            0.0
+                        };
+                        assert!(close(sp.h[(a, b)] - st.h[(a, b)], mu, 1e-12));
+                    }
+                }
+                let a_l = pb.config.lateral_accel_max_mps2;
+                let kinked = |t: &Trajectory, j: usize| {
+                    let omega = if j < n { t.lam[j][1] } else { 0.0 };
+                    (t.xi[j][V] * omega).abs() > a_l
+                };
+                let pairs = variables(n).filter(|&(_, i)| matches!(i, V | ACC | YAW));
+                let pairs = pairs.map(|v| (v, v)).chain((1..n).flat_map(|j| {
+                    [ACC, YAW].map(|i| ((j - 1, i), (j, i)))
+                }));
+                for ((ja, ia), (jb, ib)) in pairs {
+                    let (ha, hb) = (1e-2 * SCALE[ia], 1e-2 * SCALE[ib]);
+                    let at = |da: f64, db: f64| moved(&moved(t, ja, ia, da), jb, ib, db);
+                    let corners = [(ha, hb), (ha, -hb), (-ha, hb), (-ha, -hb)];
+                    let corners = corners.map(|(a, b)| at(a, b));
+                    if corners.iter().any(|c| (ja..=jb).any(|j| kinked(c, j) != kinked(t, j))) {
+                        continue;
+                    }
+                    let [pp, pm, mp, mm] = corners.map(|c| pb.cost(&c, rd));
+                    let fd = (pp - pm - mp + mm) / (4.0 * ha * hb);
+                    // The stage entries both variables share.
+                    let mut h = 0.0;
+                    for (ka, la) in entries(n, ja, ia) {
+                        for (kb, lb) in entries(n, jb, ib) {
+                            if ka == kb {
+                                h += qp.stages[ka].h[(la, lb)];
+                            }
+                        }
+                    }
+                    assert!(
+                        close(h, fd, 1e-6),
+                        "∂²J/∂z_{ja}[{ia}]∂z_{jb}[{ib}]: {h} vs {fd}"
+                    );
+                }
+            });
+        }
+
+        /// Every row's coefficients are the derivatives of its constraint:
+        /// the central differences of its offsets lo − c(z) (or hi − c(z))
+        /// over QPs filled at iterates moved in each variable, the road
+        /// data frozen; a row that does not list a variable does not move
+        /// with it. (The rows clipped to keep the QP's numbers in range are
+        /// left out, and ν_N where the iterate's is not positive.)
+        #[test]
+        fn the_qp_rows_are_the_constraints_linearised(
+            instance in 0..4usize, noise in vec((-0.5f64..0.5, -0.03f64..0.03), 70)
+        ) {
+            at_iterates(PAPER_INSTANCES[instance], &noise, |pb, t, rd| {
+                let n = pb.steps();
+                let qp = filled(pb, t, rd, 0.1);
+                let offset = |r: &Row| if r.lo.is_finite() { r.lo } else { r.hi };
+                let clipped = |r: &Row| r.lo == -1e3 || r.hi == 1e4;
+                for (j, i) in variables(n) {
+                    let h = 1e-5 * SCALE[i];
+                    // Below ν = 0 the stopping distance D(ν) of Eq. (16) is
+                    // flat, and the terminal row keeps its slope at 0⁺.
+                    if (j, i) == (n, V) && t.xi[n][V] <= h {
+                        continue;
+                    }
+                    let (plus, minus) = (
+                        filled(pb, &moved(t, j, i, h), rd, 0.1),
+                        filled(pb, &moved(t, j, i, -h), rd, 0.1),
+                    );
+                    let mine = entries(n, j, i);
+                    for (k, st) in qp.stages.iter().enumerate() {
+                        let local = mine.iter().find(|e| e.0 == k).map(|e| e.1);
+                        for (r, row) in st.rows.iter().enumerate() {
+                            let (p, m) = (&plus.stages[k].rows[r], &minus.stages[k].rows[r]);
+                            if [row, p, m].into_iter().any(clipped) {
+                                continue;
+                            }
+                            let fd = -(offset(p) - offset(m)) / (2.0 * h);
+                            let coef = local.map_or(0.0, |l| {
+                                row.entries().filter(|e| e.0 == l).map(|e| e.1).sum()
+                            });
+                            assert!(
+                                close(coef, fd, 1e-6),
+                                "stage {k} row {r} ∂/∂z_{j}[{i}]: {coef} vs {fd}"
+                            );
+                        }
+                    }
+                }
+            });
+        }
     }
 }

@@ -4,23 +4,12 @@
 //! Riccati method fails (iteration limit, a pivot not positive definite),
 //! the same QP goes to Clarabel, and the fallback is counted.
 
-use serde::{Deserialize, Serialize};
-
 use super::ipm::{Ipm, IpmSettings};
 use super::ocp_qp::{OcpQp, QpStep};
 use super::problem::{Problem, RoadData, Trajectory};
 use super::qp_clarabel::ClarabelQp;
-
-/// Which solver solves the QP subproblems.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum QpSolver {
-    /// The Riccati interior point method, with Clarabel as its fallback.
-    #[default]
-    Riccati,
-    /// Clarabel on the whole sparse QP.
-    Clarabel,
-}
+use super::stage::{S, V};
+pub use crate::config::QpSolver;
 
 /// The (actor, step) pairs whose TVAPF constraint can become active: those
 /// where the actor's zone (with the superellipse's reach beyond its
@@ -28,12 +17,12 @@ pub enum QpSolver {
 /// that step under its speed and acceleration limits. The others hold for
 /// every admissible ego trajectory, so the QP leaves them out (the
 /// nonlinear check still covers every pair).
-pub fn relevant_pairs(pb: &Problem) -> Vec<(usize, usize)> {
+pub(crate) fn relevant_pairs(pb: &Problem) -> Vec<(usize, usize)> {
     let c = pb.config;
     let l = &pb.limits;
     let n = c.steps;
-    let (mut lo, mut hi) = (pb.x0[0], pb.x0[0]);
-    let (mut v_lo, mut v_hi) = (pb.x0[3], pb.x0[3]);
+    let (mut lo, mut hi) = (pb.x0[S], pb.x0[S]);
+    let (mut v_lo, mut v_hi) = (pb.x0[V], pb.x0[V]);
     let reach = 2f64.powf(1.0 / pb.tvapf.c as f64);
     let mut pairs = Vec::new();
     for j in 1..=n {
@@ -61,15 +50,15 @@ pub struct QpModel {
     ipm: Ipm,
     clarabel: Option<ClarabelQp>,
     /// Interior-point iterations of the last solve.
-    pub last_iterations: u32,
+    pub(crate) last_iterations: u32,
     /// QP solves so far.
-    pub solves: u32,
+    pub(crate) solves: u32,
     /// Solves the Riccati method gave to Clarabel.
-    pub fallbacks: u32,
+    pub(crate) fallbacks: u32,
 }
 
 /// What the QP gives back: the step, or that no solver found one.
-pub enum QpOutcome {
+pub(crate) enum QpOutcome {
     Step(QpStep),
     Failed,
 }
@@ -81,7 +70,7 @@ impl QpModel {
         Self::new(pb.steps(), relevant_pairs(pb), pb.config.qp_solver)
     }
 
-    pub fn new(n: usize, pairs: Vec<(usize, usize)>, solver: QpSolver) -> Self {
+    pub(crate) fn new(n: usize, pairs: Vec<(usize, usize)>, solver: QpSolver) -> Self {
         Self {
             ocp: OcpQp::new(n, &pairs),
             solver,
@@ -96,7 +85,7 @@ impl QpModel {
     /// Fills the model at iterate `t` with proximal weight `mu` and solves,
     /// if `warm`, from the multipliers of the last QP (the previous SQP
     /// iteration's, when its step needed no slack).
-    pub fn solve(
+    pub(crate) fn solve(
         &mut self,
         pb: &Problem,
         t: &Trajectory,
