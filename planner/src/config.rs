@@ -65,6 +65,13 @@ pub struct PlannerConfig {
     pub sigma_d_m: f64,
     /// ε_o of the hard constraint O(j) ≤ ε_o, Eq. (15).
     pub epsilon_o: f64,
+    /// The motion controller's tracking error set A_e (Assumption 1),
+    /// longitudinal and lateral [m]: the constraint's superellipse passes
+    /// through the corners of the zone's rectangle widened by these, so an
+    /// ego that tracks its plan within A_e stays out of the rectangle (the
+    /// audit's zone) even where the plan grazes a corner.
+    pub tracking_margin_s_m: f64,
+    pub tracking_margin_d_m: f64,
 
     /// Scale of ω's rate in the comfort term, and the rate the hypotheses'
     /// guide policy keeps to (the paper gives no bound; DESIGN.md §6; it is
@@ -89,6 +96,10 @@ pub struct PlannerConfig {
     /// No-V2X envelope: the actor's speed stays within this much of the
     /// measured speed [m/s] (DESIGN.md §6: the most critical parameter).
     pub envelope_speed_dev_mps: f64,
+    /// Commit each actor's sets (committed.rs): its band only shrinks, so
+    /// successive sets nest; false re-centres every instance's envelope on
+    /// the measured speed (the paper's literal reading).
+    pub commit_sets: bool,
     /// V2X: speed uncertainty of a received intent at age 0 [m/s], and its
     /// growth with the message's age and the prediction time [m/s per s].
     pub v2x_speed_sigma_mps: f64,
@@ -134,6 +145,8 @@ impl Default for PlannerConfig {
             sigma_s_m: 3.0,
             sigma_d_m: 0.4,
             epsilon_o: 0.01,
+            tracking_margin_s_m: 0.5,
+            tracking_margin_d_m: 0.15,
             yaw_accel_max_rps2: 0.08,
             road_edge_margin_m: 0.1,
             stop_reaction_s: 0.5,
@@ -143,6 +156,7 @@ impl Default for PlannerConfig {
             terminal_d_tol_m: 0.3,
             terminal_psi_tol_rad: 0.05,
             envelope_speed_dev_mps: 3.0,
+            commit_sets: true,
             v2x_speed_sigma_mps: 0.3,
             v2x_sigma_growth_mps_per_s: 0.05,
             sqp_max_iter: 25,
@@ -191,6 +205,8 @@ impl PlannerConfig {
             ("k_o", self.k_o),
             ("sigma_s_m", self.sigma_s_m),
             ("sigma_d_m", self.sigma_d_m),
+            ("tracking_margin_s_m", self.tracking_margin_s_m),
+            ("tracking_margin_d_m", self.tracking_margin_d_m),
             ("road_edge_margin_m", self.road_edge_margin_m),
             ("stop_reaction_s", self.stop_reaction_s),
             ("envelope_speed_dev_mps", self.envelope_speed_dev_mps),

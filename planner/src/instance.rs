@@ -126,7 +126,7 @@ impl Instance {
                 road.length()
             ));
         }
-        let (shape, limits) = match &e.urdf {
+        let (shape, limits, emergency_decel_mps2) = match &e.urdf {
             Some(p) => {
                 let spec =
                     vehicles::load_urdf(&base.join(p)).map_err(|e| format!("ego.urdf: {e}"))?;
@@ -137,9 +137,10 @@ impl Instance {
                         width_m: spec.footprint.size_m[1],
                     },
                     spec.limits,
+                    spec.emergency_decel_mps2,
                 )
             }
-            None => (EgoShape::default(), KinematicLimits::paper()),
+            None => (EgoShape::default(), KinematicLimits::paper(), 6.0),
         };
         for (i, a) in self.actors.iter().enumerate() {
             let at = format!("actors[{i}] (\"{}\")", a.id);
@@ -190,6 +191,7 @@ impl Instance {
                 last_input: e.last_input,
                 shape,
                 limits,
+                emergency_decel_mps2,
             },
             actors: self.actors.clone(),
             config,

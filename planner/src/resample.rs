@@ -179,6 +179,7 @@ mod tests {
             time_s: 0.0,
             hypotheses: Vec::new(),
             fallback_verified: None,
+            fallback: None,
             actors: Vec::new(),
             commit_events: Vec::new(),
         }

@@ -251,6 +251,43 @@ impl Zone {
     }
 }
 
+/// How an actor's reachable set becomes its zones (the safety zone of the
+/// module's docs): lateral half-size, the longitudinal half-size beyond
+/// the set's spread, the shift from the actor's centre to the ego's rear
+/// axle, and α.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ZoneShape {
+    pub half_d: f64,
+    pub half_len_m: f64,
+    pub shift_m: f64,
+    pub alpha: f64,
+    /// The tracking margins A_e: γ is set by the rectangle widened by them.
+    pub margin_s_m: f64,
+    pub margin_d_m: f64,
+}
+
+impl ZoneShape {
+    /// The zone of the set [s_min, s_max] at lateral offset `d_o`.
+    pub fn zone(&self, s_min: f64, s_max: f64, d_o: f64) -> Zone {
+        let half_s = 0.5 * (s_max - s_min).abs() + self.half_len_m;
+        Zone {
+            s_c: 0.5 * (s_min + s_max) + self.shift_m,
+            d_o,
+            half_s,
+            half_d: self.half_d,
+            gamma_s: 2.0 * (half_s + self.margin_s_m) / self.alpha,
+            gamma_d: 2.0 * (self.half_d + self.margin_d_m) / self.alpha,
+        }
+    }
+
+    /// The zones of every step of `reach`.
+    pub fn zones(&self, reach: &ReachableSet, d_o: f64) -> Vec<Zone> {
+        (0..reach.s_min.len())
+            .map(|j| self.zone(reach.s_min[j], reach.s_max[j], d_o))
+            .collect()
+    }
+}
+
 /// One actor's prediction over the horizon: Δ_i (Eq. 6) and its zones.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ActorField {
@@ -263,6 +300,7 @@ pub struct ActorField {
     pub above_class: bool,
     /// The speed band of its no-V2X set [m/s].
     pub band_mps: [f64; 2],
+    pub shape: ZoneShape,
     pub reach: ReachableSet,
     /// Zones for j = 0..=N.
     pub zones: Vec<Zone>,
@@ -328,28 +366,22 @@ impl Tvapf {
                     + 0.5 * ego.width_m
                     + config.sigma_d_m;
                 let band_mps = [bounds.lo[0], bounds.hi[0]];
-                let zones = (0..=config.steps)
-                    .map(|j| {
-                        let half_s = 0.5 * reach.spread(j)
-                            + 0.5 * (a.length_m + ego.front_m + ego.rear_m)
-                            + config.sigma_s_m;
-                        let s_c = reach.centre(j) + 0.5 * (ego.rear_m - ego.front_m);
-                        Zone {
-                            s_c,
-                            d_o: a.d,
-                            half_s,
-                            half_d,
-                            gamma_s: 2.0 * half_s / alpha,
-                            gamma_d: 2.0 * half_d / alpha,
-                        }
-                    })
-                    .collect();
+                let shape = ZoneShape {
+                    half_d,
+                    half_len_m: 0.5 * (a.length_m + ego.front_m + ego.rear_m) + config.sigma_s_m,
+                    shift_m: 0.5 * (ego.rear_m - ego.front_m),
+                    alpha,
+                    margin_s_m: config.tracking_margin_s_m,
+                    margin_d_m: config.tracking_margin_d_m,
+                };
+                let zones = shape.zones(&reach, a.d);
                 ActorField {
                     id: a.id.clone(),
                     direction: a.direction,
                     v2x,
                     above_class: a.speed_mps > a.limits.speed_max_mps + 1e-9,
                     band_mps,
+                    shape,
                     reach,
                     zones,
                 }
@@ -403,10 +435,19 @@ mod tests {
         // width = 2 + 0.9 + 0.4 = 3.3 m; centre shifted by (0.85 − 3.65)/2.
         assert!((z.half_s - 7.5).abs() < 1e-12 && (z.half_d - 3.3).abs() < 1e-12);
         assert!((z.s_c - (100.0 - 1.4)).abs() < 1e-12);
-        let corner = z.field(z.s_c + z.half_s, z.d_o + z.half_d, config.c).value;
+        // The threshold passes through the corners of the rectangle widened
+        // by the tracking margins A_e.
+        let (ms, md) = (config.tracking_margin_s_m, config.tracking_margin_d_m);
+        let corner = z
+            .field(z.s_c + z.half_s + ms, z.d_o + z.half_d + md, config.c)
+            .value;
         assert!((corner - config.epsilon_o).abs() < 1e-12, "{corner}");
-        let n = z.norm(z.s_c + z.half_s, z.d_o - z.half_d, config.c).value;
+        let n = z
+            .norm(z.s_c + z.half_s + ms, z.d_o - z.half_d - md, config.c)
+            .value;
         assert!((n - t.norm_threshold).abs() < 1e-12);
+        // An ego within A_e of the constraint stays out of the rectangle.
+        assert!(t.violation(0, z.s_c + z.half_s, z.d_o + z.half_d) > 0.0);
         // Inside the rectangle the constraint is violated, beyond it not.
         assert!(t.violation(0, 100.0, -2.0) > 0.0);
         assert_eq!(t.violation(0, 100.0, 2.0), 0.0);

@@ -87,6 +87,8 @@ pub struct ZoneEntry {
     pub t_s: f64,
     /// Whether the actor was still within its declared bounds.
     pub in_bounds: bool,
+    /// How far inside the zone's rectangle the ego was [m].
+    pub depth_m: f64,
 }
 
 #[derive(Debug, Clone, Default, Serialize)]
@@ -134,6 +136,9 @@ pub struct PlanSafety {
     /// Fallbacks used, and how many of them passed their check.
     pub fallbacks: usize,
     pub fallbacks_verified: usize,
+    /// Actors the planner observed outside the sets it had committed to
+    /// (their sets rebuilt): (instance time [s], actor, why).
+    pub left_committed_sets: Vec<(f64, String, String)>,
 }
 
 #[derive(Debug, Clone, Default, Serialize)]
@@ -157,7 +162,14 @@ pub struct Comfort {
     pub max_abs_jerk_mps3: f64,
     pub max_abs_yaw_rate_rps: f64,
     pub max_abs_steer_rad: f64,
+    /// Of the measured steering angle, per physics step [rad/s].
+    pub max_abs_steer_rate_rps: f64,
     pub max_speed_mps: f64,
+    /// Time spent braking beyond Table 1's deceleration (with the verdict's
+    /// margin) [s], and the fallbacks that brake at the emergency
+    /// deceleration.
+    pub emergency_s: f64,
+    pub emergency_fallbacks: usize,
     /// g-g samples [a_long, a_lat] at 10 Hz.
     pub gg: Vec<[f64; 2]>,
     /// [t, v] at 1 Hz.
@@ -187,6 +199,8 @@ pub struct Solvers {
     pub ltp_qp_solves: usize,
     pub ltp_qp_iterations: usize,
     pub ltp_qp_fallbacks: usize,
+    /// Instances by what made them run (the period or an event).
+    pub ltp_triggers: crate::ego::TriggerCounts,
     pub nmpc_steps: usize,
     pub nmpc_fallbacks: usize,
     pub nmpc_median_s: f64,
@@ -201,8 +215,20 @@ pub struct Solvers {
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Audit {
     pub scenario: String,
+    /// Safe and comfortable.
     pub pass: bool,
+    /// No ego contact, no zone entry or soundness violation by an actor
+    /// within its declared bounds, on the road.
+    pub safe: bool,
+    /// Table 1, the lateral comfort bound and the steering rate held, and
+    /// no emergency braking.
+    pub comfortable: bool,
+    /// Why the run is not safe, then why it is not comfortable.
     pub failures: Vec<String>,
+    pub safety_failures: Vec<String>,
+    pub comfort_failures: Vec<String>,
+    /// Not verdict inputs: assumption violations, unverified fallbacks.
+    pub notes: Vec<String>,
     pub collisions: Collisions,
     pub actor_contacts: ActorContacts,
     pub soundness: Soundness,
@@ -262,6 +288,9 @@ pub struct Auditor {
     departed: bool,
     /// Limits already reported as breached.
     breached: Vec<&'static str>,
+    /// The planner's lateral comfort bound a_l,max [m/s²].
+    pub lateral_limit_mps2: f64,
+    last_steer_rad: Option<f64>,
 }
 
 impl Auditor {
@@ -271,6 +300,7 @@ impl Auditor {
         a.audit.collisions.min_clearance_m = f64::INFINITY;
         a.audit.road.min_edge_margin_m = f64::INFINITY;
         a.audit.comfort.limits = Some(limits);
+        a.lateral_limit_mps2 = f64::INFINITY;
         a
     }
 
@@ -314,6 +344,15 @@ impl Auditor {
         tvapf: &Tvapf,
         plan: &planner::ltp::Plan,
     ) {
+        for e in &plan.commit_events {
+            if let planner::committed::CommitEvent::Outside { actor, reason } = e {
+                self.audit.plan_safety.left_committed_sets.push((
+                    t0,
+                    actor.clone(),
+                    reason.clone(),
+                ));
+            }
+        }
         let s = &mut self.audit.solvers;
         s.ltp_instances += 1;
         s.ltp_times.push(plan.time_s);
@@ -332,6 +371,9 @@ impl Auditor {
                 if verified {
                     self.audit.plan_safety.fallbacks_verified += 1;
                 }
+                if plan.fallback.as_ref().is_some_and(|r| r.emergency) {
+                    self.audit.comfort.emergency_fallbacks += 1;
+                }
                 self.event(
                     t0,
                     EventKind::Fallback,
@@ -346,6 +388,13 @@ impl Auditor {
         if plan.status != planner::ltp::PlanStatus::Fallback {
             let ps = &mut self.audit.plan_safety;
             ps.max_plan_violation = ps.max_plan_violation.max(plan.max_violation);
+        }
+        // A new plan takes over: the zones of older instances no longer
+        // bind the executed ego (their sets are still checked).
+        for p in &mut self.pending {
+            if p.instance_t_s < t0 - 1e-9 && p.t_s > t0 - 1e-9 {
+                p.zone = None;
+            }
         }
         for a in &tvapf.actors {
             for j in 1..a.zones.len() {
@@ -432,11 +481,14 @@ impl Auditor {
                         p.actor, p.instance_t_s
                     ),
                 );
+                let depth_m = (zone.half_s - (ego_sd.0 - zone.s_c).abs())
+                    .min(zone.half_d - (ego_sd.1 - zone.d_o).abs());
                 self.audit.plan_safety.zone_entries.push(ZoneEntry {
                     actor: p.actor,
                     instance_t_s: p.instance_t_s,
                     t_s: t,
                     in_bounds,
+                    depth_m,
                 });
             }
         }
@@ -546,6 +598,17 @@ impl Auditor {
         c.max_abs_accel_lat_mps2 = c.max_abs_accel_lat_mps2.max(f[1].abs());
         c.max_abs_yaw_rate_rps = c.max_abs_yaw_rate_rps.max(state.yaw_rate_rps.abs());
         c.max_abs_steer_rad = c.max_abs_steer_rad.max(state.steer_rad.abs());
+        if let Some(prev) = self.last_steer_rad {
+            c.max_abs_steer_rate_rps = c
+                .max_abs_steer_rate_rps
+                .max((state.steer_rad - prev).abs() / dt);
+        }
+        if let Some(l) = c.limits {
+            if f[0] < LIMIT_MARGIN * l.accel_min_mps2 {
+                c.emergency_s += dt;
+            }
+        }
+        self.last_steer_rad = Some(state.steer_rad);
         c.max_speed_mps = c.max_speed_mps.max(state.speed_mps);
         if k.is_multiple_of(per(0.1)) {
             c.gg.push(f);
@@ -609,71 +672,143 @@ impl Auditor {
         a.sim_time_s = sim_time_s;
         a.wall_time_s = wall_time_s;
         a.real_time_factor = sim_time_s / wall_time_s.max(1e-9);
-        let mut fail = Vec::new();
-        if let Some(t) = a.collisions.first_contact_s {
-            fail.push(format!(
-                "collision with {} at {t:.2} s",
-                a.collisions.first_contact_actor.clone().unwrap_or_default()
-            ));
-        }
-        if let Some(v) = a.soundness.violations.first() {
-            fail.push(format!(
-                "{} reachable-set violations (first: {} at {:.1} s, s = {:.1} m outside [{:.1}, {:.1}] m predicted at {:.1} s); {} by actors outside their declared bounds",
-                a.soundness.violations.len(),
-                v.actor,
-                v.t_s,
-                v.s,
-                v.s_min,
-                v.s_max,
-                v.instance_t_s,
-                a.soundness.violations_out_of_bounds
-            ));
-        }
-        if let Some(z) = a.plan_safety.zone_entries.first() {
-            fail.push(format!(
-                "{} entries into predicted TVAPF zones (first: {} at {:.1} s, predicted at {:.1} s)",
-                a.plan_safety.zone_entries.len(),
-                z.actor,
-                z.t_s,
-                z.instance_t_s
-            ));
-        }
-        if a.plan_safety.fallbacks > a.plan_safety.fallbacks_verified {
-            fail.push(format!(
-                "{} unverified fallbacks",
-                a.plan_safety.fallbacks - a.plan_safety.fallbacks_verified
-            ));
-        }
-        if let Some(t) = a.road.first_departure_s {
-            fail.push(format!("road departure at {t:.2} s"));
-        }
-        if let Some(l) = a.comfort.limits {
-            let c = &a.comfort;
-            let margin = LIMIT_MARGIN;
-            for (name, v, lim) in [
-                (
-                    "longitudinal acceleration",
-                    c.max_abs_accel_long_mps2,
-                    l.accel_max_mps2.max(-l.accel_min_mps2),
-                ),
-                (
-                    "jerk",
-                    c.max_abs_jerk_mps3,
-                    l.jerk_max_mps3.max(-l.jerk_min_mps3),
-                ),
-                ("yaw rate", c.max_abs_yaw_rate_rps, l.yaw_rate_max_rps),
-                ("steering angle", c.max_abs_steer_rad, l.steer_max_rad),
-                ("speed", c.max_speed_mps, l.speed_max_mps),
-            ] {
-                if v > lim * margin {
-                    fail.push(format!("{name} {v:.3} beyond Table 1's {lim:.3}"));
-                }
-            }
-        }
-        a.pass = fail.is_empty();
-        a.failures = fail;
+        a.safety_failures = safety_failures(a);
+        a.comfort_failures = comfort_failures(a, self.lateral_limit_mps2);
+        a.notes = notes(a);
+        a.safe = a.safety_failures.is_empty();
+        a.comfortable = a.comfort_failures.is_empty();
+        a.pass = a.safe && a.comfortable;
+        a.failures = a
+            .safety_failures
+            .iter()
+            .chain(&a.comfort_failures)
+            .cloned()
+            .collect();
         self.audit
     }
+}
+
+/// What makes a run unsafe: an ego contact, a zone entry or a soundness
+/// violation by an actor within its declared bounds, a road departure.
+fn safety_failures(a: &Audit) -> Vec<String> {
+    let mut fail = Vec::new();
+    if let Some(t) = a.collisions.first_contact_s {
+        fail.push(format!(
+            "collision with {} at {t:.2} s",
+            a.collisions.first_contact_actor.clone().unwrap_or_default()
+        ));
+    }
+    let snd = &a.soundness;
+    if let Some(v) = snd.violations.iter().find(|v| v.in_bounds) {
+        fail.push(format!(
+            "{} reachable-set violations by actors within their declared bounds (first: {} at {:.1} s, s = {:.1} m outside [{:.1}, {:.1}] m predicted at {:.1} s)",
+            snd.violations_in_bounds, v.actor, v.t_s, v.s, v.s_min, v.s_max, v.instance_t_s
+        ));
+    }
+    let zones = &a.plan_safety.zone_entries;
+    if let Some(z) = zones.iter().find(|z| z.in_bounds) {
+        fail.push(format!(
+            "{} entries into predicted TVAPF zones of actors within their bounds (first: {} at {:.1} s, predicted at {:.1} s)",
+            zones.iter().filter(|z| z.in_bounds).count(),
+            z.actor,
+            z.t_s,
+            z.instance_t_s
+        ));
+    }
+    if let Some(t) = a.road.first_departure_s {
+        fail.push(format!("road departure at {t:.2} s"));
+    }
+    fail
+}
+
+/// What makes a run uncomfortable: Table 1's limits (with the verdict's
+/// 10 % margin), the planner's lateral comfort bound, the steering rate.
+fn comfort_failures(a: &Audit, lateral_limit_mps2: f64) -> Vec<String> {
+    let mut fail = Vec::new();
+    let Some(l) = a.comfort.limits else {
+        return fail;
+    };
+    let c = &a.comfort;
+    for (name, v, lim, source) in [
+        (
+            "longitudinal acceleration",
+            c.max_abs_accel_long_mps2,
+            l.accel_max_mps2.max(-l.accel_min_mps2),
+            "Table 1's",
+        ),
+        (
+            "jerk",
+            c.max_abs_jerk_mps3,
+            l.jerk_max_mps3.max(-l.jerk_min_mps3),
+            "Table 1's",
+        ),
+        (
+            "yaw rate",
+            c.max_abs_yaw_rate_rps,
+            l.yaw_rate_max_rps,
+            "Table 1's",
+        ),
+        (
+            "steering angle",
+            c.max_abs_steer_rad,
+            l.steer_max_rad,
+            "Table 1's",
+        ),
+        ("speed", c.max_speed_mps, l.speed_max_mps, "Table 1's"),
+        (
+            "lateral acceleration",
+            c.max_abs_accel_lat_mps2,
+            lateral_limit_mps2,
+            "the comfort bound",
+        ),
+        (
+            "steering rate",
+            c.max_abs_steer_rate_rps,
+            l.steer_rate_max_rps,
+            "the steering's",
+        ),
+    ] {
+        if v > lim * LIMIT_MARGIN {
+            fail.push(format!("{name} {v:.3} beyond {source} {lim:.3}"));
+        }
+    }
+    if c.emergency_s > 0.0 {
+        fail.push(format!(
+            "{:.1} s of emergency braking ({} emergency fallbacks)",
+            c.emergency_s, c.emergency_fallbacks
+        ));
+    }
+    fail
+}
+
+/// What the verdict does not count but a reader must see: assumption
+/// violations (actors outside their declared bounds) and fallbacks that
+/// could not be verified.
+fn notes(a: &Audit) -> Vec<String> {
+    let mut notes = Vec::new();
+    let out: Vec<&str> = a
+        .actor_bounds
+        .iter()
+        .filter(|b| b.out_of_bounds_s.is_some())
+        .map(|b| b.id.as_str())
+        .collect();
+    if !out.is_empty() {
+        notes.push(format!(
+            "actors outside their declared bounds: {} ({} reachable-set violations, {} zone entries by them)",
+            out.join(", "),
+            a.soundness.violations_out_of_bounds,
+            a.plan_safety.zone_entries.iter().filter(|z| !z.in_bounds).count()
+        ));
+    }
+    let ps = &a.plan_safety;
+    if ps.fallbacks > ps.fallbacks_verified {
+        notes.push(format!(
+            "{} of {} fallbacks not verified (the least unsafe candidate was taken)",
+            ps.fallbacks - ps.fallbacks_verified,
+            ps.fallbacks
+        ));
+    }
+    notes
 }
 
 #[cfg(test)]

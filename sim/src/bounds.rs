@@ -1,7 +1,9 @@
 //! Whether each actor keeps to its declared bounds: what the planner
-//! assumes of it without V2X (Eqs. 8–10), its class's acceleration limits
-//! and a speed within the no-V2X envelope (±Δv) of its speed when the
-//! planner first knew of it, within the class's speed range.
+//! assumes of it without V2X (Eqs. 8–10 with committed sets,
+//! `planner::committed`): its class's acceleration limits, and a speed
+//! within the class's speed range and within ±Δv of every speed an LTP
+//! instance measured it at — its band, the intersection of those
+//! envelopes, only shrinks.
 //!
 //! Judged from what the actor does, not from what its behaviour claims:
 //! an IDM actor that brakes in an emergency leaves its bounds as much as
@@ -29,6 +31,8 @@ pub struct ActorBounds {
     pub id: String,
     /// Its speed when the planner first knew of it, and when [m/s, s].
     pub first_seen: Option<(f64, f64)>,
+    /// Its declared speed band now [m/s] (`None` while unseen).
+    pub band_mps: Option<(f64, f64)>,
     /// When it first left its bounds [s], and how.
     pub out_of_bounds_s: Option<f64>,
     pub reason: Option<String>,
@@ -54,6 +58,7 @@ impl BoundsMonitor {
                 .map(|(id, class)| ActorBounds {
                     id,
                     first_seen: None,
+                    band_mps: None,
                     out_of_bounds_s: None,
                     reason: None,
                     class,
@@ -64,19 +69,31 @@ impl BoundsMonitor {
         }
     }
 
-    /// The planner knows of actor `i` at `t_s`, at speed `v_mps`.
-    pub fn on_known(&mut self, i: usize, t_s: f64, v_mps: f64) {
-        if let Some(a) = self.actors.get_mut(i) {
-            a.first_seen.get_or_insert((v_mps, t_s));
-        }
+    /// An LTP instance at `t_s` measured actor `i` at `v_mps`: its band
+    /// becomes the intersection with the envelope about that speed (the
+    /// envelope alone when they do not meet: it had left its band, which
+    /// `after_step` reports).
+    pub fn on_measured(&mut self, i: usize, t_s: f64, v_mps: f64) {
+        let Some(a) = self.actors.get_mut(i) else {
+            return;
+        };
+        a.first_seen.get_or_insert((v_mps, t_s));
+        let class = planner::reachable::ActorLimits {
+            speed_min_mps: a.class.speed_min_mps,
+            speed_max_mps: a.class.speed_max_mps,
+            accel_min_mps2: a.class.accel_min_mps2,
+            accel_max_mps2: a.class.accel_max_mps2,
+        };
+        let (lo, hi) = planner::reachable::envelope_band(v_mps, self.band_mps, &class);
+        a.band_mps = Some(match a.band_mps {
+            Some((blo, bhi)) if lo.max(blo) <= hi.min(bhi) => (lo.max(blo), hi.min(bhi)),
+            _ => (lo, hi),
+        });
     }
 
-    /// The first-seen speed of every actor [m/s].
-    pub fn first_seen_mps(&self) -> Vec<Option<f64>> {
-        self.actors
-            .iter()
-            .map(|a| a.first_seen.map(|f| f.0))
-            .collect()
+    /// Every actor's declared speed band now [m/s].
+    pub fn bands_mps(&self) -> Vec<Option<(f64, f64)>> {
+        self.actors.iter().map(|a| a.band_mps).collect()
     }
 
     /// Checks every present actor after a physics step of `dt_s`; returns
@@ -110,14 +127,10 @@ impl BoundsMonitor {
                     c.speed_max_mps
                 ))
             } else {
-                a.first_seen.and_then(|(v1, _)| {
-                    let (lo, hi) = (
-                        (v1 - dv).max(c.speed_min_mps),
-                        (v1 + dv).min(c.speed_max_mps),
-                    );
+                a.band_mps.and_then(|(lo, hi)| {
                     (speed < lo - SPEED_TOL_MPS || speed > hi + SPEED_TOL_MPS).then(|| {
                         format!(
-                            "{speed:.2} m/s outside [{lo:.2}, {hi:.2}] m/s (±{dv} about its first-seen {v1:.2})"
+                            "{speed:.2} m/s outside its band [{lo:.2}, {hi:.2}] m/s (±{dv} about every speed it was measured at)"
                         )
                     })
                 })

@@ -16,7 +16,7 @@ use vehicles::VehicleSpec;
 use crate::audit::{AuditEvent, Auditor, EventKind};
 use crate::behaviour::{self, ActorBehaviour, Traffic};
 use crate::bounds::BoundsMonitor;
-use crate::ego::{EgoStack, Schedule};
+use crate::ego::{EgoStack, Schedule, Trigger};
 use crate::error::{Error, Result};
 use crate::faults::{Faults, InstanceFault};
 use crate::monitors::{speed_limit_at, Monitors};
@@ -130,6 +130,7 @@ impl<'r> Parts<'r> {
             &l.ego_spec,
         )?;
         let mut auditor = Auditor::new(&sc.name, l.ego_spec.limits);
+        auditor.lateral_limit_mps2 = sc.planner.lateral_accel_max_mps2;
         auditor.bounds = BoundsMonitor::new(
             sc.actors
                 .iter()
@@ -154,13 +155,13 @@ impl<'r> Parts<'r> {
 
     /// Every present actor's behaviour commands its driver.
     fn drive_actors(&mut self, road: &Road, view: &WorldView, ltp_instant: bool) {
-        let first_seen = self.monitors.auditor.bounds.first_seen_mps();
+        let bands = self.monitors.auditor.bounds.bands_mps();
         let traffic = Traffic {
             road,
             view,
             t_s: view.t_s,
             ltp_instant,
-            first_seen_mps: &first_seen,
+            bands_mps: &bands,
         };
         let dt = self.world.dt_s();
         for (i, me) in view.present() {
@@ -169,9 +170,14 @@ impl<'r> Parts<'r> {
         }
     }
 
-    /// What the actors that broadcast over V2X send now (a message lost to
-    /// an injected fault is `None`).
-    fn broadcasts(&mut self, sc: &Scenario, view: &WorldView) -> Vec<Option<Broadcast>> {
+    /// What the actors that broadcast over V2X send now (with `faults`, a
+    /// message lost to an injected fault is `None`).
+    fn broadcasts(
+        &mut self,
+        sc: &Scenario,
+        view: &WorldView,
+        faults: bool,
+    ) -> Vec<Option<Broadcast>> {
         let mut out = Vec::with_capacity(sc.actors.len());
         for ((v, b), setup) in view.actors.iter().zip(&self.behaviours).zip(&sc.actors) {
             let plan = v
@@ -179,12 +185,35 @@ impl<'r> Parts<'r> {
                 .filter(|_| setup.broadcasts_intent)
                 .and_then(|v| b.speed_plan(v));
             out.push(match plan {
-                Some(_) if self.faults.v2x_lost() => None,
+                Some(_) if faults && self.faults.v2x_lost() => None,
                 Some(speed_plan) => Some(Broadcast { speed_plan }),
                 None => None,
             });
         }
         out
+    }
+
+    /// Between periods, at an NMPC tick: whether an event calls for an
+    /// instance now (ego/schedule.rs).
+    fn replan_trigger(&mut self, l: &Loaded<'_>, view: &WorldView) -> Option<Trigger> {
+        let actors = if self
+            .faults
+            .config
+            .sensor_dropouts
+            .iter()
+            .any(|w| w.contains(view.t_s))
+        {
+            self.last_percept
+                .as_ref()
+                .map(|p| p.planner_actors())
+                .unwrap_or_default()
+        } else {
+            let broadcasts = self.broadcasts(l.scenario, view, false);
+            self.perception
+                .perceive(&l.road, view, &broadcasts)
+                .planner_actors()
+        };
+        self.ego.trigger(&l.road, view.t_s, &view.ego, &actors)
     }
 
     /// What the ego knows now: a fresh percept, or during a sensor dropout
@@ -195,13 +224,13 @@ impl<'r> Parts<'r> {
                 return p.clone();
             }
         }
-        let broadcasts = self.broadcasts(l.scenario, view);
+        let broadcasts = self.broadcasts(l.scenario, view, true);
         let percept = self.perception.perceive(&l.road, view, &broadcasts);
         for (i, a) in &percept.actors {
             self.monitors
                 .auditor
                 .bounds
-                .on_known(*i, view.t_s, a.speed_mps);
+                .on_measured(*i, view.t_s, a.speed_mps);
         }
         self.last_percept = Some(percept.clone());
         percept
@@ -212,9 +241,11 @@ impl<'r> Parts<'r> {
         &mut self,
         l: &Loaded<'_>,
         view: &WorldView,
+        trigger: Trigger,
         observer: &mut dyn Observer,
     ) -> Result<()> {
         let t = view.t_s;
+        self.ego.triggers.count(trigger);
         let late = match self.faults.instance(t, l.scenario.rates.ltp_period_s) {
             InstanceFault::Failed => {
                 let message = "LTP instance failed (injected): no plan".to_string();
@@ -238,9 +269,13 @@ impl<'r> Parts<'r> {
         let percept = self.perceive(l, view);
         let known: Vec<Actor> = percept.planner_actors();
         let instance = self.ego.plan(&l.road, t, &view.ego, &known, late)?;
-        let record =
-            self.monitors
-                .on_instance(&l.road, &instance, &known, l.scenario.rates.ltp_period_s);
+        let record = self.monitors.on_instance(
+            &l.road,
+            &instance,
+            &known,
+            l.scenario.rates.ltp_period_s,
+            trigger,
+        );
         observer.on_instance(&InstanceFrame {
             t_s: instance.t_s,
             plan: &instance.plan,
@@ -306,8 +341,15 @@ fn run_loaded(l: &Loaded<'_>, progress: bool, observer: &mut dyn Observer) -> Re
         }
         let ltp_due = parts.ego.schedule.ltp_due(k);
         parts.drive_actors(&l.road, &view, ltp_due);
-        if ltp_due {
-            parts.plan(l, &view, observer)?;
+        let trigger = if ltp_due {
+            Some(Trigger::Period)
+        } else if parts.ego.schedule.on_events && parts.ego.schedule.nmpc_due(k) {
+            parts.replan_trigger(l, &view)
+        } else {
+            None
+        };
+        if let Some(trigger) = trigger {
+            parts.plan(l, &view, trigger, observer)?;
         }
         parts.ego.receive_late(view.t_s);
         if parts.ego.schedule.nmpc_due(k) {
@@ -350,6 +392,7 @@ fn finish(
         .map(|(_, a)| a.id.clone())
         .collect();
     parts.monitors.auditor.audit.faults = parts.faults.counts;
+    parts.monitors.auditor.audit.solvers.ltp_triggers = parts.ego.triggers;
     let audit = parts
         .monitors
         .auditor

@@ -1,7 +1,8 @@
 //! `tvapf`: the command-line front end of the tvapf workspace.
 //!
 //! Exit codes: 0 success, 2 bad input (unreadable or invalid files,
-//! unknown names), 1 for runs whose audit fails or that stop on an error,
+//! unknown names), 1 for runs that are not safe (with --strict: not safe
+//! and comfortable) or that stop on an error,
 //! 130 for a run interrupted by Ctrl-C (its recording is closed).
 
 use std::path::PathBuf;
@@ -71,6 +72,10 @@ enum Command {
         /// Simulated seconds per wall second for --live.
         #[arg(long, value_name = "FACTOR", default_value_t = 1.0, requires = "live")]
         live_speed: f64,
+        /// Exit 1 when the run is not comfortable too (by default only an
+        /// unsafe run exits 1).
+        #[arg(long)]
+        strict: bool,
     },
     /// Rebuild DIR/report.html from the recording DIR/run.mcap.
     Report {
@@ -164,6 +169,7 @@ fn main() -> ExitCode {
             live_host,
             live_port,
             live_speed,
+            strict,
         } => {
             if live && !(live_speed.is_finite() && live_speed > 0.0) {
                 eprintln!("tvapf run: --live-speed: must be positive");
@@ -174,7 +180,7 @@ fn main() -> ExitCode {
                 port: live_port,
                 speed: live_speed,
             });
-            run(scenario, out, live)
+            run(scenario, out, live, strict)
         }
         Command::Report { dir } => report(&dir),
         Command::Sweep(args) => match sweep(args) {
@@ -241,9 +247,10 @@ fn run(
     scenario: Option<PathBuf>,
     out: Option<PathBuf>,
     live: Option<sim::outputs::LiveOptions>,
+    strict: bool,
 ) -> ExitCode {
     match run_scenario(scenario, out, live) {
-        Ok(pass) => ExitCode::from(if pass { 0 } else { 1 }),
+        Ok(audit) => ExitCode::from(verdict_code(&audit, strict)),
         Err(e) => {
             eprintln!("tvapf run: {e}");
             ExitCode::from(e.exit_code())
@@ -251,12 +258,17 @@ fn run(
     }
 }
 
-/// `tvapf run`: whether the audit passed, or why the run could not be done.
+/// 1 for an unsafe run (or, `strict`, one that is not comfortable too).
+fn verdict_code(a: &sim::audit::Audit, strict: bool) -> u8 {
+    u8::from(!a.safe || (strict && !a.pass))
+}
+
+/// `tvapf run`: the audit, or why the run could not be done.
 fn run_scenario(
     scenario: Option<PathBuf>,
     out: Option<PathBuf>,
     live: Option<sim::outputs::LiveOptions>,
-) -> Result<bool, sim::Error> {
+) -> Result<sim::audit::Audit, sim::Error> {
     let path = scenario.unwrap_or_else(|| {
         let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper_overtake.toml");
         p.canonicalize().unwrap_or(p)
@@ -289,7 +301,7 @@ fn run_scenario(
     if let Some(r) = &out.report {
         println!("report        {}", r.display());
     }
-    Ok(out.summary.audit.pass)
+    Ok(out.summary.audit)
 }
 
 /// `tvapf sweep`: the exit code, or why it could not run.
@@ -327,7 +339,7 @@ fn sweep(a: SweepArgs) -> Result<u8, sim::Error> {
         for p in o.recording.iter().chain(&o.report) {
             println!("output        {}", p.display());
         }
-        return Ok(if o.summary.audit.pass { 0 } else { 1 });
+        return Ok(verdict_code(&o.summary.audit, false));
     }
     let shard = match &a.shard {
         None => None,

@@ -43,6 +43,7 @@ impl Monitors {
         instance: &Instance<'_>,
         known: &[Actor],
         ltp_period_s: f64,
+        trigger: crate::ego::Trigger,
     ) -> &LtpRecord {
         let plan = &instance.plan;
         self.auditor.on_instance(
@@ -53,7 +54,7 @@ impl Monitors {
             plan,
         );
         self.timeline
-            .on_instance(road, instance.t_s, instance.ego, plan, known)
+            .on_instance(road, instance.t_s, instance.ego, plan, known, trigger)
     }
 
     pub fn on_nmpc(&mut self, out: &NmpcOutput, period_s: f64) {

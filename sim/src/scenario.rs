@@ -72,6 +72,8 @@ pub struct Rates {
     pub ltp_period_s: f64,
     /// Period of the recorded frames (poses, states, scene) [s].
     pub record_period_s: f64,
+    /// Replan between periods when an event calls for it (ego/schedule.rs).
+    pub event_replanning: bool,
 }
 
 impl Default for Rates {
@@ -82,6 +84,7 @@ impl Default for Rates {
             nmpc_period_s: 0.2,
             ltp_period_s: 5.0,
             record_period_s: 0.05,
+            event_replanning: true,
         }
     }
 }

@@ -122,6 +122,12 @@ struct RatesFile {
     ltp_period_s: f64,
     #[serde(default = "default_record_period_s")]
     record_period_s: f64,
+    #[serde(default = "yes")]
+    event_replanning: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn default_record_period_s() -> f64 {
@@ -299,6 +305,7 @@ fn rates(r: Option<&RatesFile>) -> Result<Rates, FieldError> {
         nmpc_period_s: r.nmpc_period_s,
         ltp_period_s: r.ltp_period_s,
         record_period_s: r.record_period_s,
+        event_replanning: r.event_replanning,
     })
 }
 

@@ -11,6 +11,8 @@ use crate::audit::Audit;
 #[derive(Debug, Clone, Serialize)]
 pub struct LtpRecord {
     pub t_s: f64,
+    /// What made it run: the period or an event.
+    pub trigger: crate::ego::Trigger,
     pub maneuver: Maneuver,
     pub status: PlanStatus,
     pub winner: Option<planner::ltp::Hypothesis>,
@@ -54,13 +56,20 @@ impl RunSummary {
         let a = &self.audit;
         let mut out = String::new();
         let _ = writeln!(out, "scenario      {}", self.scenario);
-        let _ = writeln!(
-            out,
-            "verdict       {}",
-            if a.pass { "PASS" } else { "FAIL" }
-        );
-        for f in &a.failures {
-            let _ = writeln!(out, "  failed:     {f}");
+        let verdict = match (a.safe, a.comfortable) {
+            (true, true) => "PASS (safe and comfortable)",
+            (true, false) => "FAIL: safe, not comfortable",
+            (false, _) => "FAIL: NOT SAFE",
+        };
+        let _ = writeln!(out, "verdict       {verdict}");
+        for f in &a.safety_failures {
+            let _ = writeln!(out, "  unsafe:     {f}");
+        }
+        for f in &a.comfort_failures {
+            let _ = writeln!(out, "  discomfort: {f}");
+        }
+        for n in &a.notes {
+            let _ = writeln!(out, "  note:       {n}");
         }
         let _ = writeln!(
             out,
@@ -121,6 +130,12 @@ impl RunSummary {
             a.solvers.nmpc_fallbacks,
             a.solvers.nmpc_median_s * 1e3,
             a.solvers.nmpc_max_s * 1e3
+        );
+        let tr = &a.solvers.ltp_triggers;
+        let _ = writeln!(
+            out,
+            "replanning    {} periodic instances; on events: {} new actor, {} left its committed set, {} plan check, {} in a fallback",
+            tr.period, tr.new_actor, tr.left_committed_set, tr.plan_check, tr.fallback
         );
         let timeline: Vec<String> = self
             .ltp

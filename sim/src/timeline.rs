@@ -39,9 +39,11 @@ impl Timeline {
         ego: [f64; 4],
         plan: &Plan,
         known: &[Actor],
+        trigger: crate::ego::Trigger,
     ) -> &LtpRecord {
         self.ltp.push(LtpRecord {
             t_s,
+            trigger,
             maneuver: plan.maneuver,
             status: plan.status,
             winner: plan.winner,

@@ -84,9 +84,11 @@ fn an_actor_beyond_its_declared_bounds_is_reported() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(1), "{stdout}");
+    // The ego stays safe: the violations are O1's assumption violations,
+    // not the planner's, and a note says so.
+    assert_eq!(o.status.code(), Some(0), "{stdout}");
     assert!(
-        stdout.contains("reachable-set violations (first: O1"),
+        stdout.contains("note:       actors outside their declared bounds: O1"),
         "{stdout}"
     );
     let audit: serde_json::Value =
@@ -94,8 +96,12 @@ fn an_actor_beyond_its_declared_bounds_is_reported() {
     let v = audit["audit"]["soundness"]["violations"]
         .as_array()
         .unwrap();
-    // O1 first (what follows may break other predictions too).
+    // O1 first (what follows may break other predictions too), every one
+    // by an actor outside its bounds.
     assert!(!v.is_empty() && v[0]["actor"] == "O1");
+    assert_eq!(audit["audit"]["soundness"]["violations_in_bounds"], 0);
+    assert!(v.iter().all(|x| x["in_bounds"] == false));
+    assert_eq!(audit["audit"]["safe"], true);
     // The same findings on /audit/events, as they were made.
     let rec = sim::record::read::Recording::read(&dir.join("run.mcap")).unwrap();
     let events = rec.topic(sim::record::topics::EVENTS);
@@ -106,17 +112,18 @@ fn an_actor_beyond_its_declared_bounds_is_reported() {
     assert_eq!(soundness.len(), v.len());
     assert!(soundness.iter().all(|e| e.t_s > 20.0));
     assert_eq!(soundness[0].msg.text("file"), "O1");
-    assert_eq!(rec.metadata["outcome"]["status"], "fail");
-    // Its overtake, started as O2 comes into range, cannot be completed:
-    // the fallback brakes back into the ego's own lane, with no contact
-    // (and says it is unverified).
+    assert_ne!(rec.metadata["outcome"]["status"], "error");
+    // The planner saw O1 leave the set it had committed to, and rebuilt it
+    // from O1's state; the ego neither touched nor entered a zone.
     let a = &audit["audit"];
+    let left = a["plan_safety"]["left_committed_sets"].as_array().unwrap();
+    assert!(left.iter().any(|l| l[1] == "O1"), "{left:?}");
     assert_eq!(a["collisions"]["contacts"], 0);
-    assert!(a["plan_safety"]["fallbacks"].as_u64().unwrap() > 0);
     assert!(a["plan_safety"]["zone_entries"]
         .as_array()
         .unwrap()
-        .is_empty());
+        .iter()
+        .all(|z| z["in_bounds"] == false));
     std::fs::remove_dir_all(&dir).ok();
 }
 

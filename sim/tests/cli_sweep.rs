@@ -204,7 +204,7 @@ fn resume_skips_finished_cases_and_a_case_rerun_has_its_recording() {
 fn cases_past_their_time_or_memory_limit_are_errors() {
     let dir = tmp("limits");
     for (extra, needle) in [
-        ("case_timeout_s = 0.3", "timed out"),
+        ("case_timeout_s = 0.05", "timed out"),
         ("case_memory_mb = 1", "out of memory"),
     ] {
         let spec = spec(&dir, extra);

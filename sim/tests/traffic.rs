@@ -65,7 +65,7 @@ fn drive(road: &Road, ego: Placement<'_>, actors: Vec<Placement<'_>>, seconds: f
             view: &view,
             t_s: view.t_s,
             ltp_instant: false,
-            first_seen_mps: &[],
+            bands_mps: &[],
         };
         for (i, me) in view.present() {
             let cmd = behaviours[i].command(me, &traffic, 0.01);

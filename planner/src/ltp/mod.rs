@@ -10,6 +10,7 @@
 
 mod constraints;
 mod cost_terms;
+mod fallback;
 pub mod hypotheses;
 pub(crate) mod ipm;
 pub(crate) mod ocp_qp;
@@ -28,10 +29,11 @@ use vehicles::KinematicLimits;
 use crate::apf::{lane_centring_k_l, Comfort, StaticField};
 use crate::config::PlannerConfig;
 use crate::tvapf::{Actor, EgoShape, Tvapf};
+pub use fallback::{CandidateCheck, FallbackReport};
 pub use hypotheses::Hypothesis;
 pub use problem::{Input, Problem, State, Trajectory};
 pub use sqp::SolveStatus;
-use stage::{D, PSI, S, V};
+use stage::{D, S, V};
 
 /// The decision a plan expresses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -77,6 +79,9 @@ pub struct EgoInput {
     pub last_input: Input,
     pub shape: EgoShape,
     pub limits: KinematicLimits,
+    /// Its emergency deceleration (the fallback's hardest braking)
+    /// [m/s², magnitude].
+    pub emergency_decel_mps2: f64,
 }
 
 impl EgoInput {
@@ -88,6 +93,7 @@ impl EgoInput {
             last_input: [0.0, 0.0],
             shape: EgoShape::default(),
             limits: KinematicLimits::paper(),
+            emergency_decel_mps2: 6.0,
         }
     }
 }
@@ -114,6 +120,8 @@ pub struct Plan {
     /// For a fallback: whether it keeps out of every TVAPF zone and on the
     /// road over this instance's horizon.
     pub fallback_verified: Option<bool>,
+    /// For a fallback: which candidate was taken and every candidate's check.
+    pub fallback: Option<FallbackReport>,
     /// The actors as planned against: within their committed bands.
     #[serde(skip)]
     pub actors: Vec<Actor>,
@@ -140,6 +148,8 @@ pub enum PlanError {
 pub struct Ltp {
     pub config: PlannerConfig,
     last_feasible: Option<Plan>,
+    /// The last plan when it was a fallback.
+    last_fallback: Option<Plan>,
     commitments: crate::committed::Commitments,
 }
 
@@ -149,6 +159,7 @@ impl Ltp {
         Ok(Self {
             config,
             last_feasible: None,
+            last_fallback: None,
             commitments: Default::default(),
         })
     }
@@ -231,6 +242,8 @@ impl Ltp {
             ego: ego.shape,
             x0: ego.state,
             u_prev: ego.last_input,
+            emergency_decel_mps2: ego.emergency_decel_mps2,
+            actors: actors.to_vec(),
             tvapf,
             field: StaticField {
                 k_b: c.k_b,
@@ -265,7 +278,11 @@ impl Ltp {
         let start = Instant::now();
         // The actors within their committed bands (committed.rs).
         let mut actors = actors.to_vec();
-        let commit_events = self.commitments.apply(time_s, &mut actors);
+        let commit_events = if self.config.commit_sets {
+            self.commitments.apply(time_s, &mut actors)
+        } else {
+            Vec::new()
+        };
         let pb = self.problem(road, ego, &actors)?;
         let c = &self.config;
         let previous = self.last_feasible.as_ref().map(|p| {
@@ -309,14 +326,17 @@ impl Ltp {
                 time_s: 0.0,
                 hypotheses: reports,
                 fallback_verified: None,
+                fallback: None,
                 actors: Vec::new(),
                 commit_events: Vec::new(),
             },
             None => self.fallback(&pb, time_s, reports),
         };
         let committed = pb.tvapf.clone();
-        let dt = c.dt_s;
-        self.commitments.commit(time_s, dt, &committed);
+        let (dt, commit) = (c.dt_s, c.commit_sets);
+        if commit {
+            self.commitments.commit(time_s, dt, &committed);
+        }
         let mut plan = plan;
         plan.actors = actors;
         plan.commit_events = commit_events;
@@ -326,70 +346,33 @@ impl Ltp {
             PlanStatus::Converged | PlanStatus::FeasibleNotConverged
         ) {
             self.last_feasible = Some(plan.clone());
+            self.last_fallback = None;
+        } else {
+            self.last_fallback = Some(plan.clone());
         }
         Ok(plan)
     }
 
-    /// The recursive-feasibility fallback: the rest of the last feasible
-    /// plan continued by the Safe-Stop braking manoeuvre of Eq. (16) to a
-    /// standstill (the argument of Section 4). That argument does not cover
-    /// actors seen for the first time, so the continuation is checked
-    /// against this instance's TVAPF and road bounds; when it fails, an
-    /// immediate Safe-Stop from the current state is used instead. The
-    /// plan says which, and whether it passed the check.
+    /// The recursive-feasibility fallback (`fallback.rs`): braking
+    /// manoeuvres checked against every actor over their whole duration.
     fn fallback(&self, pb: &Problem, time_s: f64, reports: Vec<HypothesisReport>) -> Plan {
         let c = &self.config;
-        let mut candidates = Vec::new();
-        if let Some(p) = &self.last_feasible {
-            let k = ((time_s - p.t0_s) / c.dt_s).round().max(0.0) as usize;
-            if k < p.trajectory.lam.len() {
-                let prefix = Trajectory {
-                    xi: p.trajectory.xi[k..].to_vec(),
-                    lam: p.trajectory.lam[k..].to_vec(),
-                };
-                candidates.push(safe_stop_after(pb, prefix, Steer::Home, c.stop_decel_mps2));
-            }
-        }
-        let now = Trajectory {
-            xi: vec![pb.x0],
-            lam: Vec::new(),
-        };
-        // Braking hard leaves no time to steer back (Table 1's yaw rate):
-        // braking at the comfort limit while steering back is a candidate
-        // too.
-        let gentle = pb.limits.accel_min_mps2.max(c.stop_decel_mps2);
-        candidates.push(safe_stop_after(
+        let (trajectory, report) = fallback::fallback(
             pb,
-            now.clone(),
-            Steer::Home,
-            c.stop_decel_mps2,
-        ));
-        candidates.push(safe_stop_after(pb, now.clone(), Steer::Home, gentle));
-        candidates.push(safe_stop_after(pb, now, Steer::Straight, c.stop_decel_mps2));
-        let checked: Vec<(Trajectory, f64)> = candidates
-            .into_iter()
-            .map(|t| {
-                let worst = safety_violation(pb, &t);
-                (t, worst)
-            })
-            .collect();
-        // The first verified candidate; failing that, the least unsafe one
-        // (a stop in the oncoming lane is worse than one back in the ego's
-        // own lane close behind the lead's worst case).
-        let pick = checked
-            .iter()
-            .position(|(_, w)| *w <= c.feasibility_tol)
-            .unwrap_or_else(|| {
-                (0..checked.len())
-                    .min_by(|&a, &b| checked[a].1.total_cmp(&checked[b].1))
-                    .expect("a candidate")
-            });
-        let (trajectory, worst) = checked.into_iter().nth(pick).expect("a candidate");
-        let n = c.steps;
+            self.last_feasible.as_ref(),
+            self.last_fallback.as_ref(),
+            time_s,
+        );
+        let n = c.steps.min(trajectory.lam.len());
         let head = Trajectory {
             xi: trajectory.xi[..=n].to_vec(),
             lam: trajectory.lam[..n].to_vec(),
         };
+        let worst = report
+            .candidates
+            .iter()
+            .find(|k| k.name == report.chosen)
+            .map_or(0.0, |k| (-k.min_clearance_m).max(0.0));
         Plan {
             t0_s: time_s,
             dt_s: c.dt_s,
@@ -402,71 +385,12 @@ impl Ltp {
             iterations: 0,
             time_s: 0.0,
             hypotheses: reports,
-            fallback_verified: Some(worst <= c.feasibility_tol),
+            fallback_verified: Some(report.verified),
+            fallback: Some(report),
             actors: Vec::new(),
             commit_events: Vec::new(),
         }
     }
-}
-
-/// Where the Safe-Stop manoeuvre steers.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Steer {
-    /// Back into the ego's own lane while braking (abandoning a lane
-    /// change: the Safe-Stop set of Eq. 16 lies in that lane).
-    Home,
-    /// Heading back along the lane where it is.
-    Straight,
-}
-
-/// Extends `prefix` by the Safe-Stop braking manoeuvre (jerk-limited to
-/// `decel_mps2`, steering as `steer` says) until standstill, and pads it to
-/// at least the horizon.
-fn safe_stop_after(pb: &Problem, mut t: Trajectory, steer: Steer, decel_mps2: f64) -> Trajectory {
-    let c = pb.config;
-    let model = vehicles::models::FrenetPointMass;
-    let mut x = *t.xi.last().expect("a start state");
-    let mut accel = t.lam.last().map_or(pb.u_prev[0], |u| u[0]).min(0.0);
-    while t.lam.len() < c.steps || x[V] > 1e-9 {
-        let v = x[V];
-        accel = (accel - c.stop_jerk_mps3 * c.dt_s).max(decel_mps2);
-        // Never brake through a standstill within the step.
-        let a = if v + accel * c.dt_s < 0.0 {
-            -v / c.dt_s
-        } else {
-            accel
-        };
-        let psi_target = match steer {
-            Steer::Straight => 0.0,
-            Steer::Home => {
-                let d_home = pb.step_road(t.lam.len().min(c.steps), x[S]).d_home;
-                (0.4 * (d_home - x[D]) / v.max(1.0)).clamp(-0.25, 0.25)
-            }
-        };
-        let omega = ((psi_target - x[PSI]) / 2.0)
-            .clamp(-pb.limits.yaw_rate_max_rps, pb.limits.yaw_rate_max_rps);
-        let u = [a, omega];
-        let nx = vehicles::models::ContinuousModel::step(&model, &x.into(), &u.into(), c.dt_s);
-        x = [nx[S], nx[D], nx[PSI], nx[V].max(0.0)];
-        t.lam.push(u);
-        t.xi.push(x);
-        if t.lam.len() > 10 * c.steps {
-            break;
-        }
-    }
-    t
-}
-
-/// Largest violation of the TVAPF and road bounds over the horizon.
-fn safety_violation(pb: &Problem, t: &Trajectory) -> f64 {
-    let mut worst: f64 = 0.0;
-    for j in 1..=pb.steps().min(t.xi.len() - 1) {
-        let p = t.xi[j];
-        worst = worst.max(pb.tvapf.violation(j, p[S], p[D]));
-        let r = pb.step_road(j, p[S]);
-        worst = worst.max(p[D] - r.d_max).max(r.d_min - p[D]);
-    }
-    worst
 }
 
 /// Solves every hypothesis, on up to `threads` threads.
@@ -602,15 +526,49 @@ mod tests {
         let last = plan.trajectory.xi.last().unwrap();
         assert!(last[V] < 1e-9, "stopped");
         assert!((last[D] + 2.0).abs() < 0.6, "stopped at d = {}", last[D]);
-        let straight = safe_stop_after(
-            &pb,
-            Trajectory {
-                xi: vec![pb.x0],
-                lam: Vec::new(),
-            },
-            Steer::Straight,
-            ltp.config.stop_decel_mps2,
-        );
-        assert!(plan.max_violation < safety_violation(&pb, &straight));
+        let report = plan.fallback.as_ref().unwrap();
+        assert!(report.chosen.starts_with("home"), "{}", report.chosen);
+        let clearance = |name: &str| {
+            report
+                .candidates
+                .iter()
+                .find(|k| k.name == name)
+                .unwrap()
+                .min_clearance_m
+        };
+        assert!(clearance(&report.chosen) > clearance("stay_comfort"));
+    }
+
+    #[test]
+    fn a_fallback_does_not_brake_hard_in_front_of_a_follower() {
+        // A car 25 m behind at the ego's speed: an emergency stop would be
+        // rear-ended by it braking at its limit (0.9 m/s²), and so would a
+        // comfort stop; both are checked and the verdict says so.
+        let road = Road::paper();
+        let ltp = Ltp::new(PlannerConfig::default()).unwrap();
+        let ego = EgoInput::new([300.0, -2.0, 0.0, 10.0]);
+        let behind = Actor::new("F", 275.0, -2.0, 10.0, Direction::Same);
+        let pb = ltp.problem(&road, &ego, &[behind]).unwrap();
+        let plan = ltp.fallback(&pb, 0.0, Vec::new());
+        let report = plan.fallback.as_ref().unwrap();
+        let check = |name: &str| {
+            report
+                .candidates
+                .iter()
+                .find(|k| k.name == name)
+                .unwrap()
+                .clone()
+        };
+        // Comfort braking keeps well ahead of the follower's braking; the
+        // emergency stop does not.
+        assert!(check("stay_comfort").verified, "{report:?}");
+        assert!(!check("stay_emergency").verified, "{report:?}");
+        assert!(!report.emergency);
+        // Far behind, the emergency stop is safe too.
+        let far = Actor::new("F", 150.0, -2.0, 10.0, Direction::Same);
+        let pb = ltp.problem(&road, &ego, &[far]).unwrap();
+        let plan = ltp.fallback(&pb, 0.0, Vec::new());
+        let report = plan.fallback.as_ref().unwrap();
+        assert!(report.candidates.iter().all(|k| k.verified), "{report:?}");
     }
 }

@@ -80,6 +80,10 @@ pub struct Problem<'a> {
     pub x0: State,
     /// The input applied before this instance (for the rate bounds).
     pub u_prev: Input,
+    /// The ego's emergency deceleration [m/s², magnitude].
+    pub emergency_decel_mps2: f64,
+    /// The actors as posed (within their committed bands).
+    pub actors: Vec<crate::tvapf::Actor>,
     pub tvapf: Tvapf,
     pub field: StaticField,
     pub comfort: Comfort,

@@ -3,10 +3,10 @@
 //! worst case (DESIGN.md §7).
 //!
 //! The declared bounds are what the planner assumes of an actor without
-//! V2X (Eqs. 8–10): its class's acceleration limits, and a speed within
-//! the no-V2X envelope (±Δv) of its speed when the planner first knew of
-//! it, within the class's speed limits. Until it is seen an actor holds
-//! its initial speed. Within the band a behaviour picks a target
+//! V2X (`crate::bounds`): its class's acceleration limits, and a speed
+//! within its band, the intersection of the no-V2X envelopes (±Δv) about
+//! every speed an LTP instance measured it at. Until it is seen an actor
+//! holds its initial speed. Within the band a behaviour picks a target
 //! acceleration; approaching the band's edge it eases off (a proportional
 //! law towards the edge), and behind a leader the IDM's interaction term
 //! caps it, so even an adversary never rear-ends. Adversaries do not
@@ -49,8 +49,8 @@ pub struct Setup<'a> {
     pub kind: Kind,
     /// Its acceleration and speed limits.
     pub limits: KinematicLimits,
-    /// Half-width Δv of its speed band about its first-seen speed [m/s];
-    /// `None`: the whole speed range of `limits`.
+    /// Whether it keeps to its declared band (`None` for the out-of-bounds
+    /// class: the whole speed range of `limits`).
     pub band_mps: Option<f64>,
     pub emergency_decel_mps2: f64,
     pub lane_d_m: f64,
@@ -101,10 +101,10 @@ impl Bounded {
         let (min, max) = (self.limits.speed_min_mps, self.limits.speed_max_mps);
         match (
             self.band_mps,
-            traffic.first_seen_mps.get(self.index).copied().flatten(),
+            traffic.bands_mps.get(self.index).copied().flatten(),
         ) {
             (None, _) => (min, max),
-            (Some(dv), Some(v1)) => ((v1 - dv).max(min), (v1 + dv).min(max).max(min)),
+            (Some(_), Some((lo, hi))) => (lo.max(min), hi.min(max).max(lo.max(min))),
             (Some(_), None) => {
                 let v0 = self.initial_speed_mps.clamp(min, max);
                 (v0, v0)

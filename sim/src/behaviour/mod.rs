@@ -122,8 +122,7 @@ impl BehaviourSetup {
 
 /// The behaviour of scenario actor `index`: its class limits are its
 /// vehicle's (Table 1 for the shipped ones); its declared speed band is
-/// the planner's no-V2X envelope about its speed when first seen; `seed`
-/// is the run's.
+/// the one the audit holds it to (`crate::bounds`); `seed` is the run's.
 pub fn for_actor(
     index: usize,
     setup: &ActorSetup,
@@ -210,9 +209,9 @@ pub struct Traffic<'a> {
     pub t_s: f64,
     /// Whether an LTP instance runs at this step.
     pub ltp_instant: bool,
-    /// For each scenario actor, its speed when the ego's planner first
-    /// knew of it [m/s] (`None` while unseen).
-    pub first_seen_mps: &'a [Option<f64>],
+    /// For each scenario actor, its declared speed band [m/s] (`None`
+    /// while unseen; see `crate::bounds`).
+    pub bands_mps: &'a [Option<(f64, f64)>],
 }
 
 /// The vehicle an actor follows: the nearest one ahead along its direction

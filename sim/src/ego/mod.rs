@@ -5,7 +5,10 @@
 
 pub mod schedule;
 
-use planner::ltp::{EgoInput, Ltp, Plan, Problem};
+use std::collections::BTreeSet;
+
+use planner::committed::CommitEvent;
+use planner::ltp::{EgoInput, Ltp, Plan, PlanStatus, Problem};
 use planner::nmpc::{Nmpc, NmpcConfig, NmpcOutput};
 use planner::resample::{frenet_at, ReferenceTrack};
 use planner::tvapf::{Actor, EgoShape};
@@ -16,7 +19,7 @@ use vehicles::VehicleSpec;
 
 use crate::error::{Error, Result};
 use crate::world::VehicleView;
-pub use schedule::Schedule;
+pub use schedule::{Schedule, Trigger, TriggerCounts};
 
 /// One LTP instance: the plan and the problem it solved.
 pub struct Instance<'a> {
@@ -53,6 +56,11 @@ pub struct EgoStack {
     pub control: ControlState,
     /// Plans that arrive late (an injected fault), with when they arrive.
     late: Vec<(f64, Plan)>,
+    /// Every actor any instance has known.
+    ever_known: BTreeSet<String>,
+    /// The last instance ended in a fallback.
+    in_fallback: bool,
+    pub triggers: TriggerCounts,
 }
 
 impl EgoStack {
@@ -79,6 +87,9 @@ impl EgoStack {
             nmpc_period_s,
             control: ControlState::default(),
             late: Vec::new(),
+            ever_known: BTreeSet::new(),
+            in_fallback: false,
+            triggers: TriggerCounts::default(),
         })
     }
 
@@ -104,6 +115,7 @@ impl EgoStack {
             last_input: [self.control.input[0], omega],
             shape: self.shape,
             limits: self.spec.limits,
+            emergency_decel_mps2: self.spec.emergency_decel_mps2,
         }
     }
 
@@ -124,6 +136,8 @@ impl EgoStack {
             message: e.to_string(),
         };
         let plan = self.ltp.plan(road, &input, actors, t_s).map_err(at)?;
+        self.ever_known.extend(actors.iter().map(|a| a.id.clone()));
+        self.in_fallback = plan.status == PlanStatus::Fallback;
         match late_s {
             Some(dt) => self.late.push((t_s + dt, plan.clone())),
             None => {
@@ -138,6 +152,67 @@ impl EgoStack {
             plan,
             problem,
             ego: input.state,
+        })
+    }
+
+    /// Whether an instance should run now, between periods, for the actors
+    /// perceived at `t_s` (ego/schedule.rs), and why.
+    pub fn trigger(
+        &self,
+        road: &Road,
+        t_s: f64,
+        ego: &VehicleView,
+        actors: &[Actor],
+    ) -> Option<Trigger> {
+        if self.in_fallback {
+            return Some(Trigger::Fallback);
+        }
+        if actors.iter().any(|a| !self.ever_known.contains(&a.id)) {
+            return Some(Trigger::NewActor);
+        }
+        let (committed, events) = self.ltp.committed(t_s, actors);
+        if events
+            .iter()
+            .any(|e| matches!(e, CommitEvent::Outside { .. }))
+        {
+            return Some(Trigger::LeftCommittedSet);
+        }
+        self.plan_fails_check(road, t_s, ego, &committed)
+            .then_some(Trigger::PlanCheck)
+    }
+
+    /// Whether the plan being executed enters the collision rectangle of
+    /// a zone of the current sets (interpolated between their steps) at its
+    /// own knots over its rest: with nested sets it does not unless an
+    /// actor left its set or was not known.
+    fn plan_fails_check(&self, road: &Road, t_s: f64, ego: &VehicleView, actors: &[Actor]) -> bool {
+        let Some(plan) = self.track.active(t_s) else {
+            return false;
+        };
+        if actors.is_empty() {
+            return false;
+        }
+        let Ok(pb) = self.ltp.problem(road, &self.input(t_s, ego), actors) else {
+            return false;
+        };
+        let dt = plan.dt_s;
+        let first = ((t_s - plan.t0_s) / dt).ceil().max(0.0) as usize;
+        (first..plan.trajectory.xi.len()).any(|k| {
+            let x = plan.trajectory.xi[k];
+            let tau = (plan.t0_s + k as f64 * dt - t_s) / self.ltp.config.dt_s;
+            pb.tvapf.actors.iter().any(|a| {
+                let n = a.zones.len() - 1;
+                if tau > n as f64 {
+                    return false;
+                }
+                let j = (tau.floor() as usize).min(n - 1);
+                let f = tau - j as f64;
+                let lerp = |v: &[f64]| v[j] + f * (v[j + 1] - v[j]);
+                let zone = a
+                    .shape
+                    .zone(lerp(&a.reach.s_min), lerp(&a.reach.s_max), a.zones[0].d_o);
+                zone.contains(x[0], x[1])
+            })
         })
     }
 

@@ -8,12 +8,14 @@ use serde::{Deserialize, Serialize};
 use super::spec::Case;
 use crate::summary::RunSummary;
 
-/// pass, fail, or error (the case could not be run to its end).
+/// A case's verdict: pass (safe and comfortable), uncomfortable (safe,
+/// not comfortable), unsafe, or error (it could not be run to its end).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Verdict {
     Pass,
-    Fail,
+    Uncomfortable,
+    Unsafe,
     Error,
 }
 
@@ -40,8 +42,11 @@ pub struct CaseResult {
     pub fallbacks_unverified: usize,
     pub faults_injected: usize,
     pub out_of_bounds_actors: Vec<String>,
-    /// The Table 1 limits the run broke (beyond the verdict's margin).
+    /// The comfort limits the run broke (beyond the verdict's margin).
     pub limit_breaches: Vec<String>,
+    /// Time spent braking beyond Table 1 [s], and emergency fallbacks.
+    pub emergency_s: f64,
+    pub emergency_fallbacks: usize,
     pub min_clearance_m: Option<f64>,
     pub overtook: bool,
     pub ltp_max_wall_s: f64,
@@ -63,18 +68,17 @@ impl CaseResult {
         let ps = &a.plan_safety;
         let in_bounds = |v: bool| usize::from(v);
         let contacts = count_episodes(&a.collisions);
-        let limits: Vec<String> = a
-            .failures
-            .iter()
-            .filter(|f| f.contains("beyond Table 1"))
-            .cloned()
-            .collect();
+        let limits: Vec<String> = a.comfort_failures.clone();
         let clearance = a.collisions.min_clearance_m;
         Self {
             id: case.id.clone(),
             index: case.index,
             params: params_json(case),
-            verdict: if a.pass { Verdict::Pass } else { Verdict::Fail },
+            verdict: match (a.safe, a.comfortable) {
+                (true, true) => Verdict::Pass,
+                (true, false) => Verdict::Uncomfortable,
+                (false, _) => Verdict::Unsafe,
+            },
             cause: a.failures.first().cloned(),
             ego_collisions: contacts,
             first_collision_actor: a.collisions.first_contact_actor.clone(),
@@ -98,6 +102,8 @@ impl CaseResult {
                 .map(|b| b.id.clone())
                 .collect(),
             limit_breaches: limits,
+            emergency_s: a.comfort.emergency_s,
+            emergency_fallbacks: a.comfort.emergency_fallbacks,
             min_clearance_m: clearance.is_finite().then_some(clearance),
             overtook: s.left_lane_s.is_some() && !s.passed.is_empty(),
             ltp_max_wall_s: a.solvers.ltp_max_s,
@@ -127,6 +133,8 @@ impl CaseResult {
             faults_injected: 0,
             out_of_bounds_actors: Vec::new(),
             limit_breaches: Vec::new(),
+            emergency_s: 0.0,
+            emergency_fallbacks: 0,
             min_clearance_m: None,
             overtook: false,
             ltp_max_wall_s: 0.0,

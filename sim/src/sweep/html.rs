@@ -49,10 +49,11 @@ pub fn page(s: &SweepJson) -> String {
 
 fn totals(h: &mut String, s: &SweepJson) {
     let t = &s.totals;
-    let rows: [(&str, usize); 16] = [
+    let rows: [(&str, usize); 18] = [
         ("cases", t.cases),
-        ("pass", t.pass),
-        ("fail", t.fail),
+        ("pass (safe and comfortable)", t.pass),
+        ("safe, not comfortable", t.uncomfortable),
+        ("unsafe", t.unsafe_cases),
         ("error (could not run)", t.error),
         ("cases with an ego collision", t.cases_with_ego_collision),
         ("actor–actor contacts", t.actor_contacts),
@@ -72,7 +73,8 @@ fn totals(h: &mut String, s: &SweepJson) {
         ("cases with a road departure", t.cases_with_road_departure),
         ("fallbacks verified", t.fallbacks_verified),
         ("fallbacks unverified", t.fallbacks_unverified),
-        ("cases with a Table 1 breach", t.cases_with_limit_breach),
+        ("cases with a comfort breach", t.cases_with_limit_breach),
+        ("emergency fallbacks", t.emergency_fallbacks),
         ("faults injected", t.faults_injected),
         ("overtakes", t.overtakes),
     ];
@@ -103,6 +105,7 @@ fn failing(h: &mut String, s: &SweepJson) {
         } else {
             match c.verdict {
                 Verdict::Error => "error",
+                Verdict::Unsafe => "collision",
                 _ => "fail",
             }
         };
@@ -252,7 +255,8 @@ fn verdict_map(cases: &[CaseResult]) -> Option<String> {
         } else {
             match c.verdict {
                 Verdict::Pass => ("#27ae60", "pass"),
-                Verdict::Fail => ("#e67e22", "fail"),
+                Verdict::Uncomfortable => ("#e6b422", "safe, uncomfortable"),
+                Verdict::Unsafe => ("#e67e22", "unsafe"),
                 Verdict::Error => ("#7f8c8d", "error"),
             }
         };
@@ -271,7 +275,7 @@ fn verdict_map(cases: &[CaseResult]) -> Option<String> {
         ("#7f8c8d", "error"),
     ];
     for (k, (colour, label)) in legend.iter().enumerate() {
-        let x = M.0 + 10.0 + 130.0 * k as f64;
+        let x = M.0 + 10.0 + 140.0 * k as f64;
         let _ = write!(
             s,
             "<circle cx=\"{x:.1}\" cy=\"{:.1}\" r=\"5\" fill=\"{colour}\"/><text x=\"{:.1}\" y=\"{:.1}\">{label}</text>",

@@ -76,11 +76,7 @@ pub fn run(spec: &Spec, out: &Path, o: &Options) -> Result<SweepJson> {
         .filter(|c| !(o.resume && cases_dir.join(format!("{}.json", c.id)).exists()))
         .collect();
     let bar = progress_bar(o.progress, todo.len());
-    let counts = [
-        AtomicUsize::new(0),
-        AtomicUsize::new(0),
-        AtomicUsize::new(0),
-    ];
+    let counts: [AtomicUsize; 4] = Default::default();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(o.jobs.max(1))
         .build()
@@ -90,12 +86,15 @@ pub fn run(spec: &Spec, out: &Path, o: &Options) -> Result<SweepJson> {
             let r = run_case(spec, case, out, o);
             let k = match r.verdict {
                 Verdict::Pass => 0,
-                Verdict::Fail => 1,
-                Verdict::Error => 2,
+                Verdict::Uncomfortable => 1,
+                Verdict::Unsafe => 2,
+                Verdict::Error => 3,
             };
             counts[k].fetch_add(1, Ordering::Relaxed);
-            let [p, f, e] = counts.each_ref().map(|c| c.load(Ordering::Relaxed));
-            bar.set_message(format!("pass {p} · fail {f} · error {e}"));
+            let [p, c, u, e] = counts.each_ref().map(|c| c.load(Ordering::Relaxed));
+            bar.set_message(format!(
+                "pass {p} · uncomfortable {c} · unsafe {u} · error {e}"
+            ));
             bar.inc(1);
         });
     });

@@ -18,7 +18,9 @@ pub const CASES_DIR: &str = "cases";
 pub struct Totals {
     pub cases: usize,
     pub pass: usize,
-    pub fail: usize,
+    /// Safe, not comfortable.
+    pub uncomfortable: usize,
+    pub unsafe_cases: usize,
     pub error: usize,
     pub cases_with_ego_collision: usize,
     pub ego_collisions: usize,
@@ -32,6 +34,7 @@ pub struct Totals {
     pub fallbacks_unverified: usize,
     pub cases_with_unverified_fallback: usize,
     pub cases_with_limit_breach: usize,
+    pub emergency_fallbacks: usize,
     pub cases_with_out_of_bounds_actor: usize,
     pub faults_injected: usize,
     pub overtakes: usize,
@@ -44,7 +47,8 @@ impl Totals {
             t.cases += 1;
             match c.verdict {
                 Verdict::Pass => t.pass += 1,
-                Verdict::Fail => t.fail += 1,
+                Verdict::Uncomfortable => t.uncomfortable += 1,
+                Verdict::Unsafe => t.unsafe_cases += 1,
                 Verdict::Error => t.error += 1,
             }
             t.cases_with_ego_collision += usize::from(c.ego_collisions > 0);
@@ -59,6 +63,7 @@ impl Totals {
             t.fallbacks_unverified += c.fallbacks_unverified;
             t.cases_with_unverified_fallback += usize::from(c.fallbacks_unverified > 0);
             t.cases_with_limit_breach += usize::from(!c.limit_breaches.is_empty());
+            t.emergency_fallbacks += c.emergency_fallbacks;
             t.cases_with_out_of_bounds_actor += usize::from(!c.out_of_bounds_actors.is_empty());
             t.faults_injected += c.faults_injected;
             t.overtakes += usize::from(c.overtook);
@@ -86,15 +91,16 @@ impl SweepJson {
         let t = &self.totals;
         format!(
             "sweep         {} ({} of {} cases)\n\
-             verdicts      {} pass, {} fail, {} error\n\
+             verdicts      {} pass, {} safe but uncomfortable, {} unsafe, {} error\n\
              safety        {} cases with an ego collision; zone entries {} (in bounds) / {} (out of bounds); soundness violations {} / {}\n\
              fallbacks     {} verified, {} unverified ({} cases)\n\
-             other         {} actor–actor contacts, {} road departures, {} cases with a Table 1 breach, {} with an actor out of its bounds, {} faults injected, {} overtakes\n",
+             other         {} actor–actor contacts, {} road departures, {} cases with a comfort breach ({} emergency fallbacks), {} with an actor out of its bounds, {} faults injected, {} overtakes\n",
             self.spec["name"].as_str().unwrap_or(""),
             t.cases,
             self.spec_cases,
             t.pass,
-            t.fail,
+            t.uncomfortable,
+            t.unsafe_cases,
             t.error,
             t.cases_with_ego_collision,
             t.zone_entries_in_bounds,
@@ -107,6 +113,7 @@ impl SweepJson {
             t.actor_contacts,
             t.cases_with_road_departure,
             t.cases_with_limit_breach,
+            t.emergency_fallbacks,
             t.cases_with_out_of_bounds_actor,
             t.faults_injected,
             t.overtakes

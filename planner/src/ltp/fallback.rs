@@ -1,0 +1,306 @@
+//! The Safe-Stop fallback of Section 4, for an instance where no hypothesis
+//! is feasible: candidate braking manoeuvres, each checked over its whole
+//! duration (to a standstill and beyond, while actors keep coming) against
+//! every actor's committed sets — ahead, alongside, behind and oncoming.
+//!
+//! Candidates, in order of preference (the first verified one wins):
+//! - `keep`: the rest of the fallback in force, when the last instance
+//!   fell back too (no switching between manoeuvres while one is safe);
+//! - `continue`: the rest of the last feasible plan, then braking to a
+//!   standstill (the recursive-feasibility argument's own fallback);
+//! - `home_behind`: braking while steering back into the ego's own lane
+//!   (behind the actor alongside);
+//! - `home_ahead`: holding speed while steering back into the own lane
+//!   (ahead of the actor alongside), then braking;
+//! - `stay`: braking in the lane the ego is in;
+//!
+//! each at comfort braking (Table 1's deceleration and jerk) and then at
+//! the vehicle's emergency deceleration (its URDF's `<brakes
+//! emergency_decel>`). An actor behind the ego in its direction is taken
+//! to react: after the Safe-Stop reaction time τ (Eq. 16) it brakes at its
+//! own class limit, the most its declared bounds let it. So an emergency
+//! stop that a follower braking at its limit would run into is rejected,
+//! and comfort braking wins where it is safe. With no verified candidate
+//! the one with the largest minimum clearance to every actor's zone is
+//! taken, and the plan says it is not verified.
+
+use serde::Serialize;
+use vehicles::models::{ContinuousModel, FrenetPointMass};
+
+use super::problem::{Problem, Trajectory};
+use super::stage::{D, PSI, S, V};
+use super::Plan;
+use crate::reachable::Direction;
+use crate::tvapf::{Actor, Tvapf};
+
+/// Seconds a stopped candidate is still checked for, as actors come.
+const HOLD_S: f64 = 10.0;
+
+/// One candidate's check.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CandidateCheck {
+    pub name: String,
+    /// Out of every zone and on the road over its whole duration.
+    pub verified: bool,
+    /// Least separation from any actor's zone rectangle over its duration
+    /// (negative: inside) [m].
+    pub min_clearance_m: f64,
+    /// When it is at a standstill, from the instance [s].
+    pub stop_s: f64,
+    /// Its strongest deceleration [m/s²].
+    pub peak_decel_mps2: f64,
+}
+
+/// How the fallback went.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FallbackReport {
+    pub chosen: String,
+    pub verified: bool,
+    /// Whether the chosen candidate brakes beyond Table 1 (an emergency).
+    pub emergency: bool,
+    pub candidates: Vec<CandidateCheck>,
+}
+
+/// Where a candidate steers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Steer {
+    /// Back into the ego's own lane.
+    Home,
+    /// Along the centre of the lane that holds this offset.
+    Lane(f64),
+}
+
+/// When a candidate brakes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Brake {
+    Now,
+    /// Once back within 0.5 m of its own lane's centre.
+    AtHome,
+}
+
+/// A candidate's braking: deceleration and jerk [m/s², m/s³, magnitudes].
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Braking {
+    decel: f64,
+    jerk: f64,
+}
+
+/// The fallback trajectory for `pb` at `time_s` and how it was chosen.
+pub(crate) fn fallback(
+    pb: &Problem,
+    last_feasible: Option<&Plan>,
+    last_fallback: Option<&Plan>,
+    time_s: f64,
+) -> (Trajectory, FallbackReport) {
+    let c = pb.config;
+    let comfort = Braking {
+        decel: -pb.limits.accel_min_mps2,
+        jerk: -pb.limits.jerk_min_mps3,
+    };
+    let emergency = Braking {
+        decel: pb.emergency_decel_mps2.max(comfort.decel),
+        jerk: c.stop_jerk_mps3,
+    };
+    let now = Trajectory {
+        xi: vec![pb.x0],
+        lam: Vec::new(),
+    };
+    let rest_of = |p: &Plan| {
+        let k = ((time_s - p.t0_s) / c.dt_s).round().max(0.0) as usize;
+        (k < p.trajectory.lam.len()).then(|| Trajectory {
+            xi: p.trajectory.xi[k..].to_vec(),
+            lam: p.trajectory.lam[k..].to_vec(),
+        })
+    };
+    let rest = last_feasible.and_then(rest_of);
+    let x0 = pb.x0;
+    let lane = pb
+        .road
+        .cross_section(x0[S].clamp(0.0, pb.road.length()))
+        .lane_at(x0[D])
+        .map_or(x0[D], |l| l.centre());
+    let mut candidates: Vec<(String, Trajectory, bool)> = Vec::new();
+    if let Some((p, r)) = last_fallback.and_then(|p| Some((p, rest_of(p)?))) {
+        let hard = p.fallback.as_ref().is_some_and(|f| f.emergency);
+        let t = stop_after(
+            pb,
+            r,
+            Steer::Home,
+            Brake::Now,
+            if hard { emergency } else { comfort },
+        );
+        candidates.push(("keep".to_string(), t, hard));
+    }
+    for (braking, tag) in [(comfort, "comfort"), (emergency, "emergency")] {
+        let hard = tag == "emergency";
+        if let Some(r) = &rest {
+            let t = stop_after(pb, r.clone(), Steer::Home, Brake::Now, braking);
+            candidates.push((format!("continue_{tag}"), t, hard));
+        }
+        for (name, steer, brake) in [
+            ("home_behind", Steer::Home, Brake::Now),
+            ("home_ahead", Steer::Home, Brake::AtHome),
+            ("stay", Steer::Lane(lane), Brake::Now),
+        ] {
+            let t = stop_after(pb, now.clone(), steer, brake, braking);
+            candidates.push((format!("{name}_{tag}"), t, hard));
+        }
+    }
+    let longest = candidates
+        .iter()
+        .map(|(_, t, _)| t.xi.len())
+        .max()
+        .unwrap_or(1);
+    let sets = long_sets(pb, longest - 1 + (HOLD_S / c.dt_s).ceil() as usize);
+    let checks: Vec<CandidateCheck> = candidates
+        .iter()
+        .map(|(name, t, _)| check(pb, &sets, name, t))
+        .collect();
+    let pick = checks.iter().position(|k| k.verified).unwrap_or_else(|| {
+        (0..checks.len())
+            .max_by(|&a, &b| {
+                checks[a]
+                    .min_clearance_m
+                    .total_cmp(&checks[b].min_clearance_m)
+            })
+            .expect("a candidate")
+    });
+    let (name, trajectory, hard) = candidates.swap_remove(pick);
+    let report = FallbackReport {
+        chosen: name,
+        verified: checks[pick].verified,
+        emergency: hard,
+        candidates: checks,
+    };
+    (trajectory, report)
+}
+
+/// Extends `t` by a braking manoeuvre to a standstill (jerk-limited to
+/// `braking`, steering as `steer` says, braking when `brake` says) and pads
+/// it to at least the horizon.
+fn stop_after(
+    pb: &Problem,
+    mut t: Trajectory,
+    steer: Steer,
+    brake: Brake,
+    braking: Braking,
+) -> Trajectory {
+    let c = pb.config;
+    let model = FrenetPointMass;
+    let mut x = *t.xi.last().expect("a start state");
+    let mut accel = t.lam.last().map_or(pb.u_prev[0], |u| u[0]).min(0.0);
+    let mut braking_started = brake == Brake::Now;
+    while t.lam.len() < c.steps || x[V] > 1e-9 {
+        let v = x[V];
+        let j = t.lam.len().min(c.steps);
+        let d_home = pb.step_road(j, x[S]).d_home;
+        let target = match steer {
+            Steer::Home => d_home,
+            Steer::Lane(d) => d,
+        };
+        braking_started |= (x[D] - d_home).abs() < 0.5;
+        let wanted = if braking_started { -braking.decel } else { 0.0 };
+        accel = accel + (wanted - accel).clamp(-braking.jerk * c.dt_s, braking.jerk * c.dt_s);
+        // Never brake through a standstill within the step.
+        let a = if v + accel * c.dt_s < 0.0 {
+            -v / c.dt_s
+        } else {
+            accel
+        };
+        let psi_target = (0.4 * (target - x[D]) / v.max(1.0)).clamp(-0.25, 0.25);
+        let omega = ((psi_target - x[PSI]) / 2.0)
+            .clamp(-pb.limits.yaw_rate_max_rps, pb.limits.yaw_rate_max_rps);
+        let u = [a, omega];
+        let nx = ContinuousModel::step(&model, &x.into(), &u.into(), c.dt_s);
+        x = [nx[0], nx[1], nx[2], nx[3].max(0.0)];
+        t.lam.push(u);
+        t.xi.push(x);
+        if t.lam.len() > 10 * c.steps {
+            break;
+        }
+    }
+    t
+}
+
+/// Every actor's zones over `steps` steps (past the horizon), with the
+/// actors behind the ego in its direction braking at their class limit
+/// after the reaction time: from its farthest (accelerating until it
+/// reacts, then braking) to its nearest (braking at once), to a standstill
+/// — its speed band does not bind an actor that brakes for a car stopping
+/// ahead of it.
+fn long_sets(pb: &Problem, steps: usize) -> Tvapf {
+    let mut config = pb.config.clone();
+    config.steps = steps.max(pb.config.steps);
+    let mut sets = Tvapf::new(&pb.actors, &pb.ego, &config, pb.road);
+    for (f, a) in sets.actors.iter_mut().zip(&pb.actors) {
+        if a.direction == Direction::Opposite || a.s >= pb.x0[S] {
+            continue;
+        }
+        let far = braking_profile(a, config.stop_reaction_s, config.dt_s, config.steps);
+        let near = braking_profile(a, 0.0, config.dt_s, config.steps);
+        for j in 0..f.reach.s_min.len() {
+            let lo = f.reach.s_min[j].min(near[j]);
+            f.reach.s_max[j] = f.reach.s_max[j].min(far[j]).max(lo);
+            f.reach.s_min[j] = lo;
+        }
+        f.zones = f.shape.zones(&f.reach, a.d);
+    }
+    sets
+}
+
+/// The farthest an actor gets that accelerates at its limit for
+/// `reaction_s`, then brakes at its limit to a standstill [m], per step.
+fn braking_profile(a: &Actor, reaction_s: f64, dt: f64, steps: usize) -> Vec<f64> {
+    let l = &a.limits;
+    let (mut s, mut v) = (a.s, a.speed_mps.max(0.0));
+    let sub = 10;
+    let h = dt / sub as f64;
+    let mut out = vec![s];
+    for j in 0..steps {
+        for k in 0..sub {
+            let t = (j * sub + k) as f64 * h;
+            let acc = if t < reaction_s {
+                l.accel_max_mps2
+            } else {
+                l.accel_min_mps2
+            };
+            let nv = (v + acc * h).clamp(0.0, v.max(l.speed_max_mps));
+            s += 0.5 * (v + nv) * h;
+            v = nv;
+        }
+        out.push(s);
+    }
+    out
+}
+
+/// The check of one candidate against `sets` and the road.
+fn check(pb: &Problem, sets: &Tvapf, name: &str, t: &Trajectory) -> CandidateCheck {
+    let n = sets.actors.first().map_or(0, |a| a.zones.len() - 1);
+    let mut worst: f64 = 0.0;
+    let mut clearance = f64::INFINITY;
+    let last = *t.xi.last().expect("a state");
+    for j in 1..=n.max(1) {
+        let p = t.xi.get(j).copied().unwrap_or(last);
+        if n > 0 {
+            worst = worst.max(sets.violation(j, p[S], p[D]));
+            for a in &sets.actors {
+                let z = &a.zones[j];
+                let sep = ((p[S] - z.s_c).abs() - z.half_s).max((p[D] - z.d_o).abs() - z.half_d);
+                clearance = clearance.min(sep);
+            }
+        }
+        let r = pb.step_road(j.min(pb.steps()), p[S]);
+        worst = worst.max(p[D] - r.d_max).max(r.d_min - p[D]);
+    }
+    let stop =
+        t.xi.iter()
+            .position(|x| x[V] < 1e-6)
+            .unwrap_or(t.xi.len() - 1);
+    CandidateCheck {
+        name: name.to_string(),
+        verified: worst <= pb.config.feasibility_tol,
+        min_clearance_m: clearance,
+        stop_s: stop as f64 * pb.config.dt_s,
+        peak_decel_mps2: t.lam.iter().map(|u| -u[0]).fold(0.0, f64::max),
+    }
+}
