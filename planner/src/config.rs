@@ -96,6 +96,10 @@ pub struct PlannerConfig {
     /// No-V2X envelope: the actor's speed stays within this much of the
     /// measured speed [m/s] (DESIGN.md §6: the most critical parameter).
     pub envelope_speed_dev_mps: f64,
+    /// Slack on every no-V2X speed band, both sides [m/s]: what a
+    /// measured speed and a real vehicle's speed control wander by (the
+    /// audit holds actors to their band within 0.15 m/s).
+    pub band_margin_mps: f64,
     /// Commit each actor's sets (committed.rs): its band only shrinks, so
     /// successive sets nest; false re-centres every instance's envelope on
     /// the measured speed (the paper's literal reading).
@@ -157,6 +161,7 @@ impl Default for PlannerConfig {
             terminal_psi_tol_rad: 0.05,
             envelope_speed_dev_mps: 3.0,
             commit_sets: true,
+            band_margin_mps: 0.2,
             v2x_speed_sigma_mps: 0.3,
             v2x_sigma_growth_mps_per_s: 0.05,
             sqp_max_iter: 25,
@@ -210,6 +215,7 @@ impl PlannerConfig {
             ("road_edge_margin_m", self.road_edge_margin_m),
             ("stop_reaction_s", self.stop_reaction_s),
             ("envelope_speed_dev_mps", self.envelope_speed_dev_mps),
+            ("band_margin_mps", self.band_margin_mps),
             ("v2x_speed_sigma_mps", self.v2x_speed_sigma_mps),
             (
                 "v2x_sigma_growth_mps_per_s",

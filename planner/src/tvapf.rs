@@ -345,13 +345,14 @@ impl Tvapf {
                     )
                 }) {
                     Some(b) => (b, true),
-                    None => (
-                        SpeedBounds::band(
-                            a.speed_band(config.envelope_speed_dev_mps),
-                            config.steps,
-                        ),
-                        false,
-                    ),
+                    None => {
+                        let (lo, hi) = a.speed_band(config.envelope_speed_dev_mps);
+                        let m = config.band_margin_mps;
+                        (
+                            SpeedBounds::band(((lo - m).max(0.0), hi + m), config.steps),
+                            false,
+                        )
+                    }
                 };
                 let reach = ReachableSet::propagate_along(
                     a.s,
@@ -365,7 +366,14 @@ impl Tvapf {
                 let half_d = 0.5 * road.lane_width_m(a).max(a.width_m)
                     + 0.5 * ego.width_m
                     + config.sigma_d_m;
-                let band_mps = [bounds.lo[0], bounds.hi[0]];
+                // The band as committed (without the margin, which would
+                // otherwise widen it at every instance).
+                let band_mps = if v2x {
+                    [bounds.lo[0], bounds.hi[0]]
+                } else {
+                    let (lo, hi) = a.speed_band(config.envelope_speed_dev_mps);
+                    [lo, hi]
+                };
                 let shape = ZoneShape {
                     half_d,
                     half_len_m: 0.5 * (a.length_m + ego.front_m + ego.rear_m) + config.sigma_s_m,

@@ -36,9 +36,11 @@ fn outside_every_zone(plan: &Plan, road: &Road, actors: &[Actor]) {
     let config = PlannerConfig::default();
     let t = Tvapf::new(actors, &EgoShape::default(), &config, road);
     for (j, x) in plan.trajectory.xi.iter().enumerate() {
+        // Feasible to the SQP's tolerance; the rectangles strictly.
         assert!(
-            t.violation(j, x[0], x[1]) < 1e-6,
-            "step {j}: inside a zone at {x:?}"
+            t.violation(j, x[0], x[1]) <= config.feasibility_tol,
+            "step {j}: inside a zone at {x:?}: {}",
+            t.violation(j, x[0], x[1])
         );
         for a in &t.actors {
             assert!(
