@@ -5,6 +5,12 @@
 //! instance measured it at — its band, the intersection of those
 //! envelopes, only shrinks.
 //!
+//! An actor that broadcasts its intent over V2X declares more: its speed
+//! within the planner's V2X uncertainty, σ₀ + growth·(age + t), of every
+//! intent an instance received from it, over the horizon (the bounds of
+//! each of its V2X sets: an intent is a promise a later one may refine
+//! within that uncertainty, not break).
+//!
 //! Judged from what the actor does, not from what its behaviour claims:
 //! an IDM actor that brakes in an emergency leaves its bounds as much as
 //! an out-of-bounds adversary does. A reachable-set violation by an actor
@@ -40,6 +46,9 @@ pub struct ActorBounds {
     class: KinematicLimits,
     #[serde(skip)]
     accel_filtered: f64,
+    /// The V2X intents instances used over the last horizon, and when [s].
+    #[serde(skip)]
+    intents: Vec<(f64, planner::reachable::V2xIntent)>,
 }
 
 /// The declared bounds of every actor of a run.
@@ -48,6 +57,10 @@ pub struct BoundsMonitor {
     pub actors: Vec<ActorBounds>,
     /// Δv of the no-V2X envelope [m/s].
     band_mps: f64,
+    /// σ₀ and growth of the V2X uncertainty.
+    v2x_sigma: (f64, f64),
+    /// How long a V2X intent binds [s] (the LTP's horizon).
+    horizon_s: f64,
 }
 
 impl BoundsMonitor {
@@ -63,9 +76,42 @@ impl BoundsMonitor {
                     reason: None,
                     class,
                     accel_filtered: 0.0,
+                    intents: Vec::new(),
                 })
                 .collect(),
             band_mps,
+            v2x_sigma: (0.0, 0.0),
+            horizon_s: 35.0,
+        }
+    }
+
+    /// The planner's V2X uncertainty: σ₀ [m/s] and its growth [m/s per
+    /// s], and its horizon [s].
+    pub fn with_v2x_sigma(
+        mut self,
+        sigma0_mps: f64,
+        growth_mps_per_s: f64,
+        horizon_s: f64,
+    ) -> Self {
+        self.v2x_sigma = (sigma0_mps, growth_mps_per_s);
+        self.horizon_s = horizon_s;
+        self
+    }
+
+    /// An instance at `t_s` planned actor `i` with this V2X intent (`None`:
+    /// with its no-V2X set).
+    pub fn on_intent(
+        &mut self,
+        i: usize,
+        t_s: f64,
+        intent: Option<&planner::reachable::V2xIntent>,
+    ) {
+        let horizon = self.horizon_s;
+        if let Some(a) = self.actors.get_mut(i) {
+            a.intents.retain(|(t_k, _)| t_s - t_k <= horizon);
+            if let Some(x) = intent {
+                a.intents.push((t_s, x.clone()));
+            }
         }
     }
 
@@ -126,6 +172,8 @@ impl BoundsMonitor {
                     "{speed:.2} m/s above its class's {:.2} m/s",
                     c.speed_max_mps
                 ))
+            } else if let Some(r) = v2x_breach(a, view.t_s, speed, self.v2x_sigma, self.horizon_s) {
+                Some(r)
             } else {
                 a.band_mps.and_then(|(lo, hi)| {
                     (speed < lo - SPEED_TOL_MPS || speed > hi + SPEED_TOL_MPS).then(|| {
@@ -150,4 +198,28 @@ impl BoundsMonitor {
             .iter()
             .any(|a| a.id == id && a.out_of_bounds_s.is_some_and(|t| t <= t_s + 1e-9))
     }
+}
+
+/// Why `speed` at `t_s` breaks one of the actor's V2X intents of the last
+/// horizon (`None`: it keeps them, or it has none).
+fn v2x_breach(
+    a: &ActorBounds,
+    t_s: f64,
+    speed: f64,
+    (sigma0, growth): (f64, f64),
+    horizon_s: f64,
+) -> Option<String> {
+    a.intents.iter().find_map(|(t_k, intent)| {
+        if t_s - t_k > horizon_s {
+            return None;
+        }
+        let tau = intent.age_s + (t_s - t_k);
+        let planned = intent.speed_at(tau)?;
+        let sigma = sigma0 + growth * tau;
+        ((speed - planned).abs() > sigma + SPEED_TOL_MPS).then(|| {
+            format!(
+                "{speed:.2} m/s off the {planned:.2} m/s of its V2X intent of {t_k:.1} s by more than its uncertainty ±{sigma:.2}"
+            )
+        })
+    })
 }

@@ -138,6 +138,11 @@ impl<'r> Parts<'r> {
                 .map(|(a, spec)| (a.id.clone(), spec.limits))
                 .collect(),
             sc.planner.envelope_speed_dev_mps,
+        )
+        .with_v2x_sigma(
+            sc.planner.v2x_speed_sigma_mps,
+            sc.planner.v2x_sigma_growth_mps_per_s,
+            sc.planner.horizon_s(),
         );
         Ok(Self {
             world,
@@ -227,10 +232,9 @@ impl<'r> Parts<'r> {
         let broadcasts = self.broadcasts(l.scenario, view, true);
         let percept = self.perception.perceive(&l.road, view, &broadcasts);
         for (i, a) in &percept.actors {
-            self.monitors
-                .auditor
-                .bounds
-                .on_measured(*i, view.t_s, a.speed_mps);
+            let bounds = &mut self.monitors.auditor.bounds;
+            bounds.on_measured(*i, view.t_s, a.speed_mps);
+            bounds.on_intent(*i, view.t_s, a.intent.as_ref());
         }
         self.last_percept = Some(percept.clone());
         percept
