@@ -96,7 +96,7 @@ pub struct PlannerConfig {
     /// No-V2X envelope: the actor's speed stays within this much of the
     /// measured speed [m/s] (DESIGN.md §6: the most critical parameter).
     pub envelope_speed_dev_mps: f64,
-    /// Slack on every no-V2X speed band, both sides [m/s]: what a
+    /// Slack on every speed band, no-V2X and V2X, both sides [m/s]: what a
     /// measured speed and a real vehicle's speed control wander by (the
     /// audit holds actors to their band within 0.15 m/s).
     pub band_margin_mps: f64,

@@ -344,7 +344,13 @@ impl Tvapf {
                         config.steps,
                     )
                 }) {
-                    Some(b) => (b, true),
+                    Some(mut b) => {
+                        // The same slack as the no-V2X bands'.
+                        let m = config.band_margin_mps;
+                        b.lo.iter_mut().for_each(|v| *v = (*v - m).max(0.0));
+                        b.hi.iter_mut().for_each(|v| *v += m);
+                        (b, true)
+                    }
                     None => {
                         let (lo, hi) = a.speed_band(config.envelope_speed_dev_mps);
                         let m = config.band_margin_mps;

@@ -73,16 +73,19 @@ fn paper_overtake_closed_loop() {
     };
     assert_eq!(first_known("L1"), Some(15.0));
     assert_eq!(first_known("O1"), Some(15.0));
-    // At 20, 25 and 30 s it delays the overtake: each plan stays in lane
-    // for at least this instance's 5 s (following, or a lane change
-    // planned for later).
+    // At 20 and 25 s it delays the overtake: each plan stays in lane for
+    // at least this instance's 5 s (following, or a lane change planned
+    // for later); at 30 s the overtake is planned ("even the worst case
+    // prediction ... allows the ego to perform the overtake"), its lane
+    // change some seconds on.
     for r in summary
         .ltp
         .iter()
         .filter(|r| (20.0..=30.0).contains(&r.t_s))
     {
+        let wait = if r.t_s < 29.0 { 5.0 } else { 4.0 };
         assert!(
-            r.lane_change_in_s.is_none_or(|dt| dt >= 5.0),
+            r.lane_change_in_s.is_none_or(|dt| dt >= wait),
             "at {} s the plan changes lane in {:?} s",
             r.t_s,
             r.lane_change_in_s

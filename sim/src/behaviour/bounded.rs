@@ -18,8 +18,8 @@
 use roads::Direction;
 use vehicles::KinematicLimits;
 
-use super::idm::{self, IdmParams, Model};
-use super::{ActorBehaviour, JerkLimited, Strategy, Traffic};
+use super::idm::IdmParams;
+use super::{ActorBehaviour, Driving, Strategy, Traffic};
 use crate::rng::Rng;
 use crate::world::{ActorCommand, VehicleView};
 
@@ -62,13 +62,9 @@ pub struct Setup<'a> {
 pub struct Bounded {
     index: usize,
     kind: Kind,
-    limits: KinematicLimits,
     band_mps: Option<f64>,
-    emergency_decel_mps2: f64,
-    lane_d_m: f64,
     initial_speed_mps: f64,
-    model: Model,
-    jerk: JerkLimited,
+    drive: Driving,
     rng: Rng,
     /// The random profile's current acceleration and when it changes.
     random_accel_mps2: f64,
@@ -82,13 +78,15 @@ impl Bounded {
         Self {
             index: s.index,
             kind: s.kind,
-            model: Model::new(s.idm, &s.limits, s.initial_speed_mps),
-            limits: s.limits,
+            drive: Driving::new(
+                s.idm,
+                s.limits,
+                s.emergency_decel_mps2,
+                s.lane_d_m,
+                s.initial_speed_mps,
+            ),
             band_mps: s.band_mps,
-            emergency_decel_mps2: s.emergency_decel_mps2,
-            lane_d_m: s.lane_d_m,
             initial_speed_mps: s.initial_speed_mps,
-            jerk: JerkLimited::default(),
             rng,
             random_accel_mps2: 0.0,
             hold_until_s: f64::NEG_INFINITY,
@@ -98,7 +96,8 @@ impl Bounded {
 
     /// The speed band [lo, hi] the actor keeps now [m/s].
     fn band(&self, traffic: &Traffic<'_>) -> (f64, f64) {
-        let (min, max) = (self.limits.speed_min_mps, self.limits.speed_max_mps);
+        let l = &self.drive.limits;
+        let (min, max) = (l.speed_min_mps, l.speed_max_mps);
         match (
             self.band_mps,
             traffic.bands_mps.get(self.index).copied().flatten(),
@@ -115,7 +114,10 @@ impl Bounded {
     /// The acceleration the behaviour aims for, before the band and the
     /// leader.
     fn target(&mut self, me: &VehicleView, traffic: &Traffic<'_>) -> f64 {
-        let (a_min, a_max) = (self.limits.accel_min_mps2, self.limits.accel_max_mps2);
+        let (a_min, a_max) = (
+            self.drive.limits.accel_min_mps2,
+            self.drive.limits.accel_max_mps2,
+        );
         let strategy = match self.kind {
             Kind::Random(hold) => {
                 if traffic.t_s >= self.hold_until_s {
@@ -197,21 +199,9 @@ impl ActorBehaviour for Bounded {
         let v = me.state.speed_mps;
         let (lo, hi) = self.band(traffic);
         let target = self.target(me, traffic);
-        let mut desired = target.clamp(BAND_GAIN_PER_S * (lo - v), BAND_GAIN_PER_S * (hi - v));
-        let width = traffic.lane_width_m(me, self.lane_d_m);
-        if let Some(l) = traffic.leader(me, self.lane_d_m, width) {
-            desired = desired.min(self.model.a_mps2 * (1.0 - self.model.interaction(v, &l)));
-        }
-        ActorCommand {
-            accel_mps2: idm::shape(
-                &mut self.jerk,
-                desired,
-                &self.limits,
-                self.emergency_decel_mps2,
-                dt_s,
-            ),
-            lane_d_m: self.lane_d_m,
-        }
+        let within = target.clamp(BAND_GAIN_PER_S * (lo - v), BAND_GAIN_PER_S * (hi - v));
+        let desired = self.drive.capped(within, me, traffic);
+        self.drive.command(desired, dt_s)
     }
 
     fn speed_plan(&self, _me: &VehicleView) -> Option<Vec<[f64; 2]>> {

@@ -18,7 +18,7 @@
 use serde::{Deserialize, Serialize};
 use vehicles::KinematicLimits;
 
-use super::{ActorBehaviour, JerkLimited, Leader, Traffic};
+use super::{ActorBehaviour, Driving, JerkLimited, Leader, Traffic};
 use crate::world::{ActorCommand, VehicleView};
 
 /// Jerk of an emergency braking manoeuvre [m/s³] (the NMPC's for the
@@ -165,12 +165,7 @@ pub fn shape(
 /// Traffic following the IDM at its desired speed.
 #[derive(Debug, Clone)]
 pub struct Idm {
-    pub model: Model,
-    pub limits: KinematicLimits,
-    pub emergency_decel_mps2: f64,
-    /// Lane centre it keeps [m].
-    pub lane_d_m: f64,
-    jerk: JerkLimited,
+    pub drive: Driving,
 }
 
 impl Idm {
@@ -182,39 +177,27 @@ impl Idm {
         initial_speed_mps: f64,
     ) -> Self {
         Self {
-            model: Model::new(params, &limits, initial_speed_mps),
-            limits,
-            emergency_decel_mps2,
-            lane_d_m,
-            jerk: JerkLimited::default(),
+            drive: Driving::new(
+                params,
+                limits,
+                emergency_decel_mps2,
+                lane_d_m,
+                initial_speed_mps,
+            ),
         }
     }
 }
 
 impl ActorBehaviour for Idm {
     fn command(&mut self, me: &VehicleView, traffic: &Traffic<'_>, dt_s: f64) -> ActorCommand {
-        let width = traffic.lane_width_m(me, self.lane_d_m);
-        let leader = traffic.leader(me, self.lane_d_m, width);
-        let v = me.state.speed_mps;
-        let desired = self.model.accel(v, leader.as_ref());
-        ActorCommand {
-            accel_mps2: shape(
-                &mut self.jerk,
-                desired,
-                &self.limits,
-                self.emergency_decel_mps2,
-                dt_s,
-            ),
-            lane_d_m: self.lane_d_m,
-        }
+        let leader = self.drive.leader(me, traffic);
+        let desired = self.drive.model.accel(me.state.speed_mps, leader.as_ref());
+        self.drive.command(desired, dt_s)
     }
 
     fn speed_plan(&self, me: &VehicleView) -> Option<Vec<[f64; 2]>> {
-        Some(ramp_plan(
-            me.state.speed_mps.max(0.0),
-            self.model.v0_mps,
-            self.model.a_mps2,
-        ))
+        let m = &self.drive.model;
+        Some(ramp_plan(me.state.speed_mps.max(0.0), m.v0_mps, m.a_mps2))
     }
 }
 

@@ -280,6 +280,69 @@ pub fn travel_sign(direction: Direction) -> f64 {
     }
 }
 
+/// What every behaviour drives with: the lane it keeps, its limits, its
+/// IDM (for the vehicle ahead) and its jerk-limited acceleration.
+#[derive(Debug, Clone)]
+pub struct Driving {
+    pub model: idm::Model,
+    pub limits: KinematicLimits,
+    pub emergency_decel_mps2: f64,
+    /// Lane centre it keeps [m].
+    pub lane_d_m: f64,
+    jerk: JerkLimited,
+}
+
+impl Driving {
+    pub fn new(
+        params: &idm::IdmParams,
+        limits: KinematicLimits,
+        emergency_decel_mps2: f64,
+        lane_d_m: f64,
+        initial_speed_mps: f64,
+    ) -> Self {
+        Self {
+            model: idm::Model::new(params, &limits, initial_speed_mps),
+            limits,
+            emergency_decel_mps2,
+            lane_d_m,
+            jerk: JerkLimited::default(),
+        }
+    }
+
+    /// The vehicle it follows.
+    pub fn leader(&self, me: &VehicleView, traffic: &Traffic<'_>) -> Option<Leader> {
+        let width = traffic.lane_width_m(me, self.lane_d_m);
+        traffic.leader(me, self.lane_d_m, width)
+    }
+
+    /// `desired` capped behind a leader by the IDM's interaction term, so
+    /// no behaviour rear-ends.
+    pub fn capped(&self, desired: f64, me: &VehicleView, traffic: &Traffic<'_>) -> f64 {
+        match self.leader(me, traffic) {
+            Some(l) => {
+                let v = me.state.speed_mps;
+                desired.min(self.model.a_mps2 * (1.0 - self.model.interaction(v, &l)))
+            }
+            None => desired,
+        }
+    }
+
+    /// The driver's command: `desired` shaped by the limits (an emergency
+    /// beyond them, `idm::shape`).
+    pub fn command(&mut self, desired: f64, dt_s: f64) -> ActorCommand {
+        ActorCommand {
+            accel_mps2: idm::shape(
+                &mut self.jerk,
+                desired,
+                &self.limits,
+                self.emergency_decel_mps2,
+                dt_s,
+            ),
+            lane_d_m: self.lane_d_m,
+        }
+    }
+}
+
 /// Shapes a desired acceleration into what a driver does: within the
 /// acceleration bounds, changing no faster than the jerk bound.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

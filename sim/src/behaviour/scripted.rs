@@ -12,8 +12,8 @@
 
 use vehicles::KinematicLimits;
 
-use super::idm::{self, IdmParams, Model};
-use super::{ActorBehaviour, JerkLimited, Traffic};
+use super::idm::{self, IdmParams};
+use super::{ActorBehaviour, Driving, Traffic};
 use crate::scenario::{SpeedChange, Trigger};
 use crate::world::{ActorCommand, VehicleView};
 
@@ -25,11 +25,7 @@ pub struct Scripted {
     target_mps: f64,
     accel_mps2: f64,
     pending: Vec<SpeedChange>,
-    limits: KinematicLimits,
-    model: Model,
-    emergency_decel_mps2: f64,
-    lane_d_m: f64,
-    jerk: JerkLimited,
+    drive: Driving,
 }
 
 impl Scripted {
@@ -45,11 +41,13 @@ impl Scripted {
             target_mps: initial_speed_mps,
             accel_mps2: limits.accel_max_mps2,
             pending: changes,
-            model: Model::new(params, &limits, initial_speed_mps),
-            limits,
-            emergency_decel_mps2,
-            lane_d_m,
-            jerk: JerkLimited::default(),
+            drive: Driving::new(
+                params,
+                limits,
+                emergency_decel_mps2,
+                lane_d_m,
+                initial_speed_mps,
+            ),
         }
     }
 
@@ -75,7 +73,7 @@ impl Scripted {
         for ch in fired {
             self.target_mps = ch.speed_mps;
             self.accel_mps2 = ch.accel_mps2.abs();
-            let l = &mut self.limits;
+            let l = &mut self.drive.limits;
             l.accel_max_mps2 = l.accel_max_mps2.max(self.accel_mps2);
             l.accel_min_mps2 = l.accel_min_mps2.min(-self.accel_mps2);
             l.jerk_max_mps3 = l.jerk_max_mps3.max(10.0 * self.accel_mps2);
@@ -90,21 +88,8 @@ impl ActorBehaviour for Scripted {
         let v = me.state.speed_mps;
         let free =
             (SPEED_GAIN_PER_S * (self.target_mps - v)).clamp(-self.accel_mps2, self.accel_mps2);
-        let width = traffic.lane_width_m(me, self.lane_d_m);
-        let desired = match traffic.leader(me, self.lane_d_m, width) {
-            Some(l) => free.min(self.model.a_mps2 * (1.0 - self.model.interaction(v, &l))),
-            None => free,
-        };
-        ActorCommand {
-            accel_mps2: idm::shape(
-                &mut self.jerk,
-                desired,
-                &self.limits,
-                self.emergency_decel_mps2,
-                dt_s,
-            ),
-            lane_d_m: self.lane_d_m,
-        }
+        let desired = self.drive.capped(free, me, traffic);
+        self.drive.command(desired, dt_s)
     }
 
     fn speed_plan(&self, me: &VehicleView) -> Option<Vec<[f64; 2]>> {
