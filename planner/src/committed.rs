@@ -115,7 +115,7 @@ impl Commitments {
         let mut events = Vec::new();
         for a in actors.iter_mut() {
             a.band_mps = None;
-            if a.intent.is_some() {
+            if a.intent.is_some() || a.phantom {
                 continue;
             }
             let live = self.actors.get(&a.id).filter(|c| c.set_at(t_s).is_some());
@@ -138,7 +138,7 @@ impl Commitments {
     /// Commits the no-V2X sets of an instance at `t_s`; V2X actors lose
     /// their commitment, actors not in it keep theirs until it expires.
     pub fn commit(&mut self, t_s: f64, dt_s: f64, tvapf: &Tvapf) {
-        for f in &tvapf.actors {
+        for f in tvapf.actors.iter().filter(|f| !f.phantom) {
             if f.v2x {
                 self.actors.remove(&f.id);
                 continue;

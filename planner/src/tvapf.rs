@@ -60,6 +60,10 @@ pub struct Actor {
     /// (see [`crate::committed`]).
     #[serde(default)]
     pub band_mps: Option<[f64; 2]>,
+    /// A vehicle that may be hidden where the ego's view ends
+    /// (`phantoms.rs`), not a detected one.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub phantom: bool,
 }
 
 impl Actor {
@@ -78,6 +82,7 @@ impl Actor {
             limits: ActorLimits::default(),
             intent: None,
             band_mps: None,
+            phantom: false,
         }
     }
 
@@ -298,6 +303,8 @@ pub struct ActorField {
     /// Measured above its class's maximum speed: its measured speed is its
     /// upper bound (an actor outside its declared bounds).
     pub above_class: bool,
+    /// A phantom (`phantoms.rs`): never committed.
+    pub phantom: bool,
     /// The speed band of its no-V2X set [m/s].
     pub band_mps: [f64; 2],
     pub shape: ZoneShape,
@@ -393,7 +400,8 @@ impl Tvapf {
                     id: a.id.clone(),
                     direction: a.direction,
                     v2x,
-                    above_class: a.speed_mps > a.limits.speed_max_mps + 1e-9,
+                    above_class: !a.phantom && a.speed_mps > a.limits.speed_max_mps + 1e-9,
+                    phantom: a.phantom,
                     band_mps,
                     shape,
                     reach,

@@ -11,6 +11,7 @@ pub mod plan_view;
 pub mod profile;
 mod quadrature;
 pub mod road;
+pub mod sight;
 pub mod spline;
 pub mod summary;
 
@@ -25,4 +26,5 @@ pub use path::{PathError, PathSample, ReferencePath};
 pub use plan_view::{fit_plan_view, FitReport, GeometryKind, PlanGeometry};
 pub use profile::{CubicPiece, Profile};
 pub use road::{Road, RoadError, RoundTripReport, TrafficRule};
+pub use sight::{sight_limit, SightOptions};
 pub use summary::RoadSummary;
