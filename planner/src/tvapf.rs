@@ -126,10 +126,15 @@ pub const LANE_HEADING_MAX_RAD: f64 = 0.05;
 struct LaneStretch<'a> {
     road: &'a roads::Road,
     d: [f64; 2],
+    /// Π is one straight line (κ ≡ 0): no curvature to sample.
+    straight: bool,
 }
 
 impl Stretch for LaneStretch<'_> {
     fn range(&self, s_lo: f64, s_hi: f64) -> (f64, f64) {
+        if self.straight {
+            return (LANE_HEADING_MAX_RAD.cos(), 1.0);
+        }
         let len = self.road.length();
         let (a, b) = (s_lo.clamp(0.0, len), s_hi.clamp(0.0, len));
         let n = ((b - a) / 1.0).ceil().max(1.0) as usize;
@@ -158,7 +163,15 @@ impl ActorRoad for roads::Road {
         let d = cs
             .lane_at(a.d)
             .map_or([a.d - 2.0, a.d + 2.0], |l| [l.d_right, l.d_left]);
-        Box::new(LaneStretch { road: self, d })
+        let straight = matches!(
+            self.plan_view.as_slice(),
+            [g] if matches!(g.kind, roads::GeometryKind::Line)
+        );
+        Box::new(LaneStretch {
+            road: self,
+            d,
+            straight,
+        })
     }
 }
 
