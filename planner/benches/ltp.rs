@@ -16,11 +16,14 @@ use planner::ltp::{hypotheses, sqp, Ltp};
 /// Timed runs per instance in the closing table.
 const SAMPLES: usize = 41;
 
-const INSTANCES: [&str; 4] = [
+const INSTANCES: [&str; 5] = [
     "paper_free_road.json",
     "paper_lead_only.json",
     "paper_lead_and_oncoming.json",
     "paper_mid_overtake.json",
+    // No hypothesis is feasible (the lead alongside, an oncoming car 50 m
+    // ahead): every fallback candidate is built and checked.
+    "paper_fallback.json",
 ];
 
 fn load(name: &str) -> Loaded {

@@ -106,3 +106,28 @@ fn bad_instances_exit_2_naming_the_file_and_field() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// With the lead alongside and an oncoming car 50 m ahead no hypothesis is
+/// feasible: the plan is the fallback, every candidate checked over its
+/// whole duration and reported, and none claimed safe when none is.
+#[test]
+fn an_instance_with_no_feasible_hypothesis_gets_a_checked_fallback() {
+    let v = plan("paper_fallback.json");
+    assert_eq!(v["status"], "fallback");
+    assert_eq!(v["maneuver"], "stop");
+    let fb = &v["fallback"];
+    let candidates = fb["candidates"].as_array().expect("candidates");
+    assert!(candidates.len() >= 6, "{fb}");
+    let chosen = candidates
+        .iter()
+        .find(|c| c["name"] == fb["chosen"])
+        .expect("the chosen one is among them");
+    assert_eq!(fb["verified"], false, "an oncoming car 50 m ahead: {fb}");
+    assert_eq!(v["fallback_verified"], false);
+    // Unverified: the one of largest clearance.
+    let best = candidates
+        .iter()
+        .map(|c| c["min_clearance_m"].as_f64().unwrap())
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(chosen["min_clearance_m"].as_f64().unwrap(), best);
+}
