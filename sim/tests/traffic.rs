@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use plant::Command;
 use roads::{Direction, Road};
 use sim::behaviour::idm::{Idm, IdmParams};
-use sim::behaviour::{ActorBehaviour, Traffic};
+use sim::behaviour::{ActorBehaviour, Driving, Traffic};
 use sim::world::{Placement, World};
 
 fn sedan() -> vehicles::VehicleSpec {
@@ -42,13 +42,13 @@ fn drive(road: &Road, ego: Placement<'_>, actors: Vec<Placement<'_>>, seconds: f
     let mut behaviours: Vec<Box<dyn ActorBehaviour>> = actors
         .iter()
         .map(|a| {
-            Box::new(Idm::new(
+            Box::new(Idm::new(Driving::new(
                 &IdmParams::default(),
                 spec.limits,
                 spec.emergency_decel_mps2,
                 a.d_m,
                 a.speed_mps,
-            )) as Box<dyn ActorBehaviour>
+            ))) as Box<dyn ActorBehaviour>
         })
         .collect();
     let mut world = World::new(road, 0.01, ego, actors).unwrap();

@@ -169,22 +169,8 @@ pub struct Idm {
 }
 
 impl Idm {
-    pub fn new(
-        params: &IdmParams,
-        limits: KinematicLimits,
-        emergency_decel_mps2: f64,
-        lane_d_m: f64,
-        initial_speed_mps: f64,
-    ) -> Self {
-        Self {
-            drive: Driving::new(
-                params,
-                limits,
-                emergency_decel_mps2,
-                lane_d_m,
-                initial_speed_mps,
-            ),
-        }
+    pub fn new(drive: Driving) -> Self {
+        Self { drive }
     }
 }
 

@@ -146,20 +146,12 @@ pub fn for_actor(
             Rng::stream(seed, &format!("actor {index}")),
         )) as Box<dyn ActorBehaviour>
     };
+    let driving = || Driving::new(&setup.idm, limits, emergency, setup.d, setup.speed_mps);
     match &setup.behaviour {
-        BehaviourSetup::Traffic if setup.changes.is_empty() => Box::new(idm::Idm::new(
-            &setup.idm,
-            limits,
-            emergency,
-            setup.d,
-            setup.speed_mps,
-        )),
+        BehaviourSetup::Traffic if setup.changes.is_empty() => Box::new(idm::Idm::new(driving())),
         BehaviourSetup::Traffic => Box::new(scripted::Scripted::new(
             setup.changes.clone(),
-            &setup.idm,
-            limits,
-            emergency,
-            setup.d,
+            driving(),
             setup.speed_mps,
         )),
         BehaviourSetup::Random { hold_s } => bounded(bounded::Kind::Random(*hold_s), limits),

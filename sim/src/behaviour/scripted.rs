@@ -10,9 +10,7 @@
 //! what the script asks, and the audit reports the reachable sets it
 //! breaks.
 
-use vehicles::KinematicLimits;
-
-use super::idm::{self, IdmParams};
+use super::idm;
 use super::{ActorBehaviour, Driving, Traffic};
 use crate::scenario::{SpeedChange, Trigger};
 use crate::world::{ActorCommand, VehicleView};
@@ -29,25 +27,13 @@ pub struct Scripted {
 }
 
 impl Scripted {
-    pub fn new(
-        changes: Vec<SpeedChange>,
-        params: &IdmParams,
-        limits: KinematicLimits,
-        emergency_decel_mps2: f64,
-        lane_d_m: f64,
-        initial_speed_mps: f64,
-    ) -> Self {
+    /// Scripted `changes` on top of `drive`, starting at `initial_speed_mps`.
+    pub fn new(changes: Vec<SpeedChange>, drive: Driving, initial_speed_mps: f64) -> Self {
         Self {
             target_mps: initial_speed_mps,
-            accel_mps2: limits.accel_max_mps2,
+            accel_mps2: drive.limits.accel_max_mps2,
             pending: changes,
-            drive: Driving::new(
-                params,
-                limits,
-                emergency_decel_mps2,
-                lane_d_m,
-                initial_speed_mps,
-            ),
+            drive,
         }
     }
 
