@@ -4,6 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::phantoms::PhantomConfig;
+
 /// Which solver solves the LTP's QP subproblems (`ltp::qp`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -124,6 +126,9 @@ pub struct PlannerConfig {
     pub qp_solver: QpSolver,
     /// Solve the hypotheses on this many threads.
     pub threads: usize,
+    /// Phantom actors where the ego's view ends (`phantoms.rs`); on by
+    /// default, `enabled = false` reproduces the paper literally.
+    pub phantoms: PhantomConfig,
 }
 
 impl Default for PlannerConfig {
@@ -171,6 +176,7 @@ impl Default for PlannerConfig {
             slack_penalty: 1e4,
             qp_solver: Default::default(),
             threads: 2,
+            phantoms: PhantomConfig::default(),
         }
     }
 }
@@ -252,6 +258,7 @@ impl PlannerConfig {
         if self.steps < 2 || self.steps > 400 {
             return Err(format!("steps must be in 2..=400, got {}", self.steps));
         }
+        self.phantoms.validate()?;
         if self.threads == 0 {
             return Err("threads must be at least 1".into());
         }

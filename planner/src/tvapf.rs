@@ -88,7 +88,12 @@ impl Actor {
 
     /// Its no-V2X speed band: the envelope about its measured speed,
     /// within its committed band when that still holds its speed.
+    /// A phantom's band is its whole speed range: a hidden car's speed
+    /// is not measured (`phantoms.rs`).
     pub fn speed_band(&self, deviation_mps: f64) -> (f64, f64) {
+        if self.phantom {
+            return (self.limits.speed_min_mps, self.limits.speed_max_mps);
+        }
         let (lo, hi) = envelope_band(self.speed_mps, deviation_mps, &self.limits);
         match self.band_mps {
             Some([blo, bhi]) if lo.max(blo) <= hi.min(bhi) => (lo.max(blo), hi.min(bhi)),

@@ -26,5 +26,5 @@ pub use path::{PathError, PathSample, ReferencePath};
 pub use plan_view::{fit_plan_view, FitReport, GeometryKind, PlanGeometry};
 pub use profile::{CubicPiece, Profile};
 pub use road::{Road, RoadError, RoundTripReport, TrafficRule};
-pub use sight::{sight_limit, SightOptions};
+pub use sight::{in_sight, sight_limit, surface_point, SightOptions};
 pub use summary::RoadSummary;

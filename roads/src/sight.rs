@@ -65,12 +65,12 @@ pub fn sight_limit(
     {
         return end;
     }
-    let eye = point(road, s0, from.d, opts.eye_height_m);
+    let eye = surface_point(road, s0, from.d, opts.eye_height_m);
     let n = ((end - s0).abs() / opts.step_m).ceil() as usize;
     let mut seen = s0;
     for k in 1..=n {
         let s = s0 + (end - s0) * k as f64 / n as f64;
-        let Some(target) = point(road, s, lane_d, opts.target_height_m) else {
+        let Some(target) = surface_point(road, s, lane_d, opts.target_height_m) else {
             break;
         };
         let Some(eye) = eye else { break };
@@ -80,6 +80,24 @@ pub fn sight_limit(
         seen = s;
     }
     seen
+}
+
+/// Whether the road's geometry lets the eye at `from` see the point at
+/// `to` (`target_height_m` above the surface): the single sight line of
+/// [`sight_limit`].
+pub fn in_sight(road: &Road, from: FrenetPoint, to: FrenetPoint, opts: &SightOptions) -> bool {
+    let len = road.length();
+    let (a, b) = (from.s.clamp(0.0, len), to.s.clamp(0.0, len));
+    if opts.step_m <= 0.0 || !opts.step_m.is_finite() || stretch_is_flat(road, a, b, opts.step_m) {
+        return true;
+    }
+    match (
+        surface_point(road, a, from.d, opts.eye_height_m),
+        surface_point(road, b, to.d, opts.target_height_m),
+    ) {
+        (Some(eye), Some(target)) => line_is_clear(road, eye, target, (a, b), opts),
+        _ => false,
+    }
 }
 
 /// Whether Π is straight and its grade constant over [a, b].
@@ -96,8 +114,8 @@ fn stretch_is_flat(road: &Road, a: f64, b: f64, step_m: f64) -> bool {
     })
 }
 
-/// The point `height_m` above the road surface at (s, d): [x, y, z].
-fn point(road: &Road, s: f64, d: f64, height_m: f64) -> Option<[f64; 3]> {
+/// The point `height_m` above the road surface at (s, d): [x, y, z] [m].
+pub fn surface_point(road: &Road, s: f64, d: f64, height_m: f64) -> Option<[f64; 3]> {
     let p = road.path.to_cartesian(s, d).ok()?;
     Some([p.x, p.y, road.height(s, d) + height_m])
 }

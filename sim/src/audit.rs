@@ -139,6 +139,24 @@ pub struct PlanSafety {
     /// Actors the planner observed outside the sets it had committed to
     /// (their sets rebuilt): (instance time [s], actor, why).
     pub left_committed_sets: Vec<(f64, String, String)>,
+    /// What the planner took to be hidden beyond the ego's view.
+    pub phantoms: PhantomCounts,
+}
+
+/// The phantom actors of a run (`planner::phantoms`): the ego's plans keep
+/// clear of their zones as of real actors' (entries are counted in
+/// `zone_entries`, under the phantom's id).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct PhantomCounts {
+    /// Instances with at least one phantom.
+    pub instances: usize,
+    /// Oncoming phantoms (the edge of an oncoming lane's view), and
+    /// stopped ones (the own lane hidden by a curve or a crest).
+    pub oncoming: usize,
+    pub stopped: usize,
+    /// The shortest view ahead of an oncoming lane at any instance [m]
+    /// (from the ego's rear axle; `None` without oncoming phantoms).
+    pub min_oncoming_view_m: Option<f64>,
 }
 
 #[derive(Debug, Clone, Default, Serialize)]
@@ -262,6 +280,8 @@ struct Pending {
     seq: usize,
     instance_t_s: f64,
     actor: String,
+    /// A phantom: no truth to check its set against, only its zone.
+    phantom: bool,
     s_min: f64,
     s_max: f64,
     /// The zone at that step, for the ego-entry check (while the plan of
@@ -396,17 +416,23 @@ impl Auditor {
                 p.zone = None;
             }
         }
+        self.count_phantoms(tvapf);
         for a in &tvapf.actors {
             for j in 1..a.zones.len() {
+                let binds = j as f64 * dt <= period + 1e-9;
+                if a.phantom && !binds {
+                    break;
+                }
                 self.seq += 1;
                 self.pending.push(Pending {
                     seq: self.seq,
                     t_s: t0 + j as f64 * dt,
                     instance_t_s: t0,
                     actor: a.id.clone(),
+                    phantom: a.phantom,
                     s_min: a.reach.s_min[j],
                     s_max: a.reach.s_max[j],
-                    zone: (j as f64 * dt <= period + 1e-9).then_some(a.zones[j]),
+                    zone: binds.then_some(a.zones[j]),
                 });
             }
         }
@@ -426,6 +452,10 @@ impl Auditor {
     ) {
         while self.pending.last().is_some_and(|p| p.t_s <= t + half_dt) {
             let p = self.pending.pop().expect("checked above");
+            if p.phantom {
+                self.check_zone(t, &p, true, ego_sd);
+                continue;
+            }
             let Some(&(_, s)) = actor_s.iter().find(|(id, _)| *id == p.actor) else {
                 continue;
             };
@@ -469,28 +499,63 @@ impl Auditor {
                     in_bounds,
                 });
             }
-            let Some(zone) = p.zone else { continue };
-            self.audit.plan_safety.zone_checks += 1;
-            if zone.contains(ego_sd.0, ego_sd.1) {
-                self.event(
-                    t,
-                    EventKind::ZoneEntry,
-                    Some(&p.actor),
-                    format!(
-                        "ego inside the zone of {} predicted at {:.1} s",
-                        p.actor, p.instance_t_s
-                    ),
-                );
-                let depth_m = (zone.half_s - (ego_sd.0 - zone.s_c).abs())
-                    .min(zone.half_d - (ego_sd.1 - zone.d_o).abs());
-                self.audit.plan_safety.zone_entries.push(ZoneEntry {
-                    actor: p.actor,
-                    instance_t_s: p.instance_t_s,
-                    t_s: t,
-                    in_bounds,
-                    depth_m,
-                });
+            self.check_zone(t, &p, in_bounds, ego_sd);
+        }
+    }
+
+    /// The ego against the zone of a due prediction, while its instance's
+    /// plan is executed.
+    fn check_zone(&mut self, t: f64, p: &Pending, in_bounds: bool, ego_sd: (f64, f64)) {
+        let Some(zone) = p.zone else { return };
+        self.audit.plan_safety.zone_checks += 1;
+        if !zone.contains(ego_sd.0, ego_sd.1) {
+            return;
+        }
+        self.event(
+            t,
+            EventKind::ZoneEntry,
+            Some(&p.actor),
+            format!(
+                "ego inside the zone of {} predicted at {:.1} s",
+                p.actor, p.instance_t_s
+            ),
+        );
+        let depth_m = (zone.half_s - (ego_sd.0 - zone.s_c).abs())
+            .min(zone.half_d - (ego_sd.1 - zone.d_o).abs());
+        self.audit.plan_safety.zone_entries.push(ZoneEntry {
+            actor: p.actor.clone(),
+            instance_t_s: p.instance_t_s,
+            t_s: t,
+            in_bounds,
+            depth_m,
+        });
+    }
+
+    /// Counts an instance's phantoms.
+    fn count_phantoms(&mut self, tvapf: &Tvapf) {
+        let c = &mut self.audit.plan_safety.phantoms;
+        let mut any = false;
+        for a in tvapf.actors.iter().filter(|a| a.phantom) {
+            any = true;
+            if a.direction == planner::reachable::Direction::Same {
+                c.stopped += 1;
+            } else {
+                c.oncoming += 1;
             }
+        }
+        c.instances += usize::from(any);
+    }
+
+    /// Notes how far the ego saw along the oncoming lanes at an instance
+    /// with the ego at `ego_s` [m].
+    pub fn on_view(&mut self, ego_s: f64, visible: &[crate::perception::VisibleLane]) {
+        let c = &mut self.audit.plan_safety.phantoms;
+        for l in visible
+            .iter()
+            .filter(|l| l.direction != planner::reachable::Direction::Same)
+        {
+            let view = l.s_to_m - ego_s;
+            c.min_oncoming_view_m = Some(c.min_oncoming_view_m.map_or(view, |m: f64| m.min(view)));
         }
     }
 

@@ -147,10 +147,10 @@ impl<'r> Parts<'r> {
         Ok(Self {
             world,
             behaviours,
-            perception: Box::new(RangeSensor {
-                range_m: sc.sensor_range_m,
-                v2x_latency_s: sc.v2x_latency_s + sc.faults.v2x_extra_latency_s,
-            }),
+            perception: Box::new(RangeSensor::new(
+                sc.sensor_range_m,
+                sc.v2x_latency_s + sc.faults.v2x_extra_latency_s,
+            )),
             last_percept: None,
             ego,
             monitors: Monitors::new(auditor, sc.actors.len(), l.ego_spec.footprint.size_m[1]),
@@ -201,24 +201,22 @@ impl<'r> Parts<'r> {
     /// Between periods, at an NMPC tick: whether an event calls for an
     /// instance now (ego/schedule.rs).
     fn replan_trigger(&mut self, l: &Loaded<'_>, view: &WorldView) -> Option<Trigger> {
-        let actors = if self
+        let percept = if self
             .faults
             .config
             .sensor_dropouts
             .iter()
             .any(|w| w.contains(view.t_s))
         {
-            self.last_percept
-                .as_ref()
-                .map(|p| p.planner_actors())
-                .unwrap_or_default()
+            self.last_percept.clone()
         } else {
             let broadcasts = self.broadcasts(l.scenario, view, false);
-            self.perception
-                .perceive(&l.road, view, &broadcasts)
-                .planner_actors()
+            Some(self.perception.perceive(&l.road, view, &broadcasts))
         };
-        self.ego.trigger(&l.road, view.t_s, &view.ego, &actors)
+        let (actors, visible) =
+            percept.map_or_else(Default::default, |p| (p.planner_actors(), p.visible));
+        self.ego
+            .trigger(&l.road, view.t_s, &view.ego, (&actors, &visible))
     }
 
     /// What the ego knows now: a fresh percept, or during a sensor dropout
@@ -272,7 +270,9 @@ impl<'r> Parts<'r> {
         };
         let percept = self.perceive(l, view);
         let known: Vec<Actor> = percept.planner_actors();
-        let instance = self.ego.plan(&l.road, t, &view.ego, &known, late)?;
+        let instance = self
+            .ego
+            .plan(&l.road, t, &view.ego, (&known, &percept.visible), late)?;
         let record = self.monitors.on_instance(
             &l.road,
             &instance,
@@ -285,6 +285,7 @@ impl<'r> Parts<'r> {
             plan: &instance.plan,
             problem: &instance.problem,
             known: &known,
+            visible: &instance.visible,
             ego: instance.ego,
             lane_change_in_s: record.lane_change_in_s,
         });

@@ -46,6 +46,7 @@ impl Monitors {
         trigger: crate::ego::Trigger,
     ) -> &LtpRecord {
         let plan = &instance.plan;
+        self.auditor.on_view(instance.ego[0], &instance.visible);
         self.auditor.on_instance(
             instance.t_s,
             plan.dt_s,
@@ -53,8 +54,14 @@ impl Monitors {
             &instance.problem.tvapf,
             plan,
         );
-        self.timeline
-            .on_instance(road, instance.t_s, instance.ego, plan, known, trigger)
+        self.timeline.on_instance(
+            road,
+            instance.t_s,
+            instance.ego,
+            plan,
+            (known, &instance.visible),
+            trigger,
+        )
     }
 
     pub fn on_nmpc(&mut self, out: &NmpcOutput, period_s: f64) {

@@ -78,6 +78,8 @@ pub struct InstanceFrame<'a> {
     /// The problem as posed from the ego's state: its TVAPF and fields.
     pub problem: &'a Problem<'a>,
     pub known: &'a [Actor],
+    /// What the ego saw of each lane.
+    pub visible: &'a [crate::perception::VisibleLane],
     /// Ego state [s, d, ψ, ν].
     pub ego: [f64; 4],
     /// When the plan first leaves the ego's own lane, from the instance

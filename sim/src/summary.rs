@@ -6,6 +6,7 @@ use planner::ltp::{Maneuver, PlanStatus};
 use serde::Serialize;
 
 use crate::audit::Audit;
+use crate::perception::VisibleLane;
 
 /// One LTP instance as the loop saw it.
 #[derive(Debug, Clone, Serialize)]
@@ -24,6 +25,22 @@ pub struct LtpRecord {
     /// When the plan first leaves the ego's own lane, from the instance
     /// [s]: a delayed overtake plans its lane change for later.
     pub lane_change_in_s: Option<f64>,
+    /// What the ego saw of each lane (`sim::perception`).
+    pub visible: Vec<VisibleLane>,
+    /// The phantoms the planner added where that view ends.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub phantoms: Vec<PhantomRecord>,
+}
+
+/// A phantom actor of an instance (`planner::phantoms`).
+#[derive(Debug, Clone, Serialize)]
+pub struct PhantomRecord {
+    pub id: String,
+    /// Its centre [m].
+    pub s_m: f64,
+    pub d_m: f64,
+    /// The fastest it may come [m/s].
+    pub speed_max_mps: f64,
 }
 
 /// What a run produced: the maneuver timeline, the audit, and the final
@@ -97,6 +114,14 @@ impl RunSummary {
             a.plan_safety.zone_checks,
             a.plan_safety.zone_entries.len()
         );
+        let ph = &a.plan_safety.phantoms;
+        if let Some(view) = ph.min_oncoming_view_m {
+            let _ = writeln!(
+                out,
+                "unseen        phantoms in {} instances ({} oncoming, {} stopped); shortest oncoming view {view:.0} m",
+                ph.instances, ph.oncoming, ph.stopped
+            );
+        }
         let _ = writeln!(
             out,
             "road          min edge margin {:.2} m, {} departure steps",

@@ -6,7 +6,8 @@ use planner::ltp::Plan;
 use planner::tvapf::Actor;
 use roads::{Direction, Road};
 
-use crate::summary::LtpRecord;
+use crate::perception::VisibleLane;
+use crate::summary::{LtpRecord, PhantomRecord};
 use crate::world::WorldView;
 
 #[derive(Debug, Clone, Default)]
@@ -38,7 +39,7 @@ impl Timeline {
         t_s: f64,
         ego: [f64; 4],
         plan: &Plan,
-        known: &[Actor],
+        (known, visible): (&[Actor], &[VisibleLane]),
         trigger: crate::ego::Trigger,
     ) -> &LtpRecord {
         self.ltp.push(LtpRecord {
@@ -51,6 +52,18 @@ impl Timeline {
             known: known.iter().map(|a| a.id.clone()).collect(),
             ego,
             lane_change_in_s: lane_change_in(road, plan),
+            visible: visible.to_vec(),
+            phantoms: plan
+                .actors
+                .iter()
+                .filter(|a| a.phantom)
+                .map(|a| PhantomRecord {
+                    id: a.id.clone(),
+                    s_m: a.s,
+                    d_m: a.d,
+                    speed_max_mps: a.limits.speed_max_mps,
+                })
+                .collect(),
         });
         self.ltp.last().expect("just pushed")
     }

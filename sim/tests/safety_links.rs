@@ -5,7 +5,9 @@
 //! 2. sets sound on curves: `scenarios/curved_accelerating.toml`;
 //! 3. sets that never invert: `scenarios/oncoming_above_class.toml`;
 //! 4. the oncoming cars moved by tens to hundreds of metres at 150 and
-//!    200 m sensor range (`sweeps/oncoming_grid.toml`).
+//!    200 m sensor range (`sweeps/oncoming_grid.toml`), with phantoms;
+//! 5. unseen traffic: a van before a curve hides the oncoming lane
+//!    (`scenarios/van_on_curve.toml`).
 //!
 //! Each: no ego contact, no contact between actors, no zone entry and no
 //! soundness violation by an actor within its declared bounds.
@@ -83,6 +85,66 @@ fn the_oncoming_grid_is_safe_at_150_and_200_m() {
     let (s, stdout) = sweep("oncoming_grid");
     assert_eq!(s["totals"]["cases"], 40);
     assert_safe_totals(&s["totals"], &stdout);
+    // With phantoms nothing surprises the ego: no fallback at all, and
+    // a metre or more to every actor.
+    for c in s["cases"].as_array().unwrap() {
+        assert_eq!(c["fallbacks_verified"], 0, "{}: {stdout}", c["id"]);
+        assert_eq!(c["fallbacks_unverified"], 0, "{}: {stdout}", c["id"]);
+        assert!(c["min_clearance_m"].as_f64().unwrap() >= 1.0, "{}", c["id"]);
+    }
+}
+
+/// `scenarios/van_on_curve.toml`, with `extra` TOML appended.
+fn van_on_curve(extra: &str) -> (Option<i32>, serde_json::Value) {
+    let out = tmp(&format!("van-{}", extra.len()));
+    std::fs::create_dir_all(&out).unwrap();
+    let src = std::fs::read_to_string(repo().join("scenarios/van_on_curve.toml")).unwrap();
+    let urdf = repo().join("vehicles/urdf/van.urdf");
+    let src = src.replace("../vehicles/urdf/van.urdf", urdf.to_str().unwrap());
+    let file = out.join("van_on_curve.toml");
+    std::fs::write(&file, format!("{src}\n{extra}\n")).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_tvapf"))
+        .arg("run")
+        .arg(&file)
+        .arg("--out")
+        .arg(out.join("run"))
+        .output()
+        .unwrap();
+    let a = json(&out.join("run/audit.json"));
+    std::fs::remove_dir_all(&out).ok();
+    (o.status.code(), a)
+}
+
+/// 5. Unseen traffic: a van before a curve hides the oncoming lane; O1
+///    comes from beyond the edge of the ego's view.
+#[test]
+fn a_van_on_a_curve_keeps_the_ego_from_pulling_out_blind() {
+    let (code, a) = van_on_curve("");
+    let audit = &a["audit"];
+    assert_eq!(code, Some(0), "{audit}");
+    assert_eq!(audit["collisions"]["contacts"].as_u64(), Some(0));
+    let ps = &audit["plan_safety"];
+    assert_eq!(ps["fallbacks"], 0, "{ps}");
+    assert_eq!(ps["zone_entries"].as_array().unwrap().len(), 0);
+    let ph = &ps["phantoms"];
+    assert!(ph["oncoming"].as_u64().unwrap() > 0, "{ph}");
+    // The view of the oncoming lane ended short of the 400 m range.
+    assert!(ph["min_oncoming_view_m"].as_f64().unwrap() < 250.0, "{ph}");
+    // It did not pull out before O1 had passed it.
+    let met = a["met"].as_array().unwrap();
+    let o1 = met.iter().find(|m| m[0] == "O1").expect("met O1")[1].as_f64();
+    if let Some(left) = a["left_lane_s"].as_f64() {
+        assert!(left > o1.unwrap(), "left at {left} s, O1 met at {o1:?}");
+    }
+    // The paper's literal reading (detected actors only) pulls out into
+    // the stretch it cannot see, and the late O1 forces a fallback.
+    let (_, blind) = van_on_curve("[planner.phantoms]\nenabled = false");
+    let b = &blind["audit"];
+    assert!(
+        blind["left_lane_s"].as_f64().unwrap() < o1.unwrap(),
+        "{blind}"
+    );
+    assert!(b["plan_safety"]["fallbacks"].as_u64().unwrap() >= 1, "{b}");
 }
 
 fn run(name: &str) -> serde_json::Value {

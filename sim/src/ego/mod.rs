@@ -10,6 +10,7 @@ use std::collections::BTreeSet;
 use planner::committed::CommitEvent;
 use planner::ltp::{EgoInput, Ltp, Plan, PlanStatus, Problem};
 use planner::nmpc::{Nmpc, NmpcConfig, NmpcOutput};
+use planner::phantoms::EgoReach;
 use planner::resample::{frenet_at, ReferenceTrack};
 use planner::tvapf::{Actor, EgoShape};
 use planner::PlannerConfig;
@@ -18,6 +19,7 @@ use roads::Road;
 use vehicles::VehicleSpec;
 
 use crate::error::{Error, Result};
+use crate::perception::VisibleLane;
 use crate::world::VehicleView;
 pub use schedule::{Schedule, Trigger, TriggerCounts};
 
@@ -28,6 +30,8 @@ pub struct Instance<'a> {
     pub problem: Problem<'a>,
     /// Ego state at the instance: [s, d, ψ, ν] of the rear axle.
     pub ego: [f64; 4],
+    /// The visible region the phantoms of `plan.actors` stand at.
+    pub visible: Vec<VisibleLane>,
 }
 
 /// What the NMPC last commanded, for the monitors and the recording.
@@ -119,15 +123,33 @@ impl EgoStack {
         }
     }
 
-    /// Solves an LTP instance at `t_s` against the detected `actors`; its
-    /// plan takes over the reference from `t_s` on, or from `t_s + late_s`
-    /// when it arrives late.
+    /// The detected `actors` and the phantoms of the `visible` region
+    /// (`planner::phantoms`), as the LTP takes them.
+    fn with_phantoms(
+        &self,
+        actors: &[Actor],
+        visible: &[VisibleLane],
+        ego: [f64; 4],
+    ) -> Vec<Actor> {
+        let c = &self.ltp.config;
+        let top = c
+            .desired_speed_mps
+            .max(c.terminal_speed_max_mps)
+            .max(ego[3]);
+        let reach = EgoReach::new(ego[0], c.horizon_s(), top);
+        planner::phantoms::with_phantoms(actors, visible, reach, &c.phantoms)
+    }
+
+    /// Solves an LTP instance at `t_s` against the detected `actors` and
+    /// what may be hidden beyond the `visible` region; its plan takes over
+    /// the reference from `t_s` on, or from `t_s + late_s` when it arrives
+    /// late.
     pub fn plan<'s>(
         &'s mut self,
         road: &'s Road,
         t_s: f64,
         ego: &VehicleView,
-        actors: &[Actor],
+        (actors, visible): (&[Actor], &[VisibleLane]),
         late_s: Option<f64>,
     ) -> Result<Instance<'s>> {
         let input = self.input(t_s, ego);
@@ -135,7 +157,8 @@ impl EgoStack {
             t_s,
             message: e.to_string(),
         };
-        let plan = self.ltp.plan(road, &input, actors, t_s).map_err(at)?;
+        let all = self.with_phantoms(actors, visible, input.state);
+        let plan = self.ltp.plan(road, &input, &all, t_s).map_err(at)?;
         self.ever_known.extend(actors.iter().map(|a| a.id.clone()));
         self.in_fallback = plan.status == PlanStatus::Fallback;
         match late_s {
@@ -152,6 +175,7 @@ impl EgoStack {
             plan,
             problem,
             ego: input.state,
+            visible: visible.to_vec(),
         })
     }
 
@@ -162,7 +186,7 @@ impl EgoStack {
         road: &Road,
         t_s: f64,
         ego: &VehicleView,
-        actors: &[Actor],
+        (actors, visible): (&[Actor], &[VisibleLane]),
     ) -> Option<Trigger> {
         if self.in_fallback {
             return Some(Trigger::Fallback);
@@ -177,7 +201,10 @@ impl EgoStack {
         {
             return Some(Trigger::LeftCommittedSet);
         }
-        self.plan_fails_check(road, t_s, ego, &committed)
+        // The phantoms of the view now: an edge that comes closer (a van
+        // that starts to hide the lane) fails the plan as a new actor would.
+        let all = self.with_phantoms(&committed, visible, Self::frenet(ego));
+        self.plan_fails_check(road, t_s, ego, &all)
             .then_some(Trigger::PlanCheck)
     }
 

@@ -105,6 +105,17 @@ pub struct HypothesisSolve {
     pub time_s: f64,
 }
 
+/// What the ego saw of one lane at an instance: [s_from, s_to] along Π and
+/// why the view ends there ("range", "road_end", "road", "vehicle").
+#[derive(Debug, Clone, Default, Encode)]
+pub struct VisibleRegion {
+    pub lane_id: i32,
+    pub s_from_m: f64,
+    pub s_to_m: f64,
+    pub limit_ahead: String,
+    pub limit_behind: String,
+}
+
 /// `/planner/instance`: one LTP instance.
 #[derive(Debug, Clone, Default, Encode)]
 pub struct Instance {
@@ -119,6 +130,11 @@ pub struct Instance {
     pub solve_time_s: f64,
     /// Actors the planner knew of.
     pub known: Vec<String>,
+    /// The phantoms it added where the view ends (their zones are in
+    /// `zones` under these ids).
+    pub phantoms: Vec<String>,
+    /// What the ego saw of each lane.
+    pub visible: Vec<VisibleRegion>,
     pub ego_s_m: f64,
     pub ego_d_m: f64,
     pub ego_speed_mps: f64,

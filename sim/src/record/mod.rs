@@ -31,7 +31,9 @@ use crate::error::Error;
 use crate::observer::{Frame, InstanceFrame, Observer, VehicleFrame};
 use crate::scenario::Scenario;
 use crate::summary::RunSummary;
-use messages::{ActorState, EgoState, HypothesisSolve, Instance, PlanStep, ZoneStep};
+use messages::{
+    ActorState, EgoState, HypothesisSolve, Instance, PlanStep, VisibleRegion, ZoneStep,
+};
 
 /// Topic names, shared with the reader, the report and the layout.
 pub mod topics {
@@ -253,7 +255,11 @@ impl Recorder {
                     (z.d_o - z.half_d, z.d_o + z.half_d),
                 )
             });
-            let e = scene::zone_entity(road, &a.id, t, self.horizon_s, zones);
+            let e = if a.phantom {
+                scene::phantom_entity(road, &a.id, t, self.horizon_s, zones)
+            } else {
+                scene::zone_entity(road, &a.id, t, self.horizon_s, zones)
+            };
             ids.push(e.id.clone());
             update.entities.push(e);
         }
@@ -267,6 +273,12 @@ impl Recorder {
             }
         }
         self.zone_ids = ids;
+        let lanes: Vec<_> = i
+            .visible
+            .iter()
+            .map(|l| (l.d_m, l.width_m, l.s_from_m, l.s_to_m))
+            .collect();
+        update.entities.push(scene::view_entity(road, t, &lanes));
         update
     }
 
@@ -453,6 +465,23 @@ fn instance_message(i: &InstanceFrame<'_>) -> Instance {
         iterations: plan.iterations as u32,
         solve_time_s: plan.time_s,
         known: i.known.iter().map(|a| a.id.clone()).collect(),
+        phantoms: plan
+            .actors
+            .iter()
+            .filter(|a| a.phantom)
+            .map(|a| a.id.clone())
+            .collect(),
+        visible: i
+            .visible
+            .iter()
+            .map(|l| VisibleRegion {
+                lane_id: l.lane_id,
+                s_from_m: l.s_from_m,
+                s_to_m: l.s_to_m,
+                limit_ahead: snake(&l.limit_ahead),
+                limit_behind: snake(&l.limit_behind),
+            })
+            .collect(),
         ego_s_m: i.ego[0],
         ego_d_m: i.ego[1],
         ego_speed_mps: i.ego[3],

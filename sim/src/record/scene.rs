@@ -223,6 +223,94 @@ pub fn zone_entity(
     e
 }
 
+/// How much of a phantom's zone (it fills its lane to the ego's reach) is
+/// outlined behind its near edge [m].
+pub const PHANTOM_OUTLINE_M: f64 = 30.0;
+
+/// A phantom's zones (`planner::phantoms`), unlike a real actor's filled
+/// boxes: the outline of each zone's near part, in magenta shaded by
+/// prediction time, raised like the zones.
+pub fn phantom_entity(
+    road: &Road,
+    actor: &str,
+    t_s: f64,
+    horizon_s: f64,
+    zones: impl Iterator<Item = (f64, (f64, f64), (f64, f64))>,
+) -> SceneEntity {
+    let mut e = entity(format!("{ZONE_PREFIX}{actor}"), t_s);
+    for (tau, (s_lo, s_hi), (d_lo, d_hi)) in zones {
+        let s_hi = s_hi.min(s_lo + PHANTOM_OUTLINE_M);
+        let z = 0.05 + ZONE_LIFT_MPS * tau;
+        let fade = 1.0 - 0.7 * (tau / horizon_s.max(1e-9)).clamp(0.0, 1.0);
+        let pts = frenet_outline(road, (s_lo, s_hi), (d_lo, d_hi), z);
+        if pts.len() > 1 {
+            e.lines
+                .push(line_strip(pts, 0.15, color(0.85, 0.1, 0.75, fade)));
+        }
+    }
+    e
+}
+
+/// The id of the visible-region entity.
+pub const VIEW_ENTITY: &str = "view";
+
+/// What the ego sees of each lane: a green line along the lane's centre
+/// from `s_from` to `s_to`, ended by a bar across the lane where the view
+/// ends ahead.
+pub fn view_entity(road: &Road, t_s: f64, lanes: &[(f64, f64, f64, f64)]) -> SceneEntity {
+    let mut e = entity(VIEW_ENTITY.into(), t_s);
+    let green = color(0.2, 0.85, 0.3, 0.9);
+    for &(d, width, s_from, s_to) in lanes {
+        let n = ((s_to - s_from) / 5.0).ceil().max(1.0) as usize;
+        let along: Vec<_> = (0..=n)
+            .filter_map(|k| {
+                surface(
+                    road,
+                    s_from + (s_to - s_from) * k as f64 / n as f64,
+                    d,
+                    0.12,
+                )
+            })
+            .collect();
+        e.lines.push(line_strip(along, 0.12, green));
+        let bar: Vec<_> = [d - 0.5 * width, d + 0.5 * width]
+            .iter()
+            .filter_map(|&dd| surface(road, s_to, dd, 0.12))
+            .collect();
+        e.lines.push(line_strip(bar, 0.3, green));
+    }
+    e
+}
+
+/// The point `z_m` above the road at (s, d), within Π.
+fn surface(road: &Road, s: f64, d: f64, z_m: f64) -> Option<Point3> {
+    let s = s.clamp(0.0, road.length());
+    let p = road.path.to_cartesian(s, d).ok()?;
+    Some(Point3 {
+        x: p.x,
+        y: p.y,
+        z: road.height(s, d) + z_m,
+    })
+}
+
+/// A Frenet rectangle's outline following the road, closed.
+fn frenet_outline(
+    road: &Road,
+    (s_lo, s_hi): (f64, f64),
+    (d_lo, d_hi): (f64, f64),
+    z_m: f64,
+) -> Vec<Point3> {
+    let n = ((s_hi - s_lo) / 5.0).ceil().max(1.0) as usize;
+    let at = |k: usize| s_lo + (s_hi - s_lo) * k as f64 / n as f64;
+    let right = (0..=n).map(|k| (at(k), d_lo));
+    let left = (0..=n).rev().map(|k| (at(k), d_hi));
+    right
+        .chain(left)
+        .chain(std::iter::once((s_lo, d_lo)))
+        .filter_map(|(s, d)| surface(road, s, d, z_m))
+        .collect()
+}
+
 /// A trajectory as a line strip, coloured by prediction time when
 /// `horizon_s` is given, in `fixed` otherwise; points are (τ [s], x, y, z).
 pub fn path_entity(
