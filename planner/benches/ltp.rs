@@ -16,10 +16,12 @@ use planner::ltp::{hypotheses, sqp, Ltp};
 /// Timed runs per instance in the closing table.
 const SAMPLES: usize = 41;
 
-const INSTANCES: [&str; 5] = [
+const INSTANCES: [&str; 6] = [
     "paper_free_road.json",
     "paper_lead_only.json",
     "paper_lead_and_oncoming.json",
+    // The same with an oncoming phantom filling the lane beyond O1.
+    "paper_phantom.json",
     "paper_mid_overtake.json",
     // No hypothesis is feasible (the lead alongside, an oncoming car 50 m
     // ahead): every fallback candidate is built and checked.

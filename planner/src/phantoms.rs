@@ -137,6 +137,10 @@ impl PhantomConfig {
     }
 }
 
+/// A phantom's braking limit [m/s²]: its set's far side stays put (it
+/// covers a hidden car standing there), within 14²/(2·50) ≈ 2 m.
+pub const PHANTOM_DECEL_MPS2: f64 = -50.0;
+
 /// The prefix of every phantom's id.
 pub const PHANTOM_PREFIX: &str = "phantom";
 
@@ -205,6 +209,11 @@ fn phantom_of(lane: &VisibleLane, ego: EgoReach, config: &PhantomConfig) -> Opti
         Direction::Same => return None,
     };
     limits.speed_min_mps = 0.0;
+    // Its set is the union over every hidden car's speed: the near side
+    // comes at the top speed from the start, and the far side stays
+    // where it is (a car that is stopped there), which a braking limit
+    // far beyond any car's gives.
+    limits.accel_min_mps2 = PHANTOM_DECEL_MPS2;
     // From the edge to where the ego's reach ends, and a car's length at
     // the least.
     let length = (ego.s_m + ego.reach_m - edge).max(0.0) + config.length_m;

@@ -131,3 +131,17 @@ fn an_instance_with_no_feasible_hypothesis_gets_a_checked_fallback() {
         .fold(f64::NEG_INFINITY, f64::max);
     assert_eq!(chosen["min_clearance_m"].as_f64().unwrap(), best);
 }
+
+/// A phantom (`planner::phantoms`) is an actor of an instance like any
+/// other (`"phantom": true`): its zone fills the oncoming lane beyond O1,
+/// and the plan keeps to its own lane wherever the phantom may be.
+#[test]
+fn an_instance_with_a_phantom_plans_clear_of_its_zone() {
+    let v = plan("paper_phantom.json");
+    assert_eq!(v["status"], "converged", "{v}");
+    // Trajectory rows: [t, s, d, ψ, ν, a, ω].
+    for row in v["trajectory"].as_array().expect("trajectory") {
+        let (s, d) = (row[1].as_f64().unwrap(), row[2].as_f64().unwrap());
+        assert!(d < 0.0, "in the oncoming lane at s = {s}: {d}");
+    }
+}

@@ -8,6 +8,7 @@
 
 pub(crate) mod plots;
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -138,6 +139,7 @@ fn page(rec: &Recording) -> Result<String, String> {
     let svg = top_view(rec, instances)?;
     figure(&mut h, "fig4", &svg, "The road from above: lane borders, the ego's driven path, the actors' paths, and the plan of every LTP instance (thin) with the positions at each instance (dots, labelled by time). The lateral axis is stretched.");
     fig3(&mut h, rec, instances, horizon_s)?;
+    view_figure(&mut h, instances)?;
     let _ = write!(h, "</body></html>");
     Ok(h)
 }
@@ -298,6 +300,47 @@ h1{font-size:1.5em}h2{font-size:1.2em;margin-top:1.6em}\
 .meta{color:#666;font-size:.9em}table{border-collapse:collapse;margin:.5em 0;font-size:.9em}\
 td,th{border:1px solid #ccc;padding:.2em .5em;text-align:left}th{background:#f2f2f2}\
 figure{margin:1em 0}figcaption{font-size:.85em;color:#444;max-width:900px}";
+
+/// How far ahead of the ego each lane was seen at each instance, and the
+/// phantoms standing where the view ended (`sim::perception`,
+/// `planner::phantoms`).
+fn view_figure(h: &mut String, instances: &[Stamped]) -> Result<(), String> {
+    let mut lanes: BTreeMap<i64, Vec<(f64, f64)>> = BTreeMap::new();
+    let mut phantoms = 0;
+    for i in instances {
+        let ego_s = i.msg.num("ego_s_m");
+        for v in i.msg.msgs("visible") {
+            let lane = v.num("lane_id") as i64;
+            lanes
+                .entry(lane)
+                .or_default()
+                .push((i.t_s, v.num("s_to_m") - ego_s));
+        }
+        phantoms += i.msg.texts("phantoms").count();
+    }
+    if lanes.is_empty() {
+        return Ok(());
+    }
+    let series: Vec<Series> = lanes
+        .into_iter()
+        .enumerate()
+        .map(|(k, (lane, pts))| {
+            Series::new(&format!("lane {lane}"), pts, PALETTE[k % PALETTE.len()])
+        })
+        .collect();
+    let svg = plots::lines(
+        "The visible region: how far ahead each lane was seen",
+        "t [s]",
+        "view ahead of the ego [m]",
+        &series,
+        (900, 300),
+    )?;
+    let caption = format!(
+        "At each LTP instance, the end of the ego's view of each lane ahead of its rear axle: the sensor's range, the road's end, a curve or crest, or another vehicle's body. {phantoms} phantom actors stood where the view of a lane ended (none when phantoms are off)."
+    );
+    figure(h, "view", &svg, &caption);
+    Ok(())
+}
 
 fn figure(h: &mut String, id: &str, svg: &str, caption: &str) {
     let _ = write!(
