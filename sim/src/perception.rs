@@ -97,8 +97,8 @@ impl RangeSensor {
         cs.driving_lanes()
             .map(|l| {
                 let d = l.centre();
-                let (s_to_m, limit_ahead) = self.edge(road, &eye, &occluders, d, ego_s, true);
-                let (s_from_m, limit_behind) = self.edge(road, &eye, &occluders, d, ego_s, false);
+                let (s_to_m, limit_ahead) = self.edge_ahead(road, &eye, &occluders, d, ego_s);
+                let (s_from_m, limit_behind) = self.range_edge(road, ego_s, false);
                 VisibleLane {
                     lane_id: l.id,
                     direction: l.direction,
@@ -126,28 +126,38 @@ impl RangeSensor {
         }
     }
 
-    /// Where the view of the lane at offset `d` ends toward +s (`ahead`)
-    /// or −s, and why: the range (from the rear axle at `ego_s`), the
-    /// road's end, its geometry, then the first point a vehicle hides.
-    fn edge(
+    /// Where the range (from the rear axle at `ego_s`) or the road's end
+    /// ends the view toward +s (`ahead`) or −s. Behind the ego this is the
+    /// whole region: nothing there stands in for a phantom, and seeing
+    /// more of it only detects more.
+    fn range_edge(&self, road: &Road, ego_s: f64, ahead: bool) -> (f64, SightLimit) {
+        let len = road.length();
+        let reach = if ahead {
+            ego_s + self.range_m
+        } else {
+            ego_s - self.range_m
+        };
+        if (0.0..=len).contains(&reach) {
+            (reach, SightLimit::Range)
+        } else {
+            (reach.clamp(0.0, len), SightLimit::RoadEnd)
+        }
+    }
+
+    /// Where the view of the lane at offset `d` ends ahead, and why: the
+    /// range (from the rear axle at `ego_s`), the road's end, its
+    /// geometry, then the first point a vehicle hides.
+    fn edge_ahead(
         &self,
         road: &Road,
         eye: &Eye,
         occluders: &[&VehicleView],
         d: f64,
         ego_s: f64,
-        ahead: bool,
     ) -> (f64, SightLimit) {
-        let len = road.length();
-        let sign = if ahead { 1.0 } else { -1.0 };
-        let reach = ego_s + sign * self.range_m;
-        let (mut far, mut limit) = if (0.0..=len).contains(&reach) {
-            (reach, SightLimit::Range)
-        } else {
-            (reach.clamp(0.0, len), SightLimit::RoadEnd)
-        };
-        let s0 = eye.at.s.clamp(0.0, len);
-        let road_edge = roads::sight_limit(road, eye.at, d, ahead, (far - s0).abs(), &self.sight);
+        let (mut far, mut limit) = self.range_edge(road, ego_s, true);
+        let s0 = eye.at.s.clamp(0.0, road.length());
+        let road_edge = roads::sight_limit(road, eye.at, d, true, (far - s0).abs(), &self.sight);
         if (road_edge - far).abs() > 1e-6 {
             (far, limit) = (road_edge, SightLimit::Road);
         }

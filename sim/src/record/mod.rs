@@ -255,11 +255,7 @@ impl Recorder {
                     (z.d_o - z.half_d, z.d_o + z.half_d),
                 )
             });
-            let e = if a.phantom {
-                scene::phantom_entity(road, &a.id, t, self.horizon_s, zones)
-            } else {
-                scene::zone_entity(road, &a.id, t, self.horizon_s, zones)
-            };
+            let e = scene::zone_entity(road, (&a.id, a.phantom), t, self.horizon_s, zones);
             ids.push(e.id.clone());
             update.entities.push(e);
         }

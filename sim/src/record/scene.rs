@@ -205,47 +205,34 @@ pub fn frenet_box(
     })
 }
 
-/// One actor's zones over the horizon, `zones` as (τ [s], s range, d range).
+/// How much of a phantom's zone (it fills its lane to the ego's reach) is
+/// outlined behind its near edge [m].
+pub const PHANTOM_OUTLINE_M: f64 = 30.0;
+
+/// One actor's zones over the horizon, `zones` as (τ [s], s range, d
+/// range): translucent boxes coloured by prediction time, or for a
+/// phantom (`planner::phantoms`) the outline of each zone's near part in
+/// magenta, fading with prediction time.
 pub fn zone_entity(
     road: &Road,
-    actor: &str,
+    (actor, phantom): (&str, bool),
     t_s: f64,
     horizon_s: f64,
     zones: impl Iterator<Item = (f64, (f64, f64), (f64, f64))>,
 ) -> SceneEntity {
     let mut e = entity(format!("{ZONE_PREFIX}{actor}"), t_s);
     for (tau, s, d) in zones {
-        let c = time_color(tau, horizon_s, 0.18);
-        if let Some(b) = frenet_box(road, s, d, 0.05 + ZONE_LIFT_MPS * tau, c) {
-            e.cubes.push(b);
-        }
-    }
-    e
-}
-
-/// How much of a phantom's zone (it fills its lane to the ego's reach) is
-/// outlined behind its near edge [m].
-pub const PHANTOM_OUTLINE_M: f64 = 30.0;
-
-/// A phantom's zones (`planner::phantoms`), unlike a real actor's filled
-/// boxes: the outline of each zone's near part, in magenta shaded by
-/// prediction time, raised like the zones.
-pub fn phantom_entity(
-    road: &Road,
-    actor: &str,
-    t_s: f64,
-    horizon_s: f64,
-    zones: impl Iterator<Item = (f64, (f64, f64), (f64, f64))>,
-) -> SceneEntity {
-    let mut e = entity(format!("{ZONE_PREFIX}{actor}"), t_s);
-    for (tau, (s_lo, s_hi), (d_lo, d_hi)) in zones {
-        let s_hi = s_hi.min(s_lo + PHANTOM_OUTLINE_M);
         let z = 0.05 + ZONE_LIFT_MPS * tau;
-        let fade = 1.0 - 0.7 * (tau / horizon_s.max(1e-9)).clamp(0.0, 1.0);
-        let pts = frenet_outline(road, (s_lo, s_hi), (d_lo, d_hi), z);
-        if pts.len() > 1 {
-            e.lines
-                .push(line_strip(pts, 0.15, color(0.85, 0.1, 0.75, fade)));
+        if phantom {
+            let s = (s.0, s.1.min(s.0 + PHANTOM_OUTLINE_M));
+            let fade = 1.0 - 0.7 * (tau / horizon_s.max(1e-9)).clamp(0.0, 1.0);
+            let pts = frenet_outline(road, s, d, z);
+            if pts.len() > 1 {
+                e.lines
+                    .push(line_strip(pts, 0.15, color(0.85, 0.1, 0.75, fade)));
+            }
+        } else if let Some(b) = frenet_box(road, s, d, z, time_color(tau, horizon_s, 0.18)) {
+            e.cubes.push(b);
         }
     }
     e
