@@ -114,18 +114,7 @@ impl Instance {
             serde_json::from_value(merged).map_err(|e| format!("config: {e}"))?;
         config.validate().map_err(|e| format!("config: {e}"))?;
         let e = &self.ego;
-        for (field, v) in [("s", e.s), ("d", e.d), ("psi", e.psi), ("v", e.v)] {
-            if !v.is_finite() {
-                return Err(format!("ego.{field}: not a finite number"));
-            }
-        }
-        if !(0.0..=road.length()).contains(&e.s) {
-            return Err(format!(
-                "ego.s: {} m is off the road [0, {:.1}] m",
-                e.s,
-                road.length()
-            ));
-        }
+        check_ego(e, &road)?;
         let (shape, limits, emergency_decel_mps2) = match &e.urdf {
             Some(p) => {
                 let spec =
@@ -143,46 +132,7 @@ impl Instance {
             None => (EgoShape::default(), KinematicLimits::paper(), 6.0),
         };
         for (i, a) in self.actors.iter().enumerate() {
-            let at = format!("actors[{i}] (\"{}\")", a.id);
-            for (field, v) in [
-                ("s", a.s),
-                ("d", a.d),
-                ("speed_mps", a.speed_mps),
-                ("length_m", a.length_m),
-                ("width_m", a.width_m),
-            ] {
-                if !v.is_finite() {
-                    return Err(format!("{at}.{field}: not a finite number"));
-                }
-            }
-            if a.speed_mps < 0.0 {
-                return Err(format!(
-                    "{at}.speed_mps: must be ≥ 0 (direction gives the sense)"
-                ));
-            }
-            if a.length_m <= 0.0 || a.width_m <= 0.0 {
-                return Err(format!("{at}: length_m and width_m must be positive"));
-            }
-            let cs = road.cross_section(a.s.clamp(0.0, road.length()));
-            if cs.lane_at(a.d).is_none() {
-                return Err(format!(
-                    "{at}.d: {} m is off the road at s = {} m",
-                    a.d, a.s
-                ));
-            }
-            if let Some(intent) = &a.intent {
-                if intent.speed_profile.is_empty()
-                    || intent
-                        .speed_profile
-                        .iter()
-                        .flatten()
-                        .any(|v| !v.is_finite())
-                {
-                    return Err(format!(
-                        "{at}.intent.speed_profile: needs finite [t, v] knots"
-                    ));
-                }
-            }
+            check_actor(i, a, &road)?;
         }
         Ok(Loaded {
             road,
@@ -198,6 +148,117 @@ impl Instance {
             time_s: self.time_s,
         })
     }
+}
+
+/// The fastest an instance's vehicle may be [m/s] (180 km/h).
+const MAX_SPEED_MPS: f64 = 50.0;
+
+/// The ego's state: finite, on the road, at a road vehicle's speed, and a
+/// previous input of a plausible size.
+fn check_ego(e: &EgoSpec, road: &Road) -> Result<(), String> {
+    for (field, v) in [("s", e.s), ("d", e.d), ("psi", e.psi), ("v", e.v)] {
+        if !v.is_finite() {
+            return Err(format!("ego.{field}: not a finite number"));
+        }
+    }
+    if !(0.0..=road.length()).contains(&e.s) {
+        return Err(format!(
+            "ego.s: {} m is off the road [0, {:.1}] m",
+            e.s,
+            road.length()
+        ));
+    }
+    if road.cross_section(e.s).lane_at(e.d).is_none() {
+        return Err(format!("ego.d: {} m is off the road at s = {} m", e.d, e.s));
+    }
+    if !(0.0..=MAX_SPEED_MPS).contains(&e.v) {
+        return Err(format!(
+            "ego.v: must be in [0, {MAX_SPEED_MPS}] m/s, got {}",
+            e.v
+        ));
+    }
+    if e.psi.abs() > std::f64::consts::FRAC_PI_2 {
+        return Err(format!("ego.psi: {} rad points against Π", e.psi));
+    }
+    let [alpha, omega] = e.last_input;
+    if !(alpha.is_finite() && alpha.abs() <= 20.0 && omega.is_finite() && omega.abs() <= 2.0) {
+        return Err(format!(
+            "ego.last_input: [{alpha}, {omega}] is beyond [±20 m/s², ±2 rad/s]"
+        ));
+    }
+    Ok(())
+}
+
+/// An actor: finite, on the road, with consistent limits and intent.
+fn check_actor(i: usize, a: &Actor, road: &Road) -> Result<(), String> {
+    let at = format!("actors[{i}] (\"{}\")", a.id);
+    for (field, v) in [
+        ("s", a.s),
+        ("d", a.d),
+        ("speed_mps", a.speed_mps),
+        ("length_m", a.length_m),
+        ("width_m", a.width_m),
+    ] {
+        if !v.is_finite() {
+            return Err(format!("{at}.{field}: not a finite number"));
+        }
+    }
+    if !(0.0..=MAX_SPEED_MPS).contains(&a.speed_mps) {
+        return Err(format!(
+            "{at}.speed_mps: must be in [0, {MAX_SPEED_MPS}] m/s (direction gives the sense)"
+        ));
+    }
+    if a.length_m <= 0.0 || a.width_m <= 0.0 {
+        return Err(format!("{at}: length_m and width_m must be positive"));
+    }
+    // A phantom fills its lane beyond the road's end; its centre may lie there.
+    if !a.phantom && !(0.0..=road.length()).contains(&a.s) {
+        return Err(format!(
+            "{at}.s: {} m is off the road [0, {:.1}] m",
+            a.s,
+            road.length()
+        ));
+    }
+    let cs = road.cross_section(a.s.clamp(0.0, road.length()));
+    if cs.lane_at(a.d).is_none() {
+        return Err(format!(
+            "{at}.d: {} m is off the road at s = {} m",
+            a.d, a.s
+        ));
+    }
+    let l = &a.limits;
+    let limits_ok = [
+        l.speed_min_mps,
+        l.speed_max_mps,
+        l.accel_min_mps2,
+        l.accel_max_mps2,
+    ]
+    .iter()
+    .all(|v| v.is_finite())
+        && 0.0 <= l.speed_min_mps
+        && l.speed_min_mps <= l.speed_max_mps
+        && l.accel_min_mps2 < 0.0
+        && l.accel_max_mps2 > 0.0;
+    if !limits_ok {
+        return Err(format!(
+            "{at}.limits: need finite 0 ≤ speed_min_mps ≤ speed_max_mps and accel_min_mps2 < 0 < accel_max_mps2, got {l:?}"
+        ));
+    }
+    if let Some(intent) = &a.intent {
+        if intent.speed_profile.is_empty()
+            || intent
+                .speed_profile
+                .iter()
+                .flatten()
+                .any(|v| !v.is_finite())
+            || !(intent.age_s.is_finite() && intent.age_s >= 0.0)
+        {
+            return Err(format!(
+                "{at}.intent: needs finite [t, v] knots and a finite age_s ≥ 0"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// What `tvapf plan` prints: the plan's summary and Ξ* step by step.

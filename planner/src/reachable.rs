@@ -30,6 +30,7 @@ pub use roads::Direction;
 
 /// An actor's dynamic limits (its class: Table 1 for every vehicle here).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ActorLimits {
     /// [m/s]
     pub speed_min_mps: f64,
@@ -55,6 +56,7 @@ impl Default for ActorLimits {
 
 /// A received V2X intent: the actor's planned speed over time.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct V2xIntent {
     /// Age of the message at planning time [s] (latency included).
     pub age_s: f64,

@@ -7,10 +7,11 @@
 //! A run is a pure function of its scenario (the seed included): the same
 //! scenario gives the same run.
 
+use std::path::PathBuf;
 use std::time::Instant;
 
 use planner::tvapf::Actor;
-use roads::Road;
+use roads::{Direction, Road};
 use vehicles::VehicleSpec;
 
 use crate::audit::{AuditEvent, Auditor, EventKind};
@@ -65,7 +66,7 @@ pub struct Loaded<'s> {
 
 impl<'s> Loaded<'s> {
     pub fn new(scenario: &'s Scenario) -> Result<Self> {
-        Ok(Self {
+        let loaded = Self {
             road: load_road(&scenario.road)?,
             ego_spec: vehicles::load_urdf(&scenario.ego.urdf)?,
             actor_specs: scenario
@@ -74,7 +75,42 @@ impl<'s> Loaded<'s> {
                 .map(|a| vehicles::load_urdf(&a.urdf))
                 .collect::<Result<_, _>>()?,
             scenario,
-        })
+        };
+        loaded.check_start_clear()?;
+        Ok(loaded)
+    }
+
+    /// No actor's footprint overlaps the ego's at t = 0 (along s from the
+    /// rear axles, across from the lane centres).
+    fn check_start_clear(&self) -> Result<()> {
+        let span = |s: f64, spec: &VehicleSpec, direction: Direction| match direction {
+            Direction::Opposite => (s - spec.front_extent_m(), s + spec.rear_extent_m()),
+            _ => (s - spec.rear_extent_m(), s + spec.front_extent_m()),
+        };
+        let ego = &self.scenario.ego;
+        let (e0, e1) = span(ego.s, &self.ego_spec, Direction::Same);
+        let ego_w = self.ego_spec.footprint.size_m[1];
+        for (i, (a, spec)) in self
+            .scenario
+            .actors
+            .iter()
+            .zip(&self.actor_specs)
+            .enumerate()
+        {
+            let (a0, a1) = span(a.s, spec, a.direction);
+            let across = (a.d - ego.d).abs() < 0.5 * (spec.footprint.size_m[1] + ego_w);
+            if across && a0 < e1 && e0 < a1 {
+                return Err(Error::Scenario {
+                    path: PathBuf::from(&self.scenario.name),
+                    line: None,
+                    field: format!("actors[{i}] (\"{}\").s", a.id),
+                    message: format!(
+                        "its footprint [{a0:.1}, {a1:.1}] m overlaps the ego's [{e0:.1}, {e1:.1}] m at t = 0"
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 }
 
@@ -413,5 +449,29 @@ fn finish(
         left_world: t.left_world,
         final_ego: EgoStack::frenet(&view.ego),
         audit,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_actor_overlapping_the_ego_at_the_start_is_an_error() {
+        let mut sc = Scenario::paper_overtake();
+        assert!(Loaded::new(&sc).is_ok());
+        // L1 (same lane) 3 m ahead of the ego's rear axle: inside its body.
+        sc.actors[0].s = sc.ego.s + 3.0;
+        let e = Loaded::new(&sc).err().expect("overlap").to_string();
+        assert!(
+            e.contains("actors[0] (\"L1\").s") && e.contains("overlaps"),
+            "{e}"
+        );
+        // Beside it in the other lane is fine; so is a car's length ahead.
+        sc.actors[0].d = 2.0;
+        assert!(Loaded::new(&sc).is_ok());
+        sc.actors[0].d = sc.ego.d;
+        sc.actors[0].s = sc.ego.s + 10.0;
+        assert!(Loaded::new(&sc).is_ok());
     }
 }

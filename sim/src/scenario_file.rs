@@ -185,14 +185,15 @@ fn parse(text: &str, base: &Path) -> Result<Scenario, FieldError> {
     check(&f)?;
     f.faults.validate().map_err(|e| field_err("faults", e))?;
     let urdf = |u: &Option<PathBuf>| u.as_ref().map_or_else(default_urdf, |p| base.join(p));
-    let (ego_d, _) = lane_centre(&road, "ego", &f.ego.lane, &f.ego.s, &line_of)?;
-    check_speed("ego.speed_mps", f.ego.speed_mps)?;
+    let (ego_d, ego_direction) = lane_centre(&road, "ego", &f.ego.lane, &f.ego.s, &line_of)?;
+    check_ego(&road, &f.ego, ego_direction, &line_of)?;
     let actors = f
         .actors
         .iter()
         .enumerate()
         .map(|(i, a)| actor(&road, i, a, &urdf, &line_of))
         .collect::<Result<_, _>>()?;
+    check_ids(&f.actors)?;
     Ok(Scenario {
         name: f.name,
         road: road_ref,
@@ -237,6 +238,60 @@ fn check(f: &ScenarioFile) -> Result<(), FieldError> {
     Ok(())
 }
 
+/// Room the ego needs before the road's end at the start [m].
+const EGO_ROOM_M: f64 = 10.0;
+
+/// The ego drives toward +s in a lane of that direction, with room ahead.
+fn check_ego(
+    road: &Road,
+    ego: &VehicleFile,
+    direction: Direction,
+    line_of: &dyn Fn(std::ops::Range<usize>) -> usize,
+) -> Result<(), FieldError> {
+    check_speed("ego.speed_mps", ego.speed_mps)?;
+    if direction == Direction::Opposite {
+        return Err(FieldError {
+            line: Some(line_of(ego.lane.span())),
+            field: "ego.lane".into(),
+            message: format!(
+                "lane {} carries traffic toward −s; the ego drives toward +s",
+                ego.lane.get_ref()
+            ),
+        });
+    }
+    let s = *ego.s.get_ref();
+    if s > road.length() - EGO_ROOM_M {
+        return Err(FieldError {
+            line: Some(line_of(ego.s.span())),
+            field: "ego.s".into(),
+            message: format!(
+                "{s} m leaves less than {EGO_ROOM_M} m of the {:.1} m road ahead",
+                road.length()
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Actor ids name their topics and match predictions to truth: unique.
+fn check_ids(actors: &[ActorFile]) -> Result<(), FieldError> {
+    for (i, a) in actors.iter().enumerate() {
+        if let Some(j) = actors[..i].iter().position(|b| b.id == a.id) {
+            return Err(field_err(
+                format!("actors[{i}].id"),
+                format!("\"{}\" is also the id of actors[{j}]", a.id),
+            ));
+        }
+        if a.id == "ego" || a.id.starts_with(planner::phantoms::PHANTOM_PREFIX) {
+            return Err(field_err(
+                format!("actors[{i}].id"),
+                format!("\"{}\" is reserved", a.id),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn actor(
     road: &Road,
     i: usize,
@@ -255,9 +310,16 @@ fn actor(
         .map_err(|e| field_err(format!("{at}.behaviour"), e))?;
     let mut changes = Vec::new();
     for (k, c) in a.changes.iter().enumerate() {
+        let field = |name: &str| format!("{at}.changes[{k}].{name}");
         let trigger = match (c.at_time_s, c.when_ego_within_m) {
-            (Some(t), None) => Trigger::AtTime(t),
-            (None, Some(m)) => Trigger::EgoWithin(m),
+            (Some(t), None) => {
+                check_nonneg(&field("at_time_s"), t)?;
+                Trigger::AtTime(t)
+            }
+            (None, Some(m)) => {
+                check_nonneg(&field("when_ego_within_m"), m)?;
+                Trigger::EgoWithin(m)
+            }
             _ => {
                 return Err(field_err(
                     format!("{at}.changes[{k}]"),
@@ -265,7 +327,13 @@ fn actor(
                 ))
             }
         };
-        check_speed(&format!("{at}.changes[{k}].speed_mps"), c.speed_mps)?;
+        check_speed(&field("speed_mps"), c.speed_mps)?;
+        if !(c.accel_mps2.is_finite() && c.accel_mps2 != 0.0) {
+            return Err(field_err(
+                field("accel_mps2"),
+                format!("must be finite and non-zero, got {}", c.accel_mps2),
+            ));
+        }
         changes.push(SpeedChange {
             trigger,
             speed_mps: c.speed_mps,
@@ -290,14 +358,20 @@ fn rates(r: Option<&RatesFile>) -> Result<Rates, FieldError> {
     let Some(r) = r else {
         return Ok(Rates::default());
     };
-    for (field, v) in [
-        ("rates.physics_dt_s", r.physics_dt_s),
-        ("rates.nmpc_period_s", r.nmpc_period_s),
-        ("rates.ltp_period_s", r.ltp_period_s),
-        ("rates.record_period_s", r.record_period_s),
+    // The physics step bounds the others from below; each period is
+    // within the range the loop is built for.
+    let dt = r.physics_dt_s;
+    for (field, v, lo, hi) in [
+        ("rates.physics_dt_s", dt, 1e-4, 0.05),
+        ("rates.nmpc_period_s", r.nmpc_period_s, dt, 1.0),
+        ("rates.ltp_period_s", r.ltp_period_s, r.nmpc_period_s, 30.0),
+        ("rates.record_period_s", r.record_period_s, dt, 10.0),
     ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(field_err(field, format!("must be positive, got {v}")));
+        if !(v.is_finite() && v >= lo - 1e-12 && v <= hi) {
+            return Err(field_err(
+                field,
+                format!("must be in [{lo}, {hi}] s, got {v}"),
+            ));
         }
     }
     Ok(Rates {
@@ -342,11 +416,27 @@ impl Validate for NmpcConfig {
     }
 }
 
+/// The fastest a scenario's vehicle may be set to go [m/s] (180 km/h):
+/// beyond it the physics step and the planner's horizon are meaningless.
+const MAX_SPEED_MPS: f64 = 50.0;
+
 fn check_speed(field: &str, v: f64) -> Result<(), FieldError> {
+    if v.is_finite() && (0.0..=MAX_SPEED_MPS).contains(&v) {
+        Ok(())
+    } else {
+        Err(field_err(
+            field,
+            format!("must be in [0, {MAX_SPEED_MPS}] m/s, got {v}"),
+        ))
+    }
+}
+
+/// A non-negative, finite number.
+fn check_nonneg(field: &str, v: f64) -> Result<(), FieldError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(field_err(field, format!("must be ≥ 0, got {v}")))
+        Err(field_err(field, format!("must be finite and ≥ 0, got {v}")))
     }
 }
 
@@ -465,6 +555,69 @@ mod tests {
         );
         let e = bad("builtin = \"paper\"", "builtin = \"moon\"");
         assert!(e.contains("road"), "{e}");
+    }
+
+    /// Issue 13's hostile inputs: each an error naming the field, none a
+    /// panic or a run that silently never does what it says.
+    #[test]
+    fn hostile_values_are_errors_naming_the_field() {
+        let bad = |from: &str, to: &str| {
+            assert!(shipped().contains(from), "{from}");
+            Scenario::parse(&shipped().replacen(from, to, 1), &base())
+                .expect_err(to)
+                .to_string()
+        };
+        let cases = [
+            (
+                "accel_mps2 = 0.9 }]",
+                "accel_mps2 = nan }]",
+                "changes[0].accel_mps2",
+            ),
+            (
+                "accel_mps2 = 0.9 }]",
+                "accel_mps2 = inf }]",
+                "changes[0].accel_mps2",
+            ),
+            (
+                "when_ego_within_m = 350.0",
+                "when_ego_within_m = nan",
+                "when_ego_within_m",
+            ),
+            ("at_time_s = 0.0", "at_time_s = inf", "at_time_s"),
+            ("at_time_s = 0.0", "at_time_s = -1.0", "at_time_s"),
+            ("speed_mps = 8.33", "speed_mps = 1000.0", "ego.speed_mps"),
+            ("lane = -1\ns = 20.0", "lane = 1\ns = 20.0", "ego.lane"),
+            ("s = 20.0", "s = 1500.0", "ego.s"),
+            ("id = \"O2\"", "id = \"L1\"", "actors[2].id"),
+            ("id = \"O2\"", "id = \"phantom:x\"", "actors[2].id"),
+            (
+                "physics_dt_s = 0.01",
+                "physics_dt_s = 0.5",
+                "rates.physics_dt_s",
+            ),
+            (
+                "physics_dt_s = 0.01",
+                "physics_dt_s = 1e-7",
+                "rates.physics_dt_s",
+            ),
+        ];
+        for (from, to, field) in cases {
+            let e = bad(from, to);
+            assert!(e.contains(field), "{to}: {e}");
+        }
+        let rates = |nmpc: &str| {
+            let text = shipped();
+            let i = text.find("[rates]").unwrap();
+            let j = text[i..].find("nmpc_period_s").unwrap() + i;
+            let k = text[j..].find('\n').unwrap() + j;
+            format!("{}nmpc_period_s = {nmpc}{}", &text[..j], &text[k..])
+        };
+        for nmpc in ["0.001", "100.0"] {
+            let e = Scenario::parse(&rates(nmpc), &base())
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("rates.nmpc_period_s"), "{nmpc}: {e}");
+        }
     }
 
     #[test]

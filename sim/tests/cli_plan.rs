@@ -94,6 +94,38 @@ fn bad_instances_exit_2_naming_the_file_and_field() {
             good.replacen("sedan.urdf", "missing.urdf", 1),
             "ego.urdf",
         ),
+        // Issue 13's accepted-but-wrong instances.
+        ("ego_v_neg.json", good.replacen("\"v\": 8.33", "\"v\": -5.0", 1), "ego.v"),
+        ("ego_v_huge.json", good.replacen("\"v\": 8.33", "\"v\": 1e6", 1), "ego.v"),
+        ("ego_d.json", good.replacen("\"d\": -2.0", "\"d\": 50.0", 1), "ego.d"),
+        (
+            "actor_s.json",
+            good.replacen("\"s\": 160.0", "\"s\": 9000.0", 1),
+            "actors[0] (\"L1\").s",
+        ),
+        (
+            "last_input.json",
+            good.replacen("0.0,\n      0.0\n    ]", "1e9,\n      -1e9\n    ]", 1),
+            "ego.last_input",
+        ),
+        (
+            "limits.json",
+            good.replacen(
+                "\"width_m\": 1.8",
+                "\"width_m\": 1.8, \"limits\": {\"speed_min_mps\": 20.0, \"speed_max_mps\": -5.0, \"accel_min_mps2\": -0.9, \"accel_max_mps2\": 0.9}",
+                1,
+            ),
+            "limits",
+        ),
+        (
+            "limits_unknown.json",
+            good.replacen(
+                "\"width_m\": 1.8",
+                "\"width_m\": 1.8, \"limits\": {\"speed_min_mps\": 0.0, \"speed_max_mps\": 12.5, \"accel_min_mps2\": -0.9, \"accel_max_mps2\": 0.9, \"jerk\": 1.0}",
+                1,
+            ),
+            "jerk",
+        ),
     ];
     for (file, text, needle) in cases {
         let path = dir.join(file);

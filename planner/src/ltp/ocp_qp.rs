@@ -479,6 +479,16 @@ mod tests {
         out
     }
 
+    /// The central difference of `f` at 0 with step h, or `None` where f
+    /// is not smooth at that scale (a kink of a clamp or of the field's
+    /// cut-off between −h and h): there the step-h and step-h/4 differences
+    /// disagree and neither is a derivative to compare with.
+    fn smooth_fd(f: impl Fn(f64) -> f64, h: f64) -> Option<f64> {
+        let fd = |h: f64| (f(h) - f(-h)) / (2.0 * h);
+        let (coarse, fine) = (fd(h), fd(0.25 * h));
+        close(coarse, fine, 1e-5).then_some(coarse)
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(12))]
 
@@ -493,22 +503,27 @@ mod tests {
             at_iterates(PAPER_INSTANCES[instance], &noise, |pb, t, rd| {
                 let (n, dt) = (pb.steps(), pb.config.dt_s);
                 let qp = filled(pb, t, rd, 0.1);
+                let (mut checked, mut kinks) = (0, 0);
                 for (j, i) in variables(n) {
-                    let h = 1e-5 * SCALE[i];
                     let cost = |h: f64| pb.cost(&moved(t, j, i, h), rd);
-                    let fd = (cost(h) - cost(-h)) / (2.0 * h);
+                    checked += 1;
+                    let Some(fd) = smooth_fd(cost, 1e-5 * SCALE[i]) else {
+                        kinks += 1;
+                        continue;
+                    };
                     let g: f64 = entries(n, j, i).iter().map(|&(k, l)| qp.stages[k].g[l]).sum();
                     assert!(close(g, fd, 1e-5), "∂J/∂z_{j}[{i}]: {g} vs {fd}");
                 }
+                // Kinks are rare: the check is not vacuous.
+                assert!(kinks * 50 <= checked, "{kinks} of {checked} variables at a kink");
                 for (j, g) in rollout_gradient(&qp).iter().enumerate() {
                     for (k, &g) in g.iter().enumerate() {
-                        let h = 1e-5 * SCALE[ACC + k];
                         let cost = |h: f64| {
                             let mut lam = t.lam.clone();
                             lam[j][k] += h;
                             pb.cost(&Trajectory::rollout(pb.x0, lam, dt), rd)
                         };
-                        let fd = (cost(h) - cost(-h)) / (2.0 * h);
+                        let Some(fd) = smooth_fd(cost, 1e-5 * SCALE[ACC + k]) else { continue };
                         assert!(close(g, fd, 1e-5), "dJ/dλ_{j}[{k}]: {g} vs {fd}");
                     }
                 }

@@ -181,11 +181,16 @@ impl Decoder {
             let value = match wire {
                 0 => {
                     let v = varint(&mut data)?;
-                    let signed = matches!(
-                        field.map(|f| f.r#type()),
-                        Some(FieldType::Int32 | FieldType::Int64 | FieldType::Enum)
-                    );
-                    Value::Num(if signed { v as i64 as f64 } else { v as f64 })
+                    Value::Num(match field.map(|f| f.r#type()) {
+                        Some(FieldType::Int32 | FieldType::Int64 | FieldType::Enum) => {
+                            v as i64 as f64
+                        }
+                        // Zigzag: what the SDK's derive writes for i32/i64.
+                        Some(FieldType::Sint32 | FieldType::Sint64) => {
+                            ((v >> 1) as i64 ^ -((v & 1) as i64)) as f64
+                        }
+                        _ => v as f64,
+                    })
                 }
                 1 => {
                     let b = take(&mut data, 8)?;
@@ -445,6 +450,24 @@ mod tests {
         assert_eq!(plan[0].num("speed_mps"), 10.0);
         assert_eq!(plan[1].num("d_m"), -1.75);
         assert_eq!(m.num("absent"), 0.0);
+    }
+
+    #[test]
+    fn signed_integers_keep_their_sign() {
+        use crate::record::messages::VisibleRegion;
+        let msg = Instance {
+            visible: [-1, 1, -2, i32::MIN, i32::MAX]
+                .into_iter()
+                .map(|lane_id| VisibleRegion {
+                    lane_id,
+                    ..VisibleRegion::default()
+                })
+                .collect(),
+            ..Instance::default()
+        };
+        let m = round_trip(&msg);
+        let ids: Vec<f64> = m.msgs("visible").map(|v| v.num("lane_id")).collect();
+        assert_eq!(ids, [-1.0, 1.0, -2.0, i32::MIN as f64, i32::MAX as f64]);
     }
 
     #[test]
