@@ -150,8 +150,10 @@ impl Instance {
     }
 }
 
-/// The fastest an instance's vehicle may be [m/s] (180 km/h).
-const MAX_SPEED_MPS: f64 = 50.0;
+/// The fastest an instance's or a scenario's vehicle may be set to go
+/// [m/s] (180 km/h): beyond it the physics step and the planner's horizon
+/// are meaningless.
+pub const MAX_SPEED_MPS: f64 = 50.0;
 
 /// The ego's state: finite, on the road, at a road vehicle's speed, and a
 /// previous input of a plausible size.

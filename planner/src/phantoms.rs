@@ -73,7 +73,12 @@ pub struct VisibleLane {
 impl VisibleLane {
     /// Whether a point at (s, d) lies in this lane's visible region.
     pub fn sees(&self, s: f64, d: f64) -> bool {
-        (d - self.d_m).abs() <= 0.5 * self.width_m && s >= self.s_from_m && s <= self.s_to_m
+        (d - self.d_m).abs() <= 0.5 * self.width_m && self.spans(s)
+    }
+
+    /// Whether station s lies in [s_from, s_to] (to rounding).
+    pub fn spans(&self, s: f64) -> bool {
+        s >= self.s_from_m - 1e-9 && s <= self.s_to_m + 1e-9
     }
 }
 

@@ -155,7 +155,8 @@ pub struct PhantomCounts {
     pub oncoming: usize,
     pub stopped: usize,
     /// The shortest view ahead of an oncoming lane at any instance [m]
-    /// (from the ego's rear axle; `None` without oncoming phantoms).
+    /// (from the ego's rear axle, phantoms on or off; `None` on a road
+    /// without oncoming lanes).
     pub min_oncoming_view_m: Option<f64>,
 }
 

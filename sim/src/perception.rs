@@ -6,11 +6,12 @@
 //! what a real sensor cannot see through: the road's own geometry (a
 //! curve, a crest: `roads::sight`) and other vehicles' bodies.
 //!
-//! One rule ties detection to the region: an actor is detected exactly
-//! when its footprint centre lies in the visible region of its lane. So a
-//! car the ego does not know has its centre beyond the edge of the region,
-//! where the planner's phantom stands (`planner::phantoms`), and the
-//! phantom's reachable set holds it.
+//! One rule ties detection to the region: an actor is detected whenever
+//! its footprint centre lies in the visible region of its lane (and also
+//! when it is in plain sight beyond it). So a car the ego does not know
+//! has its centre beyond the edge of the region, where the planner's
+//! phantom stands (`planner::phantoms`), and the phantom's reachable set
+//! holds it.
 
 use nalgebra::{Isometry3, Point3};
 use planner::reachable::V2xIntent;
@@ -90,14 +91,24 @@ impl RangeSensor {
 
     /// Per driving lane at the ego: what it sees ahead and behind.
     pub fn visible(&self, road: &Road, view: &WorldView) -> Vec<VisibleLane> {
-        let ego_s = view.ego.rear.map_or(0.0, |r| r.s);
-        let eye = self.eye(road, view);
         let occluders: Vec<&VehicleView> = view.present().map(|(_, v)| v).collect();
+        self.visible_from(road, view, &self.eye(road, view), &occluders)
+    }
+
+    /// [`Self::visible`] from a given sensor among given occluders.
+    fn visible_from(
+        &self,
+        road: &Road,
+        view: &WorldView,
+        eye: &Eye,
+        occluders: &[&VehicleView],
+    ) -> Vec<VisibleLane> {
+        let ego_s = view.ego.rear.map_or(0.0, |r| r.s);
         let cs = road.cross_section(ego_s.clamp(0.0, road.length()));
         cs.driving_lanes()
             .map(|l| {
                 let d = l.centre();
-                let (s_to_m, limit_ahead) = self.edge_ahead(road, &eye, &occluders, d, ego_s);
+                let (s_to_m, limit_ahead) = self.edge_ahead(road, eye, occluders, d, ego_s);
                 let (s_from_m, limit_behind) = self.range_edge(road, ego_s, false);
                 VisibleLane {
                     lane_id: l.id,
@@ -259,9 +270,9 @@ impl Perception for RangeSensor {
         broadcasts: &[Option<Broadcast>],
     ) -> Percept {
         let ego_s = view.ego.rear.map_or(0.0, |r| r.s);
-        let visible = self.visible(road, view);
         let eye = self.eye(road, view);
         let occluders: Vec<&VehicleView> = view.present().map(|(_, v)| v).collect();
+        let visible = self.visible_from(road, view, &eye, &occluders);
         let mut actors = Vec::new();
         for (i, v) in view.present() {
             let Some(c) = v.centre else { continue };
@@ -270,8 +281,7 @@ impl Perception for RangeSensor {
             }
             // In the region by the rule that makes phantoms sound, or in
             // plain sight (more knowledge never hides anything).
-            let in_region = region_of(&visible, c.d)
-                .is_some_and(|l| c.s >= l.s_from_m - 1e-9 && c.s <= l.s_to_m + 1e-9);
+            let in_region = region_of(&visible, c.d).is_some_and(|l| l.spans(c.s));
             let in_sight = || {
                 let target = surface_point(road, c.s, c.d, self.sight.target_height_m);
                 matches!((eye.point, target), (Some(e), Some(t)) if !hidden(e, t, &occluders))

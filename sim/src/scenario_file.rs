@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use planner::instance::RoadRef;
+use planner::instance::{RoadRef, MAX_SPEED_MPS};
 use planner::nmpc::NmpcConfig;
 use planner::reachable::Direction;
 use planner::PlannerConfig;
@@ -415,10 +415,6 @@ impl Validate for NmpcConfig {
         self.validate()
     }
 }
-
-/// The fastest a scenario's vehicle may be set to go [m/s] (180 km/h):
-/// beyond it the physics step and the planner's horizon are meaningless.
-const MAX_SPEED_MPS: f64 = 50.0;
 
 fn check_speed(field: &str, v: f64) -> Result<(), FieldError> {
     if v.is_finite() && (0.0..=MAX_SPEED_MPS).contains(&v) {

@@ -271,13 +271,8 @@ pub fn view_entity(road: &Road, t_s: f64, lanes: &[(f64, f64, f64, f64)]) -> Sce
 
 /// The point `z_m` above the road at (s, d), within Π.
 fn surface(road: &Road, s: f64, d: f64, z_m: f64) -> Option<Point3> {
-    let s = s.clamp(0.0, road.length());
-    let p = road.path.to_cartesian(s, d).ok()?;
-    Some(Point3 {
-        x: p.x,
-        y: p.y,
-        z: road.height(s, d) + z_m,
-    })
+    let [x, y, z] = roads::surface_point(road, s.clamp(0.0, road.length()), d, z_m)?;
+    Some(Point3 { x, y, z })
 }
 
 /// A Frenet rectangle's outline following the road, closed.
