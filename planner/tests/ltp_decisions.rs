@@ -168,3 +168,51 @@ fn no_feasible_plan_gives_the_safe_stop_fallback() {
     assert_eq!(plan.trajectory.xi[0], [106.0, -2.0, 0.0, 12.0]);
     assert_eq!(plan.fallback_verified, Some(false));
 }
+
+/// 300 m of straight road whose second lane section (from s = 150 m) has
+/// shoulders only.
+fn road_that_stops_being_drivable() -> Road {
+    let lane = |id: i32, kind: &str| {
+        format!(
+            r#"<lane id="{id}" type="{kind}"><width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane>"#
+        )
+    };
+    let section = |s: f64, kind: &str| {
+        format!(
+            r#"<laneSection s="{s}"><left>{}</left><center><lane id="0" type="none"/></center><right>{}</right></laneSection>"#,
+            lane(1, kind),
+            lane(-1, kind)
+        )
+    };
+    let xml = format!(
+        r#"<OpenDRIVE><header revMajor="1" revMinor="6"/>
+<road id="1" length="300" junction="-1" rule="RHT">
+<planView><geometry s="0" x="0" y="0" hdg="0" length="300"><line/></geometry></planView>
+<lanes>{}{}</lanes></road></OpenDRIVE>"#,
+        section(0.0, "driving"),
+        section(150.0, "shoulder")
+    );
+    roads::load_road_str(&xml, "ends_drivable", None, roads::ImportOptions::default()).unwrap()
+}
+
+#[test]
+fn the_road_ends_where_its_last_driving_lane_ends() {
+    let road = road_that_stops_being_drivable();
+    assert!((road.drivable_end_m() - 150.0).abs() < 1e-9);
+    assert!(
+        road.warnings.iter().any(|w| w.contains("no driving lane")),
+        "{:?}",
+        road.warnings
+    );
+    let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
+    for s0 in [60.0, 120.0] {
+        let plan = ltp.plan(&road, &ego(s0, -1.75, 8.0), &[], 0.0).unwrap();
+        report("ends drivable", &plan);
+        let front = EgoShape::default().front_m;
+        let end = plan.trajectory.xi.last().unwrap();
+        assert!(
+            end[0] + front <= 150.0 + 1e-3 && end[3] < 0.5,
+            "from s = {s0}: ends at {end:?}"
+        );
+    }
+}

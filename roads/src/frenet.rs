@@ -10,7 +10,7 @@ use crate::path::{PathSample, ReferencePath};
 /// Half-width of the window around a guess in which the fast path of T_cf
 /// may settle [m]; further away it falls back to the global search.
 const GUESS_WINDOW_M: f64 = 30.0;
-/// Convergence of the foot point in s [m].
+/// Convergence of the foot point in the spline parameter (≈ s) [m].
 const FOOT_TOL_M: f64 = 1e-10;
 /// Along-track residual under which a point counts as abeam an end of Π [m].
 const END_TOL_M: f64 = 1e-9;
@@ -62,14 +62,7 @@ impl ReferencePath {
                 length_m: self.length(),
             });
         }
-        let q = self.sample(s);
-        check_tube(&q, d)?;
-        let n = q.normal();
-        Ok(CartesianPose {
-            x: q.x + d * n[0],
-            y: q.y + d * n[1],
-            heading: q.heading,
-        })
+        offset(&self.sample(s), d)
     }
 
     /// T_cf by global search: the nearest orthogonal foot point on Π.
@@ -127,54 +120,87 @@ impl ReferencePath {
         None
     }
 
+    /// The nearest foot point: the tree of [`crate::path_index`] hands out
+    /// the pieces nearest first, and every node or foot point seen bounds
+    /// the distance to Π, which prunes the rest. A bracket [k, k + 1] where
+    /// g rises through zero holds a distance minimum.
     fn project_global(&self, x: f64, y: f64) -> Result<FrenetPoint, FrenetError> {
-        let g: Vec<f64> = self
-            .nodes
-            .iter()
-            .map(|q| foot_residual(q, x, y).0)
-            .collect();
-        let mut best: Option<(f64, FrenetPoint)> = None;
+        let dist = |k: usize| {
+            let (dx, dy) = (x - self.nodes[k].x, y - self.nodes[k].y);
+            (dx * dx + dy * dy).sqrt()
+        };
+        let mut best = None;
+        self.index.search([x, y], f64::INFINITY, |k, bound| {
+            let bound = bound.min(dist(k)).min(dist(k + 1));
+            match self.foot_in_bracket(k, x, y) {
+                Some(foot) => {
+                    let bound = bound.min(foot.d.abs());
+                    Foot::keep_nearer(&mut best, foot);
+                    bound
+                }
+                None => bound,
+            }
+        });
+        self.settle_ends(x, y, best)
+    }
+
+    /// The nearest foot point among all brackets, by a scan over every node:
+    /// the reference the tree search must agree with.
+    #[cfg(test)]
+    fn project_linear(&self, x: f64, y: f64) -> Result<FrenetPoint, FrenetError> {
+        let mut best = None;
         for k in 0..self.nodes.len() - 1 {
-            // g = d/ds ½|r − p|² rises through zero at a distance minimum.
-            if g[k] <= 0.0 && g[k + 1] > 0.0 {
-                let s = self.foot_in(x, y, self.nodes[k].s, self.nodes[k + 1].s);
-                let (_, d) = foot_residual(&self.sample(s), x, y);
-                if best.is_none_or(|(dist, _)| d.abs() < dist) {
-                    best = Some((d.abs(), FrenetPoint { s, d }));
-                }
+            if let Some(foot) = self.foot_in_bracket(k, x, y) {
+                Foot::keep_nearer(&mut best, foot);
             }
         }
-        // A point exactly abeam an end has its foot there; round-off must
-        // not push it outside.
+        self.settle_ends(x, y, best)
+    }
+
+    /// The foot point in the piece [k, k + 1] if g rises through zero there.
+    fn foot_in_bracket(&self, k: usize, x: f64, y: f64) -> Option<Foot> {
+        let g = |k: usize| {
+            let (q, t) = (&self.nodes[k], self.node_tangents[k]);
+            -((x - q.x) * t[0] + (y - q.y) * t[1])
+        };
+        let (g0, g1) = (g(k), g(k + 1));
+        if g0 <= 0.0 && g1 > 0.0 {
+            let q = self.foot_on_piece(k, [x, y], [g0, g1], FOOT_TOL_M);
+            let d = foot_residual(&q, x, y).1;
+            Some(Foot { q, d })
+        } else {
+            None
+        }
+    }
+
+    /// The answer of T_cf given the nearest interior foot point `best`: a
+    /// point abeam an end has its foot there, and an end of Π nearer than
+    /// every foot point means the point lies outside the tube around Π.
+    fn settle_ends(
+        &self,
+        x: f64,
+        y: f64,
+        mut best: Option<Foot>,
+    ) -> Result<FrenetPoint, FrenetError> {
         let last = self.nodes.len() - 1;
+        let g = |k: usize| foot_residual(&self.nodes[k], x, y).0;
+        // Round-off must not push a point exactly abeam an end outside.
         for k in [0, last] {
-            if g[k].abs() <= END_TOL_M {
-                let (_, d) = foot_residual(&self.nodes[k], x, y);
-                if best.is_none_or(|(dist, _)| d.abs() < dist) {
-                    best = Some((
-                        d.abs(),
-                        FrenetPoint {
-                            s: self.nodes[k].s,
-                            d,
-                        },
-                    ));
-                }
+            if g(k).abs() <= END_TOL_M {
+                let q = self.nodes[k];
+                let d = foot_residual(&q, x, y).1;
+                Foot::keep_nearer(&mut best, Foot { q, d });
             }
         }
-        // An end of Π that is nearer than every foot point means the point
-        // lies outside the tube around Π.
-        let start = &self.nodes[0];
-        let end = &self.nodes[last];
-        let start_dist = (x - start.x).hypot(y - start.y);
-        let end_dist = (x - end.x).hypot(y - end.y);
-        let best_dist = best.map_or(f64::INFINITY, |(dist, _)| dist);
-        let start_min = if g[0] > END_TOL_M {
-            start_dist
+        let (start, end) = (&self.nodes[0], &self.nodes[last]);
+        let best_dist = best.map_or(f64::INFINITY, |f| f.d.abs());
+        let start_min = if g(0) > END_TOL_M {
+            (x - start.x).hypot(y - start.y)
         } else {
             f64::INFINITY
         };
-        let end_min = if g[last] < -END_TOL_M {
-            end_dist
+        let end_min = if g(last) < -END_TOL_M {
+            (x - end.x).hypot(y - end.y)
         } else {
             f64::INFINITY
         };
@@ -184,39 +210,25 @@ impl ReferencePath {
         if end_min < best_dist {
             return Err(FrenetError::BeyondEnd { x, y });
         }
-        let f = best
-            .map(|(_, f)| f)
-            .ok_or(FrenetError::BeyondEnd { x, y })?;
-        check_tube(&self.sample(f.s), f.d)?;
-        Ok(f)
+        let f = best.ok_or(FrenetError::BeyondEnd { x, y })?;
+        check_tube(&f.q, f.d)?;
+        Ok(FrenetPoint { s: f.q.s, d: f.d })
     }
+}
 
-    /// The root of the foot-point condition in a bracket [a, b] where it
-    /// changes sign from − to +: Newton steps, bisection when a step leaves
-    /// the bracket.
-    fn foot_in(&self, x: f64, y: f64, mut a: f64, mut b: f64) -> f64 {
-        let mut s = 0.5 * (a + b);
-        for _ in 0..100 {
-            let q = self.sample(s);
-            let (g, d) = foot_residual(&q, x, y);
-            if g <= 0.0 {
-                a = s;
-            } else {
-                b = s;
-            }
-            let slope = 1.0 - q.curvature * d;
-            let newton = s - g / slope;
-            let next = if slope > 0.0 && newton > a && newton < b {
-                newton
-            } else {
-                0.5 * (a + b)
-            };
-            if (next - s).abs() < FOOT_TOL_M || b - a < FOOT_TOL_M {
-                return next;
-            }
-            s = next;
+/// A candidate foot point of T_cf: Π there, and the lateral offset.
+#[derive(Debug, Clone, Copy)]
+struct Foot {
+    q: PathSample,
+    /// [m]
+    d: f64,
+}
+
+impl Foot {
+    fn keep_nearer(best: &mut Option<Foot>, f: Foot) {
+        if best.is_none_or(|b| f.d.abs() < b.d.abs()) {
+            *best = Some(f);
         }
-        s
     }
 }
 
@@ -226,6 +238,17 @@ fn foot_residual(q: &PathSample, x: f64, y: f64) -> (f64, f64) {
     let (t, n) = (q.tangent(), q.normal());
     let (dx, dy) = (x - q.x, y - q.y);
     (-(dx * t[0] + dy * t[1]), dx * n[0] + dy * n[1])
+}
+
+/// T_fc at a sample of Π: the point `d` to its left.
+pub(crate) fn offset(q: &PathSample, d: f64) -> Result<CartesianPose, FrenetError> {
+    check_tube(q, d)?;
+    let n = q.normal();
+    Ok(CartesianPose {
+        x: q.x + d * n[0],
+        y: q.y + d * n[1],
+        heading: q.heading,
+    })
 }
 
 fn check_tube(q: &PathSample, d: f64) -> Result<(), FrenetError> {
@@ -313,5 +336,50 @@ mod tests {
     fn wrap_angle_range() {
         assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
         assert!((wrap_angle(-PI / 2.0 - 2.0 * PI) + PI / 2.0).abs() < 1e-12);
+    }
+
+    /// A winding path: a random walk of headings, self-intersections and
+    /// all (the global search must pick the nearest branch).
+    fn wander(turns: &[f64]) -> ReferencePath {
+        let (mut x, mut y, mut h) = (0.0, 0.0, 0.0);
+        let mut pts = vec![[x, y]];
+        for t in turns {
+            h += t;
+            x += 10.0 * f64::cos(h);
+            y += 10.0 * f64::sin(h);
+            pts.push([x, y]);
+        }
+        ReferencePath::from_points(&pts).unwrap()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
+
+        /// The pruned tree search returns what the scan over every piece
+        /// returns, anywhere around the path (outside the tube too).
+        #[test]
+        fn tree_search_agrees_with_the_scan(
+            turns in proptest::collection::vec(-0.6f64..0.6, 2..80),
+            points in proptest::collection::vec((-0.2f64..1.2, -60.0f64..60.0), 20),
+        ) {
+            let p = wander(&turns);
+            for (frac, off) in points {
+                let s = (frac * p.length()).clamp(0.0, p.length());
+                let q = p.sample(s);
+                let n = q.normal();
+                let t = q.tangent();
+                let beyond = (frac - frac.clamp(0.0, 1.0)) * p.length();
+                let (x, y) = (q.x + off * n[0] + beyond * t[0], q.y + off * n[1] + beyond * t[1]);
+                let (tree, scan) = (p.project_global(x, y), p.project_linear(x, y));
+                match (tree, scan) {
+                    (Ok(a), Ok(b)) => proptest::prop_assert!(
+                        (a.s - b.s).abs() < 1e-9 && (a.d - b.d).abs() < 1e-9
+                            // Two foot points at the same distance: either is right.
+                            || (a.d.abs() - b.d.abs()).abs() < 1e-9,
+                        "({x}, {y}): tree {a:?}, scan {b:?}"),
+                    (a, b) => proptest::prop_assert_eq!(a, b, "({}, {})", x, y),
+                }
+            }
+        }
     }
 }

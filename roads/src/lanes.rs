@@ -217,11 +217,59 @@ impl CrossSection {
     }
 }
 
+/// Spacing of the stations at which a lane section is sampled for checks
+/// along it [m].
+pub const SECTION_STATION_M: f64 = 1.0;
+
+impl LaneSection {
+    /// Stations every [`SECTION_STATION_M`] over the section, both ends
+    /// included.
+    pub fn stations(&self) -> impl DoubleEndedIterator<Item = f64> + '_ {
+        let len = (self.s_end - self.s_start).max(0.0);
+        let n = (len / SECTION_STATION_M).ceil().max(1.0) as usize;
+        (0..=n).map(move |k| self.s_start + len * k as f64 / n as f64)
+    }
+}
+
 impl LaneLayout {
     /// The section that holds s (the first or last one outside [0, L]).
     pub fn section_at(&self, s: f64) -> &LaneSection {
         let k = self.sections.partition_point(|sec| sec.s_start <= s);
         &self.sections[k.saturating_sub(1)]
+    }
+
+    /// Whether a driving lane of positive width crosses s.
+    pub fn drivable_at(&self, s: f64) -> bool {
+        self.cross_section(s).driving_lanes().next().is_some()
+    }
+
+    /// Whether a driving lane of positive width crosses `sec` at one of its
+    /// stations.
+    pub fn section_drivable(&self, sec: &LaneSection) -> bool {
+        sec.stations().any(|s| self.drivable_at(s))
+    }
+
+    /// The drivable station nearest to s at or before it, else the first
+    /// after it; `None` on a road without a driving lane.
+    pub fn nearest_drivable_s(&self, s: f64) -> Option<f64> {
+        let k = self.sections.partition_point(|sec| sec.s_start <= s);
+        let before = self.sections[..k]
+            .iter()
+            .rev()
+            .flat_map(|sec| sec.stations().rev().filter(move |&t| t <= s));
+        let after = self.sections[k.saturating_sub(1)..]
+            .iter()
+            .flat_map(|sec| sec.stations().filter(move |&t| t > s));
+        before.chain(after).find(|&t| self.drivable_at(t))
+    }
+
+    /// Where the last section with a driving lane ends [m].
+    pub fn drivable_end_m(&self) -> Option<f64> {
+        self.sections
+            .iter()
+            .rev()
+            .find(|sec| self.section_drivable(sec))
+            .map(|sec| sec.s_end)
     }
 
     /// Lane boundaries, kinds, directions and limits at s.

@@ -16,6 +16,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use crate::lanes::{Direction, Lane, LaneKind, LaneLayout, LaneSection, SpeedLimit};
+use crate::opendrive_check as check;
 use crate::plan_view::{fit_plan_view, PlanGeometry};
 use crate::profile::{CubicPiece, Profile};
 use crate::road::{path_error, Road, RoadError, TrafficRule};
@@ -62,13 +63,23 @@ pub fn load_road_str(
         source_name: source.to_string(),
         message,
     };
-    let (net, provenance) =
-        xodr::load_str_with_provenance(xml).map_err(|e| unreadable(e.to_string()))?;
-    let road = match road_id {
-        Some(id) => net.road_by_od_id(id).ok_or_else(|| RoadError::NoSuchRoad {
+    // xodr's own reason loses the record at fault; ours names it.
+    let fault = |road_id: Option<&str>, strict: bool| {
+        check::record_fault(xml, road_id, strict).map(|(road, message)| RoadError::Invalid {
             source_name: source.to_string(),
-            road: id.to_string(),
-            available: road_ids(&net),
+            road,
+            message,
+        })
+    };
+    let (net, provenance) = xodr::load_str_with_provenance(xml)
+        .map_err(|e| fault(road_id, true).unwrap_or_else(|| unreadable(e.to_string())))?;
+    let road = match road_id {
+        Some(id) => net.road_by_od_id(id).ok_or_else(|| {
+            fault(road_id, true).unwrap_or_else(|| RoadError::NoSuchRoad {
+                source_name: source.to_string(),
+                road: id.to_string(),
+                available: road_ids(&net),
+            })
         })?,
         None => net
             .roads()
@@ -76,6 +87,9 @@ pub fn load_road_str(
             .ok_or_else(|| unreadable("the file has no usable road".into()))?,
     };
     let id = road.od_id().to_string();
+    if let Some(e) = fault(Some(&id), false) {
+        return Err(e);
+    }
     let invalid = |message: String| RoadError::Invalid {
         source_name: source.to_string(),
         road: id.clone(),

@@ -2,6 +2,7 @@
 //! parametrised by arc length s, with heading θ(s), curvature κ(s) and
 //! dκ/ds available at any s.
 
+use crate::path_index::PathIndex;
 use crate::spline::{CubicSpline, EndCondition, SplineEval};
 
 /// Longest arc of the arc-length table [m]: short enough that 8-point
@@ -75,6 +76,10 @@ pub struct ReferencePath {
     /// Position and unit tangent at every piece start and at the end, for
     /// the global projection search.
     pub(crate) nodes: Vec<PathSample>,
+    /// The unit tangent (cos θ, sin θ) at each of `nodes`.
+    pub(crate) node_tangents: Vec<[f64; 2]>,
+    /// Boxes over the pieces between `nodes`, for that search.
+    pub(crate) index: PathIndex,
 }
 
 impl ReferencePath {
@@ -174,6 +179,8 @@ impl ReferencePath {
             pieces,
             length: s,
             nodes: Vec::new(),
+            node_tangents: Vec::new(),
+            index: PathIndex::default(),
         };
         path.nodes = path
             .pieces
@@ -181,6 +188,8 @@ impl ReferencePath {
             .map(|p| path.sample_at_param(p.knot, p.u0, p.s0))
             .chain(std::iter::once(path.sample(s)))
             .collect();
+        path.node_tangents = path.nodes.iter().map(PathSample::tangent).collect();
+        path.index = PathIndex::new(&path.nodes);
         path
     }
 
@@ -233,16 +242,60 @@ impl ReferencePath {
             0.0
         };
         let mut u = p.u0 + frac.clamp(0.0, 1.0) * (p.u1 - p.u0);
+        let mut s_u = p.s0 + speed_integral(&self.x, &self.y, p.knot, p.u0, u);
         for _ in 0..8 {
-            let err = p.s0 + speed_integral(&self.x, &self.y, p.knot, p.u0, u) - s;
-            let speed = speed_at(&self.x, &self.y, p.knot, u);
-            let step = err / speed;
-            u = (u - step).clamp(p.u0, p.u1);
-            if step.abs() < 1e-13 * (1.0 + u.abs()) {
+            let step = (s_u - s) / speed_at(&self.x, &self.y, p.knot, u);
+            let next = (u - step).clamp(p.u0, p.u1);
+            if (next - u).abs() < 1e-13 * (1.0 + u.abs()) {
+                break;
+            }
+            // Each correction adds the arc over its own step only.
+            s_u += speed_integral(&self.x, &self.y, p.knot, u, next);
+            u = next;
+        }
+        (p.knot, u)
+    }
+
+    /// The foot point of (x, y) on the table piece from `nodes[k]` to
+    /// `nodes[k + 1]`, where the foot-point condition (r − p)·r' changes
+    /// sign from − to + (`g0` ≤ 0 < `g1` at its ends): Newton in the spline
+    /// parameter u (no arc-length inversion per step) from the secant's
+    /// root, bisection when a step leaves the bracket, and one arc-length
+    /// integral at the end. `tol_u` bounds the bracket.
+    pub(crate) fn foot_on_piece(
+        &self,
+        k: usize,
+        [x, y]: [f64; 2],
+        [g0, g1]: [f64; 2],
+        tol_u: f64,
+    ) -> PathSample {
+        let p = self.pieces[k];
+        let (mut a, mut b) = (p.u0, p.u1);
+        let mut u = a + (b - a) * (g0 / (g0 - g1)).clamp(0.0, 1.0);
+        for _ in 0..100 {
+            let (ex, ey) = (self.x.eval_in(p.knot, u), self.y.eval_in(p.knot, u));
+            let (rx, ry) = (ex.y - x, ey.y - y);
+            let g = rx * ex.dy + ry * ey.dy;
+            if g <= 0.0 {
+                a = u;
+            } else {
+                b = u;
+            }
+            let slope = ex.dy * ex.dy + ey.dy * ey.dy + rx * ex.d2y + ry * ey.d2y;
+            let newton = u - g / slope;
+            let next = if slope > 0.0 && newton > a && newton < b {
+                newton
+            } else {
+                0.5 * (a + b)
+            };
+            let done = (next - u).abs() < tol_u || b - a < tol_u;
+            u = next;
+            if done {
                 break;
             }
         }
-        (p.knot, u)
+        let s = p.s0 + speed_integral(&self.x, &self.y, p.knot, p.u0, u);
+        self.sample_at_param(p.knot, u, s.min(self.length))
     }
 
     fn sample_at_param(&self, knot: usize, u: f64, s: f64) -> PathSample {
@@ -316,7 +369,10 @@ fn curvature_from(ex: &SplineEval, ey: &SplineEval) -> (f64, f64) {
 }
 
 fn speed_at(x: &CubicSpline, y: &CubicSpline, knot: usize, u: f64) -> f64 {
-    x.eval_in(knot, u).dy.hypot(y.eval_in(knot, u).dy)
+    // Not `hypot`: the speed is near 1, far from overflow, and this is the
+    // innermost loop of every query in s.
+    let (dx, dy) = (x.eval_in(knot, u).dy, y.eval_in(knot, u).dy);
+    (dx * dx + dy * dy).sqrt()
 }
 
 /// ∫ |r'(u)| du over [a, b].

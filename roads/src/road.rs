@@ -1,7 +1,7 @@
 //! A road: Π, its lanes, its elevation, and where it came from.
 
 use crate::frenet::{FrenetError, FrenetPoint};
-use crate::lanes::{CrossSection, LaneKind, LaneLayout};
+use crate::lanes::{CrossSection, LaneLayout, LaneSection};
 use crate::path::{PathError, ReferencePath};
 use crate::plan_view::{FitReport, PlanGeometry};
 use crate::profile::Profile;
@@ -84,22 +84,52 @@ pub struct RoundTripReport {
 }
 
 impl Road {
-    /// Assembles a road and checks that it can carry traffic.
-    pub(crate) fn validated(self) -> Result<Self, RoadError> {
-        let has_driving = self.lanes.sections.iter().any(|sec| {
-            sec.left
-                .iter()
-                .chain(&sec.right)
-                .any(|l| l.kind == LaneKind::Driving)
-        });
-        if !has_driving {
-            return Err(RoadError::Invalid {
-                source_name: self.source.clone(),
-                road: self.id.clone(),
-                message: "no driving lane".into(),
-            });
+    /// Assembles a road and checks that it can carry traffic: no lane of
+    /// negative width, and a driving lane of positive width somewhere. A
+    /// lane section without one is a warning (the planner treats it as off
+    /// the road, see [`Road::drivable_end_m`]).
+    pub(crate) fn validated(mut self) -> Result<Self, RoadError> {
+        let invalid = |message: String| RoadError::Invalid {
+            source_name: self.source.clone(),
+            road: self.id.clone(),
+            message,
+        };
+        if let Some(message) = crate::opendrive_check::negative_width(&self.lanes) {
+            return Err(invalid(message));
         }
+        let bare: Vec<&LaneSection> = self
+            .lanes
+            .sections
+            .iter()
+            .filter(|sec| !self.lanes.section_drivable(sec))
+            .collect();
+        if bare.len() == self.lanes.sections.len() {
+            return Err(invalid("no driving lane of positive width".into()));
+        }
+        let warnings: Vec<String> = bare
+            .iter()
+            .map(|sec| {
+                format!(
+                    "no driving lane of positive width on s = {} to {} m",
+                    sec.s_start, sec.s_end
+                )
+            })
+            .collect();
+        self.warnings.extend(warnings);
         Ok(self)
+    }
+
+    /// Where the last lane section with a driving lane ends [m]: the
+    /// planner's road ends there even when Π goes on.
+    pub fn drivable_end_m(&self) -> f64 {
+        self.lanes
+            .drivable_end_m()
+            .map_or(0.0, |s| s.min(self.length()))
+    }
+
+    /// See [`LaneLayout::nearest_drivable_s`].
+    pub fn nearest_drivable_s(&self, s: f64) -> Option<f64> {
+        self.lanes.nearest_drivable_s(s)
     }
 
     /// Arc length of Π [m].
@@ -155,6 +185,8 @@ impl Road {
         };
         for i in 0..=n {
             let s = self.length() * i as f64 / n as f64;
+            // T_fc at s for every offset: one sample of Π.
+            let q = self.path.sample(s);
             let (lo, hi) = self.paved_extent(s);
             for j in 0..d_samples {
                 let d = if d_samples == 1 {
@@ -163,10 +195,7 @@ impl Road {
                     lo + (hi - lo) * j as f64 / (d_samples - 1) as f64
                 };
                 report.points += 1;
-                let back = self
-                    .path
-                    .to_cartesian(s, d)
-                    .and_then(|c| self.path.to_frenet(c.x, c.y));
+                let back = crate::frenet::offset(&q, d).and_then(|c| self.path.to_frenet(c.x, c.y));
                 match back {
                     Ok(f) => report.max_error_m = report.max_error_m.max((f.s - s).hypot(f.d - d)),
                     Err(_) => report.failures += 1,

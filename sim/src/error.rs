@@ -32,9 +32,13 @@ pub enum Error {
     /// not be posed.
     #[error("t = {t_s:.2} s: {message}")]
     Run { t_s: f64, message: String },
-    /// Stopped by a signal at `t_s`.
-    #[error("interrupted at t = {t_s:.2} s")]
+    /// Stopped at `t_s` by a signal (which one: [`crate::signals`]) or a
+    /// caller's stop flag.
+    #[error("interrupted{} at t = {t_s:.2} s", crate::signals::by())]
     Interrupted { t_s: f64 },
+    /// An output folder another live run holds (its lock file).
+    #[error("{}: in use by another tvapf run{}; wait for it to end or choose another --out", path.display(), holder.map_or(String::new(), |p| format!(" (pid {p})")))]
+    InUse { path: PathBuf, holder: Option<u32> },
     /// A file or folder could not be written or read.
     #[error("{}: {source}", path.display())]
     Io {
@@ -63,8 +67,9 @@ fn scenario_message(
 }
 
 impl Error {
-    /// The `tvapf` exit code: 2 for bad input, 130 for an interrupted run,
-    /// 1 for a run that stopped on an error.
+    /// The `tvapf` exit code: 2 for bad input (and a folder in use), 1 for
+    /// a run that stopped on an error, 128 + the signal for an interrupted
+    /// run (130 SIGINT, 143 SIGTERM).
     pub fn exit_code(&self) -> u8 {
         match self {
             Error::Scenario { .. }
@@ -73,9 +78,10 @@ impl Error {
             | Error::Plant(_)
             | Error::Planner(_)
             | Error::Io { .. }
-            | Error::Recording { .. } => 2,
+            | Error::Recording { .. }
+            | Error::InUse { .. } => 2,
             Error::Run { .. } => 1,
-            Error::Interrupted { .. } => 130,
+            Error::Interrupted { .. } => crate::signals::exit_code(),
         }
     }
 
@@ -124,5 +130,13 @@ mod tests {
         };
         assert_eq!(run.exit_code(), 1);
         assert_eq!(run.to_string(), "t = 2.50 s: ego off the road");
+        let busy = Error::InUse {
+            path: "out/x".into(),
+            holder: Some(42),
+        };
+        assert!(busy
+            .to_string()
+            .starts_with("out/x: in use by another tvapf run (pid 42)"));
+        assert_eq!(busy.exit_code(), 2);
     }
 }

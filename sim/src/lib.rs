@@ -6,7 +6,9 @@
 //! - [`behaviour`]: how actors drive (IDM traffic, scripted changes);
 //! - [`ego`]: the LTP on its [`ego::schedule`], resampling, the NMPC;
 //! - [`monitors`]: the [`audit`] and the [`timeline`];
-//! - [`closed_loop`]: the loop that steps them in order.
+//! - [`closed_loop`]: the loop that steps them in order;
+//! - [`outputs`] into a locked [`run_dir`], stopped cleanly by the
+//!   [`signals`] SIGINT and SIGTERM.
 //!
 //! With the `media` feature (on by default): the MCAP recording and live
 //! view ([`record`]) and the HTML report ([`report`]). Without it the loop
@@ -28,8 +30,10 @@ pub mod record;
 #[cfg(feature = "media")]
 pub mod report;
 pub mod rng;
+pub mod run_dir;
 pub mod scenario;
 pub mod scenario_file;
+pub mod signals;
 pub mod summary;
 pub mod sweep;
 pub mod timeline;

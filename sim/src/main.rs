@@ -1,13 +1,14 @@
 //! `tvapf`: the command-line front end of the tvapf workspace.
 //!
 //! Exit codes: 0 success, 2 bad input (unreadable or invalid files,
-//! unknown names), 1 for runs that are not safe (with --strict: not safe
-//! and comfortable) or that stop on an error,
-//! 130 for a run interrupted by Ctrl-C (its recording is closed).
+//! unknown names, an output folder another run holds), 1 for runs that are
+//! not safe (with --strict: not safe and comfortable) or that stop on an
+//! error, 130 for a run interrupted by SIGINT (Ctrl-C) and 143 by SIGTERM
+//! (its recording is closed either way).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use clap::{Parser, Subcommand};
@@ -77,7 +78,8 @@ enum Command {
         #[arg(long)]
         strict: bool,
     },
-    /// Rebuild DIR/report.html from the recording DIR/run.mcap.
+    /// Rebuild DIR/report.html from the recording DIR/run.mcap (exits 2 for
+    /// a file that is not a tvapf recording or has no outcome).
     Report {
         /// A run's output directory.
         dir: PathBuf,
@@ -274,19 +276,9 @@ fn run_scenario(
         p.canonicalize().unwrap_or(p)
     });
     let sc = sim::scenario::Scenario::load(&path)?;
-    let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
-    std::fs::create_dir_all(&dir).map_err(|e| sim::Error::Io {
-        path: dir.clone(),
-        source: e,
-    })?;
-    // Ctrl-C stops the loop at the next step; the recording is closed.
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        if let Err(e) = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed)) {
-            eprintln!("tvapf run: no Ctrl-C handler ({e}); an interrupt leaves partial outputs");
-        }
-    }
+    let dir = out.unwrap_or_else(|| default_dir(&sc.name));
+    let dir = sim::run_dir::RunDir::lock(&dir)?;
+    let stop = stop_on_signals();
     eprintln!(
         "tvapf run: {} ({} s simulated)",
         path.display(),
@@ -302,6 +294,29 @@ fn run_scenario(
         println!("report        {}", r.display());
     }
     Ok(out.summary.audit)
+}
+
+/// `out/<name>`, with the name made one plain folder name (said when that
+/// changed it): a scenario's name never writes outside `out/`.
+fn default_dir(name: &str) -> PathBuf {
+    let dir = sim::run_dir::default_dir(name);
+    if sim::run_dir::folder_name(name) != name {
+        eprintln!(
+            "tvapf run: the scenario name {name:?} is not a plain folder name; writing to {}",
+            dir.display()
+        );
+    }
+    dir
+}
+
+/// The flag SIGINT and SIGTERM set: the run stops at its next step and
+/// closes its recording.
+fn stop_on_signals() -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    if let Err(e) = sim::signals::install(&stop) {
+        eprintln!("tvapf: no SIGINT/SIGTERM handler ({e}); a signal leaves partial outputs");
+    }
+    stop
 }
 
 /// `tvapf sweep`: the exit code, or why it could not run.
@@ -333,7 +348,7 @@ fn sweep(a: SweepArgs) -> Result<u8, sim::Error> {
             sim::sweep::worker(&spec, id, &out, a.record)?;
             return Ok(0);
         }
-        let o = sim::sweep::rerun(&spec, id, &out)?;
+        let o = sim::sweep::rerun(&spec, id, &out, stop_on_signals())?;
         print!("{}", o.summary.one_screen());
         println!("audit         {}", o.audit.display());
         for p in o.recording.iter().chain(&o.report) {

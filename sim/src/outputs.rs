@@ -1,13 +1,15 @@
 //! A run's output folder: `audit.json` always; with the `media` feature
 //! also the recording `run.mcap` (and the live view) and `report.html`.
-//! Every file is written under a `.part` name and renamed when complete.
+//! Every file is written under a `.part` name and renamed when complete,
+//! into a folder the run holds locked ([`crate::run_dir`]).
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::observer::Observer;
+use crate::run_dir::RunDir;
 use crate::scenario::Scenario;
 use crate::summary::RunSummary;
 
@@ -44,21 +46,24 @@ pub struct RunOutputs {
     pub report: Option<PathBuf>,
 }
 
-/// Runs `sc` (read from `scenario_file`) into `dir`; `stop` is the flag a
-/// signal handler sets to end the run early.
+/// Runs `sc` (read from `scenario_file`) into `dir`, replacing a previous
+/// run's outputs there; `stop` is the flag a signal handler sets to end
+/// the run early.
 pub fn run(
     sc: &Scenario,
     scenario_file: &Path,
-    dir: &Path,
+    run_dir: &RunDir,
     live: Option<LiveOptions>,
     stop: Arc<AtomicBool>,
 ) -> Result<RunOutputs> {
+    let dir = run_dir.path();
     // Every input file is read before any output exists.
     let loaded = crate::closed_loop::Loaded::new(sc)?;
     #[cfg(feature = "media")]
     {
         let mut recorder =
             crate::record::Recorder::create(dir, sc, Some(scenario_file), live, stop)?;
+        run_dir.clear_previous()?;
         let result = crate::closed_loop::run_observed(&loaded, true, &mut recorder);
         let mcap = recorder.finish();
         let summary = match result {
@@ -84,11 +89,12 @@ pub fn run(
     {
         let _ = scenario_file;
         if live.is_some() {
-            return Err(Error::recording(
+            return Err(crate::Error::recording(
                 dir,
                 "--live needs tvapf built with the `media` feature",
             ));
         }
+        run_dir.clear_previous()?;
         let summary = crate::closed_loop::run_observed(&loaded, true, &mut StopFlag(stop))?;
         let audit = write_audit(dir, &summary)?;
         Ok(RunOutputs {
@@ -112,10 +118,7 @@ impl Observer for StopFlag {
 /// Writes `dir/audit.json` (through a temporary name: never half-written).
 pub fn write_audit(dir: &Path, summary: &RunSummary) -> Result<PathBuf> {
     let target = dir.join(AUDIT_FILE);
-    let tmp = dir.join(format!("{AUDIT_FILE}.part"));
     let text = serde_json::to_string_pretty(summary).expect("audit serialises");
-    std::fs::write(&tmp, text)
-        .and_then(|_| std::fs::rename(&tmp, &target))
-        .map_err(|e| Error::io(&target, e))?;
+    crate::run_dir::write_atomic(&target, text.as_bytes())?;
     Ok(target)
 }

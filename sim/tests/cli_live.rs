@@ -78,12 +78,16 @@ fn a_live_run_serves_its_topics_paced_at_the_given_speed() {
             Err(_) => break,
         }
     }
-    assert!(ego_channel.is_some(), "/ego/state never advertised");
-    assert!(binary >= 5, "only {binary} messages received");
-    assert!(time_frames > 0, "no time broadcast");
     drop(ws);
     let status = child.wait().unwrap();
     let wall = start.elapsed().as_secs_f64();
+    // What the run said, for a failure below.
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut stderr, &mut rest).ok();
+    let said = format!("{status:?} after {wall:.2} s; stderr:\n{line}{rest}");
+    assert!(ego_channel.is_some(), "/ego/state never advertised; {said}");
+    assert!(binary >= 5, "only {binary} messages received; {said}");
+    assert!(time_frames > 0, "no time broadcast; {said}");
     assert_eq!(status.code(), Some(0));
     // Paced: 40 s simulated at 20x takes at least 2 s of wall time.
     assert!(wall >= 0.95 * 40.0 / speed, "ran in {wall:.2} s");

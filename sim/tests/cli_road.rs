@@ -119,3 +119,78 @@ fn bad_input_exits_2_naming_the_file() {
     assert_eq!(out.status.code(), Some(2));
     std::fs::remove_dir_all(&tmp).ok();
 }
+
+/// Each hostile record of an OpenDRIVE file is refused (exit 2) with the
+/// file, the road, the record's line, the attribute and its value.
+#[test]
+fn bad_records_are_named_with_line_attribute_and_value() {
+    let tmp = std::env::temp_dir().join(format!("tvapf-cli-records-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let text = std::fs::read_to_string(repo().join("roads/data/crest.xodr")).unwrap();
+    let geometry = r#"hdg="0.0" length="600.0""#;
+    let width = r#"<width sOffset="0.0" a="4.0""#;
+    let cases = [
+        (
+            "geom_len_0",
+            geometry,
+            r#"hdg="0.0" length="0""#,
+            r#"line 12: <geometry> length = "0": must be a number above 0"#,
+        ),
+        (
+            "geom_len_neg",
+            geometry,
+            r#"hdg="0.0" length="-100""#,
+            r#"<geometry> length = "-100": must be a number above 0"#,
+        ),
+        (
+            "geom_len_nan",
+            geometry,
+            r#"hdg="0.0" length="NaN""#,
+            r#"<geometry> length = "NaN": not a finite number"#,
+        ),
+        (
+            "hdg_inf",
+            geometry,
+            r#"hdg="inf" length="600.0""#,
+            r#"<geometry> hdg = "inf": not a finite number"#,
+        ),
+        (
+            "road_len_0",
+            r#"length="600.0" id="1""#,
+            r#"length="0" id="1""#,
+            r#"line 8: <road> length = "0": must be a number above 0"#,
+        ),
+        (
+            "width_nan",
+            width,
+            r#"<width sOffset="0.0" a="NaN""#,
+            r#"<width> a = "NaN": not a finite number"#,
+        ),
+        (
+            "width_neg",
+            width,
+            r#"<width sOffset="0.0" a="-4.0""#,
+            "lane 1 of the lane section at s = 0 m has width -4.0000 m",
+        ),
+        (
+            "width_0",
+            width,
+            r#"<width sOffset="0.0" a="0.0""#,
+            "no driving lane of positive width",
+        ),
+    ];
+    for (name, from, to, needle) in cases {
+        assert!(text.contains(from), "{name}");
+        let file = tmp.join(format!("{name}.xodr"));
+        std::fs::write(&file, text.replace(from, to)).unwrap();
+        let out = tvapf(&["road", file.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{name}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(&format!("{name}.xodr: road \"1\": ")) && err.contains(needle),
+            "{name}: {err}"
+        );
+        assert!(out.stdout.is_empty(), "{name} printed a partial result");
+    }
+    std::fs::remove_dir_all(&tmp).ok();
+}

@@ -244,6 +244,7 @@ impl Ltp {
             u_prev: ego.last_input,
             emergency_decel_mps2: ego.emergency_decel_mps2,
             actors: actors.to_vec(),
+            drivable_end_m: road.drivable_end_m(),
             tvapf,
             field: StaticField {
                 k_b: c.k_b,

@@ -84,6 +84,8 @@ pub struct Problem<'a> {
     pub emergency_decel_mps2: f64,
     /// The actors as posed (within their committed bands).
     pub actors: Vec<crate::tvapf::Actor>,
+    /// Where the road's last section with a driving lane ends [m].
+    pub drivable_end_m: f64,
     pub tvapf: Tvapf,
     pub field: StaticField,
     pub comfort: Comfort,
@@ -97,17 +99,23 @@ impl<'a> Problem<'a> {
     /// Road data at arc length `s` for step `j` (the free-lane test uses
     /// the TVAPF zones at that step).
     pub fn step_road(&self, j: usize, s: f64) -> StepRoad {
-        let s = s.clamp(0.0, self.road.length());
-        let cs = self.road.cross_section(s);
-        let home = cs
-            .rightmost_lane(Direction::Same, |_| true)
-            .or_else(|| cs.driving_lanes().next())
-            .copied();
-        let Some(home) = home else {
-            // Off every driving lane (beyond the road's end): keep the data
-            // of the road's last section.
-            return self.step_road(j, self.road.length() * 0.999);
+        let home_lane = |cs: &roads::CrossSection| {
+            cs.rightmost_lane(Direction::Same, |_| true)
+                .or_else(|| cs.driving_lanes().next())
+                .copied()
         };
+        let s = s.clamp(0.0, self.road.length());
+        let at = |s: f64| {
+            let cs = self.road.cross_section(s);
+            home_lane(&cs).map(|home| (s, cs, home))
+        };
+        // Off every driving lane (beyond the road's end, or on a stretch
+        // without one): the data of the nearest drivable station before
+        // it, else of the ego's own station, which has a lane (`new`).
+        let (s, cs, home) = at(s)
+            .or_else(|| self.road.nearest_drivable_s(s).and_then(at))
+            .or_else(|| at(self.x0[S]))
+            .expect("the ego's own station has a driving lane");
         let edges = cs.edges_near(home.centre()).unwrap_or(roads::RoadEdges {
             d_right: home.d_right,
             d_left: home.d_left,
@@ -161,7 +169,7 @@ impl<'a> Problem<'a> {
                 .cross_section(x_n[S].clamp(0.0, self.road.length()))
                 .lane_at(r.d_home)
                 .map_or(4.0, |l| l.width());
-        let mut s_limit = self.road.length() - self.ego.front_m;
+        let mut s_limit = self.drivable_end_m - self.ego.front_m;
         for a in &self.tvapf.actors {
             if a.direction != Direction::Same {
                 continue;

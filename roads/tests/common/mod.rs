@@ -1,6 +1,8 @@
 //! Shared fixtures: the roads every property must hold on.
 #![allow(dead_code)]
 
+pub mod long_road;
+
 use std::path::PathBuf;
 use std::sync::OnceLock;
 

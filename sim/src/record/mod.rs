@@ -93,6 +93,8 @@ pub struct Recorder {
     /// The last simulated time logged [s].
     last_t_s: f64,
     error: Option<String>,
+    /// Whether the loop gave its outcome (else closing writes `error`).
+    finished: bool,
 }
 
 fn ns(t_s: f64) -> u64 {
@@ -103,10 +105,111 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::recording(path, e)
 }
 
+/// The `--live` server, bound and started.
+fn start_live(ctx: &Arc<Context>, o: &LiveOptions) -> Result<(WebSocketServerHandle, f64), Error> {
+    let server = ctx
+        .websocket_server()
+        .name("tvapf")
+        // The clients' clock follows simulation time.
+        .capabilities([foxglove::websocket::Capability::Time])
+        .bind(o.host.clone(), o.port)
+        .start_blocking()
+        .map_err(|e| {
+            Error::recording(
+                format!("{}:{}", o.host, o.port),
+                format!("live server: {e}"),
+            )
+        })?;
+    eprintln!(
+        "tvapf run: live view on ws://{}:{} (Foxglove: Open connection → Foxglove WebSocket), {}x real time",
+        o.host,
+        server.port(),
+        o.speed
+    );
+    Ok((server, o.speed.max(1e-3)))
+}
+
+/// Creates `part` (never over an existing file: in a locked run folder a
+/// leftover was already removed, see [`crate::run_dir`]) with the `tvapf`
+/// metadata and the scenario attached; removes it again on a failure.
+fn open_mcap(
+    ctx: &Arc<Context>,
+    part: &Path,
+    scenario: &Scenario,
+    scenario_file: Option<&Path>,
+) -> Result<McapWriterHandle<BufWriter<std::fs::File>>, Error> {
+    let file = std::fs::File::create_new(part).map_err(|e| match e.kind() {
+        std::io::ErrorKind::AlreadyExists => io_err(
+            part,
+            "exists: another run is writing here, or one that did not finish left it",
+        ),
+        _ => Error::io(part, e),
+    })?;
+    let options = foxglove::McapWriteOptions::default()
+        .library(format!("tvapf {}", env!("CARGO_PKG_VERSION")));
+    let mcap = ctx
+        .mcap_writer_with_options(options)
+        .create(BufWriter::new(file));
+    let header = mcap.map_err(|e| e.to_string()).and_then(|m| {
+        match write_header(&m, scenario, scenario_file) {
+            Ok(()) => Ok(m),
+            Err(e) => {
+                let _ = m.close();
+                Err(e)
+            }
+        }
+    });
+    header.map_err(|e| {
+        let _ = std::fs::remove_file(part);
+        io_err(part, e)
+    })
+}
+
+/// The `tvapf` metadata record and the scenario file's attachment.
+fn write_header(
+    mcap: &McapWriterHandle<BufWriter<std::fs::File>>,
+    scenario: &Scenario,
+    scenario_file: Option<&Path>,
+) -> Result<(), String> {
+    let mut meta = BTreeMap::new();
+    meta.insert("tool".into(), "tvapf".into());
+    meta.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+    meta.insert("scenario".into(), scenario.name.clone());
+    meta.insert(
+        "scenario_file".into(),
+        scenario_file.map_or("(built in)".into(), |p| p.display().to_string()),
+    );
+    meta.insert(
+        "planner_config".into(),
+        serde_json::to_string(&scenario.planner).expect("config serialises"),
+    );
+    meta.insert("duration_s".into(), scenario.duration_s.to_string());
+    mcap.write_metadata("tvapf", meta)
+        .map_err(|e| e.to_string())?;
+    let Some(path) = scenario_file else {
+        return Ok(());
+    };
+    let Ok(text) = std::fs::read(path) else {
+        return Ok(());
+    };
+    mcap.attach(&McapAttachment {
+        log_time: 0,
+        create_time: 0,
+        name: path
+            .file_name()
+            .map_or("scenario.toml".into(), |n| n.to_string_lossy().into()),
+        media_type: "application/toml".into(),
+        data: std::borrow::Cow::Owned(text),
+    })
+    .map_err(|e| e.to_string())
+}
+
 impl Recorder {
     /// Opens `dir/run.mcap` (as `.part`) and, with `live`, the WebSocket
     /// server. `scenario_file` is attached to the recording; `stop` is the
-    /// flag a Ctrl-C handler sets.
+    /// flag a signal handler sets. On an error nothing is left behind: the
+    /// server is bound before the file exists, and a file whose header
+    /// could not be written is removed.
     pub fn create(
         dir: &Path,
         scenario: &Scenario,
@@ -117,12 +220,16 @@ impl Recorder {
         let target = dir.join(MCAP_FILE);
         let part = dir.join(format!("{MCAP_FILE}.part"));
         let ctx = Context::new();
-        let options = foxglove::McapWriteOptions::default()
-            .library(format!("tvapf {}", env!("CARGO_PKG_VERSION")));
-        let mcap = ctx
-            .mcap_writer_with_options(options)
-            .create_new_buffered_file(&part)
-            .map_err(|e| io_err(&part, e))?;
+        let live = live.map(|o| start_live(&ctx, &o)).transpose()?;
+        let mcap = match open_mcap(&ctx, &part, scenario, scenario_file) {
+            Ok(m) => m,
+            Err(e) => {
+                if let Some((server, _)) = live {
+                    server.stop().wait_blocking();
+                }
+                return Err(e);
+            }
+        };
         let ch = Channels {
             tf: ctx.channel_builder(topics::TF).build(),
             scene: ctx.channel_builder(topics::SCENE).build(),
@@ -131,60 +238,6 @@ impl Recorder {
             ego: ctx.channel_builder(topics::EGO).build(),
             events: ctx.channel_builder(topics::EVENTS).build(),
             actors: HashMap::new(),
-        };
-        let mut meta = BTreeMap::new();
-        meta.insert("tool".into(), "tvapf".into());
-        meta.insert("version".into(), env!("CARGO_PKG_VERSION").into());
-        meta.insert("scenario".into(), scenario.name.clone());
-        meta.insert(
-            "scenario_file".into(),
-            scenario_file.map_or("(built in)".into(), |p| p.display().to_string()),
-        );
-        meta.insert(
-            "planner_config".into(),
-            serde_json::to_string(&scenario.planner).expect("config serialises"),
-        );
-        meta.insert("duration_s".into(), scenario.duration_s.to_string());
-        mcap.write_metadata("tvapf", meta)
-            .map_err(|e| io_err(&part, e))?;
-        if let Some(path) = scenario_file {
-            if let Ok(text) = std::fs::read(path) {
-                mcap.attach(&McapAttachment {
-                    log_time: 0,
-                    create_time: 0,
-                    name: path
-                        .file_name()
-                        .map_or("scenario.toml".into(), |n| n.to_string_lossy().into()),
-                    media_type: "application/toml".into(),
-                    data: std::borrow::Cow::Owned(text),
-                })
-                .map_err(|e| io_err(&part, e))?;
-            }
-        }
-        let live = match live {
-            None => None,
-            Some(o) => {
-                let server = ctx
-                    .websocket_server()
-                    .name("tvapf")
-                    // The clients' clock follows simulation time.
-                    .capabilities([foxglove::websocket::Capability::Time])
-                    .bind(o.host.clone(), o.port)
-                    .start_blocking()
-                    .map_err(|e| {
-                        Error::recording(
-                            format!("{}:{}", o.host, o.port),
-                            format!("live server: {e}"),
-                        )
-                    })?;
-                eprintln!(
-                    "tvapf run: live view on ws://{}:{} (Foxglove: Open connection → Foxglove WebSocket), {}x real time",
-                    o.host,
-                    server.port(),
-                    o.speed
-                );
-                Some((server, o.speed.max(1e-3)))
-            }
         };
         Ok(Self {
             ctx,
@@ -201,6 +254,7 @@ impl Recorder {
             stop,
             last_t_s: 0.0,
             error: None,
+            finished: false,
         })
     }
 
@@ -209,18 +263,26 @@ impl Recorder {
         self.close()
     }
 
+    /// A file that could not be closed, or whose outcome could not be
+    /// written, is removed rather than renamed: `run.mcap` is only ever a
+    /// complete recording, and no `.part` is left to block the folder.
     fn close(&mut self) -> Result<PathBuf, Error> {
         if let Some((server, _)) = self.live.take() {
             server.stop().wait_blocking();
         }
+        self.write_missing_outcome();
         let Some(mcap) = self.mcap.take() else {
             return Ok(self.target.clone());
         };
-        mcap.close().map_err(|e| io_err(&self.part, e))?;
-        if let Some(e) = self.error.take() {
+        let closed = mcap.close().map(drop).map_err(|e| e.to_string());
+        if let Err(e) = closed.and_then(|()| self.error.take().map_or(Ok(()), Err)) {
+            let _ = std::fs::remove_file(&self.part);
             return Err(io_err(&self.part, e));
         }
-        std::fs::rename(&self.part, &self.target).map_err(|e| Error::io(&self.target, e))?;
+        if let Err(e) = std::fs::rename(&self.part, &self.target) {
+            let _ = std::fs::remove_file(&self.part);
+            return Err(Error::io(&self.target, e));
+        }
         Ok(self.target.clone())
     }
 
@@ -637,6 +699,7 @@ impl Observer for Recorder {
     }
 
     fn on_finish(&mut self, outcome: Result<&RunSummary, &Error>) {
+        self.finished = true;
         let Some(mcap) = &self.mcap else { return };
         let mut meta = BTreeMap::new();
         match outcome {
@@ -666,14 +729,44 @@ impl Observer for Recorder {
                 meta.insert("failures".into(), e.to_string());
             }
         }
-        meta.insert("simulated_s".into(), format!("{:.3}", self.last_t_s));
-        if let Err(e) = mcap.write_metadata("outcome", meta) {
-            self.error = Some(e.to_string());
-        }
+        self.write_outcome(meta);
     }
 
     fn stop_requested(&self) -> bool {
         self.stop.load(Ordering::Relaxed)
+    }
+}
+
+impl Recorder {
+    /// A recording closed before the loop gave its outcome (a panic) says
+    /// so, rather than looking like a run that found nothing.
+    fn write_missing_outcome(&mut self) {
+        if self.finished {
+            return;
+        }
+        self.finished = true;
+        let why = if std::thread::panicking() {
+            "the run panicked"
+        } else {
+            "the recording was closed before the run finished"
+        };
+        let meta = BTreeMap::from([
+            ("status".to_string(), "error".to_string()),
+            (
+                "failures".to_string(),
+                format!("{why} at t = {:.2} s", self.last_t_s),
+            ),
+        ]);
+        self.write_outcome(meta);
+    }
+
+    /// The `outcome` record, with the simulated time.
+    fn write_outcome(&mut self, mut meta: BTreeMap<String, String>) {
+        let Some(mcap) = &self.mcap else { return };
+        meta.insert("simulated_s".into(), format!("{:.3}", self.last_t_s));
+        if let Err(e) = mcap.write_metadata("outcome", meta) {
+            self.error = Some(e.to_string());
+        }
     }
 }
 

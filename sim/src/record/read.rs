@@ -289,11 +289,36 @@ pub struct Stamped {
     pub msg: Msg,
 }
 
+/// Metadata records by name.
+pub type Metadata = BTreeMap<String, BTreeMap<String, String>>;
+
+/// The summary section of a closed MCAP file.
+fn closed_summary(path: &Path, bytes: &[u8]) -> Result<mcap::Summary, Error> {
+    mcap::Summary::read(bytes)
+        .map_err(|e| Error::recording(path, e))?
+        .ok_or_else(|| Error::recording(path, "no summary section (the file was not closed)"))
+}
+
+fn metadata_of(path: &Path, bytes: &[u8], summary: &mcap::Summary) -> Result<Metadata, Error> {
+    let mut out = Metadata::new();
+    for index in &summary.metadata_indexes {
+        let m = mcap::read::metadata(bytes, index).map_err(|e| Error::recording(path, e))?;
+        out.insert(m.name, m.metadata);
+    }
+    Ok(out)
+}
+
+/// The metadata of the closed MCAP file `bytes` (read from `path`),
+/// without decoding a message: enough to tell what the file is.
+pub fn metadata(path: &Path, bytes: &[u8]) -> Result<Metadata, Error> {
+    metadata_of(path, bytes, &closed_summary(path, bytes)?)
+}
+
 /// A whole recording, decoded.
 #[derive(Debug, Clone, Default)]
 pub struct Recording {
     /// Metadata records by name.
-    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    pub metadata: Metadata,
     pub attachments: BTreeMap<String, Vec<u8>>,
     pub channels: BTreeMap<String, ChannelInfo>,
     pub messages: BTreeMap<String, Vec<Stamped>>,
@@ -310,22 +335,28 @@ impl Recording {
     /// `channels` but not kept: a decoded message costs far more memory
     /// than its encoded bytes).
     pub fn read_selected(path: &Path, keep: impl Fn(&str, usize) -> bool) -> Result<Self, Error> {
-        let err = |e: &dyn std::fmt::Display| Error::recording(path, e);
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-        let summary = mcap::Summary::read(&bytes)
-            .map_err(|e| err(&e))?
-            .ok_or_else(|| err(&"no summary section (the file was not closed)"))?;
-        let mut rec = Recording::default();
-        for index in &summary.metadata_indexes {
-            let m = mcap::read::metadata(&bytes, index).map_err(|e| err(&e))?;
-            rec.metadata.insert(m.name, m.metadata);
-        }
+        Self::decode_selected(path, &bytes, keep)
+    }
+
+    /// [`Recording::read_selected`] of the bytes read from `path`.
+    pub fn decode_selected(
+        path: &Path,
+        bytes: &[u8],
+        keep: impl Fn(&str, usize) -> bool,
+    ) -> Result<Self, Error> {
+        let err = |e: &dyn std::fmt::Display| Error::recording(path, e);
+        let summary = closed_summary(path, bytes)?;
+        let mut rec = Recording {
+            metadata: metadata_of(path, bytes, &summary)?,
+            ..Recording::default()
+        };
         for index in &summary.attachment_indexes {
-            let a = mcap::read::attachment(&bytes, index).map_err(|e| err(&e))?;
+            let a = mcap::read::attachment(bytes, index).map_err(|e| err(&e))?;
             rec.attachments.insert(a.name, a.data.into_owned());
         }
         let mut decoders: HashMap<u16, Decoder> = HashMap::new();
-        for m in mcap::MessageStream::new(&bytes).map_err(|e| err(&e))? {
+        for m in mcap::MessageStream::new(bytes).map_err(|e| err(&e))? {
             let m = m.map_err(|e| err(&e))?;
             let ch = &m.channel;
             let info = rec

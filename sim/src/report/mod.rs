@@ -16,7 +16,7 @@ use plots::{MapPlot, Rect, Series, BLUE_, GREEN_, GREY, ORANGE, PALETTE, RED_};
 use serde_json::Value as Json;
 
 use crate::error::Error;
-use crate::record::read::{Msg, Recording, Stamped};
+use crate::record::read::{self, Msg, Recording, Stamped};
 use crate::record::{topics, MCAP_FILE};
 
 /// The report's file name in a run's directory.
@@ -25,21 +25,60 @@ pub const REPORT_FILE: &str = "report.html";
 const MAX_SNAPSHOTS: usize = 4;
 
 /// Reads `dir/run.mcap` and writes `dir/report.html` (through a temporary
-/// file, so a failure leaves no half-written report).
+/// file, so a failure leaves no half-written report). Refuses a file that
+/// is not a tvapf run's recording, or one without an outcome, rather than
+/// report "nothing found" of a run that never ended; an interrupted or
+/// failed run's report says it covers only the simulated part.
 pub fn write(dir: &Path) -> Result<PathBuf, Error> {
+    let mcap = dir.join(MCAP_FILE);
+    let bytes = std::fs::read(&mcap).map_err(|e| unreadable(&mcap, e))?;
+    check_recording(&mcap, &read::metadata(&mcap, &bytes)?)?;
     // The report needs no transforms, and of the scene only the first
     // message, which carries the road.
-    let mcap = dir.join(MCAP_FILE);
-    let rec = Recording::read_selected(&mcap, |topic, k| {
+    let rec = Recording::decode_selected(&mcap, &bytes, |topic, k| {
         topic != topics::TF && (topic != topics::SCENE || k == 0)
     })?;
     let html = render(&rec).map_err(|e| Error::recording(&mcap, e))?;
     let target = dir.join(REPORT_FILE);
-    let tmp = dir.join(format!("{REPORT_FILE}.part"));
-    std::fs::write(&tmp, html)
-        .and_then(|_| std::fs::rename(&tmp, &target))
-        .map_err(|e| Error::io(&target, e))?;
+    crate::run_dir::write_atomic(&target, html.as_bytes())?;
     Ok(target)
+}
+
+/// A missing recording beside its `.part` is a run that did not finish.
+fn unreadable(mcap: &Path, e: std::io::Error) -> Error {
+    let part = crate::run_dir::part_path(mcap);
+    if e.kind() == std::io::ErrorKind::NotFound && part.exists() {
+        return Error::recording(
+            mcap,
+            format!(
+                "missing; {} is the recording of a run that is still running or was killed (the next run into this folder removes it)",
+                part.display()
+            ),
+        );
+    }
+    Error::io(mcap, e)
+}
+
+/// Whether `meta` is a tvapf run's, with its outcome (every run that
+/// ended, even by an error or a signal, writes one).
+fn check_recording(path: &Path, meta: &read::Metadata) -> Result<(), Error> {
+    let tool = meta.get("tvapf").and_then(|m| m.get("tool"));
+    if tool.map(String::as_str) != Some("tvapf") {
+        return Err(Error::recording(
+            path,
+            "not a tvapf recording (no `tvapf` metadata with tool = tvapf)",
+        ));
+    }
+    if !meta
+        .get("outcome")
+        .is_some_and(|m| m.contains_key("status"))
+    {
+        return Err(Error::recording(
+            path,
+            "recording has no outcome: the run crashed or is still running",
+        ));
+    }
+    Ok(())
 }
 
 /// A figure that could not be drawn.
@@ -165,6 +204,14 @@ fn header(
         if status == "pass" { "pass" } else { "fail" },
         esc(&status.to_uppercase())
     );
+    if status != "pass" && status != "fail" {
+        let _ = write!(
+            *h,
+            "<p class=\"incomplete\">Incomplete: the run ended early ({}) at t = {} s; the figures and findings below cover only the simulated part.</p>",
+            esc(&status),
+            esc(outcome.get("simulated_s").map_or("?", |s| s))
+        );
+    }
     let failures = outcome.get("failures").cloned().unwrap_or_default();
     if !failures.is_empty() {
         let _ = write!(*h, "<ul class=\"failures\">");
@@ -297,6 +344,7 @@ const CSS: &str = "body{font-family:sans-serif;max-width:960px;margin:2em auto;c
 h1{font-size:1.5em}h2{font-size:1.2em;margin-top:1.6em}\
 .verdict{font-size:1.4em;font-weight:bold;padding:.3em .6em;display:inline-block;border-radius:4px}\
 .pass{background:#d4f4d4;color:#125c12}.fail{background:#f8d7d7;color:#8a1111}\
+.incomplete{background:#fff3cd;color:#664d03;padding:.4em .6em;border-radius:4px}\
 .meta{color:#666;font-size:.9em}table{border-collapse:collapse;margin:.5em 0;font-size:.9em}\
 td,th{border:1px solid #ccc;padding:.2em .5em;text-align:left}th{background:#f2f2f2}\
 figure{margin:1em 0}figcaption{font-size:.85em;color:#444;max-width:900px}";

@@ -63,7 +63,9 @@ pub fn worker(spec: &Spec, id: &str, out: &Path, record: bool) -> Result<CaseRes
     let result = if record {
         let dir = out.join("recordings").join(id);
         let start = Instant::now();
-        match rerun_case(spec, &case, &dir) {
+        // No signal handler here: a worker stopped by a signal leaves no
+        // result, so that `--resume` runs its case again.
+        match rerun_case(spec, &case, &dir, Arc::new(AtomicBool::new(false))) {
             Ok(o) => CaseResult::of_run(&case, &o.summary, start.elapsed().as_secs_f64()),
             Err(e) => CaseResult::error(&case, e.to_string(), start.elapsed().as_secs_f64()),
         }
@@ -83,16 +85,28 @@ pub fn worker(spec: &Spec, id: &str, out: &Path, record: bool) -> Result<CaseRes
 
 /// `--case ID --out DIR`: runs one case with its full outputs (audit,
 /// recording and report, as `tvapf run` writes them) and its scenario file
-/// in `DIR/scenario.toml`.
-pub fn rerun(spec: &Spec, id: &str, out: &Path) -> Result<crate::outputs::RunOutputs> {
+/// in `DIR/scenario.toml`; `stop` ends it early, as for `tvapf run`.
+pub fn rerun(
+    spec: &Spec,
+    id: &str,
+    out: &Path,
+    stop: Arc<AtomicBool>,
+) -> Result<crate::outputs::RunOutputs> {
     let case = case_or_err(spec, id)?;
-    rerun_case(spec, &case, out)
+    rerun_case(spec, &case, out, stop)
 }
 
-fn rerun_case(spec: &Spec, case: &Case, out: &Path) -> Result<crate::outputs::RunOutputs> {
+fn rerun_case(
+    spec: &Spec,
+    case: &Case,
+    out: &Path,
+    stop: Arc<AtomicBool>,
+) -> Result<crate::outputs::RunOutputs> {
     let (text, sc) = scenario(spec, case)?;
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    // Locked before scenario.toml is written: a run refused because the
+    // folder is in use changes nothing in it.
+    let dir = crate::run_dir::RunDir::lock(out)?;
     let file = out.join("scenario.toml");
     summary::write_atomic(&file, text.as_bytes())?;
-    crate::outputs::run(&sc, &file, out, None, Arc::new(AtomicBool::new(false)))
+    crate::outputs::run(&sc, &file, &dir, None, stop)
 }

@@ -146,12 +146,9 @@ pub fn read_case(path: &Path) -> Result<CaseResult> {
         .map_err(|e| Error::recording(path, format!("not a case result: {e}")))
 }
 
-/// Writes `path` through a temporary name.
+/// Writes `path` through a temporary name (removed on a failure).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = PathBuf::from(format!("{}.part", path.display()));
-    std::fs::write(&tmp, bytes)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| Error::io(path, e))
+    crate::run_dir::write_atomic(path, bytes)
 }
 
 /// Writes `dir/sweep.json` and `dir/sweep.html` for `cases`.

@@ -1,0 +1,366 @@
+//! `tvapf run`'s output folder under stress: SIGTERM closes the recording
+//! and exits 143; a killed run's `.part` files do not block the folder; a
+//! second run into a folder in use is refused without touching it, and one
+//! after the first replaces its outputs; a failed `--live` bind changes
+//! nothing; a scenario's name never writes outside `out/`; `tvapf report`
+//! refuses files that are not a finished tvapf run's recording.
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStderr, Command, Output, Stdio};
+
+use sim::record::read::Recording;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// A fresh, empty folder for one test.
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tvapf-outputs-{}-{name}", std::process::id()));
+    std::fs::remove_dir_all(&d).ok();
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// fig3_overtake shortened to `duration_s`, renamed `name`, in `dir`.
+fn short_scenario(dir: &Path, name: &str, duration_s: f64) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join("scenarios/fig3_overtake.toml")).unwrap();
+    let text = text
+        .replace(
+            "duration_s = 40.0",
+            &format!("duration_s = {duration_s:.1}"),
+        )
+        .replace("name = \"fig3_overtake\"", &format!("name = {name:?}"));
+    assert!(text.contains(&format!("duration_s = {duration_s:.1}")));
+    let file = dir.join(format!("scenario-{}.toml", sim::run_dir::folder_name(name)));
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+fn tvapf(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_tvapf"));
+    c.args(args);
+    c
+}
+
+fn run_into(scenario: &Path, out: &Path) -> Output {
+    tvapf(&["run"])
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The full fig3_overtake (40 s) paced at `speed`, its stderr read up to
+/// the line containing `until`.
+fn paced_run(out: &Path, speed: f64, until: &str) -> (Child, BufReader<ChildStderr>) {
+    let mut child = tvapf(&["run"])
+        .arg(repo().join("scenarios/fig3_overtake.toml"))
+        .arg("--out")
+        .arg(out)
+        .args([
+            "--live",
+            "--live-port",
+            "0",
+            "--live-speed",
+            &speed.to_string(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while err.read_line(&mut line).unwrap() > 0 && !line.contains(until) {
+        line.clear();
+    }
+    assert!(line.contains(until), "the run ended before {until:?}");
+    (child, err)
+}
+
+fn signal(child: &Child, name: &str) {
+    let ok = Command::new("kill")
+        .args([&format!("-{name}"), &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+}
+
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+fn parts(dir: &Path) -> Vec<String> {
+    names(dir)
+        .into_iter()
+        .filter(|n| n.ends_with(".part"))
+        .collect()
+}
+
+fn outcome(dir: &Path) -> BTreeMap<String, String> {
+    let rec = Recording::read(&dir.join("run.mcap")).unwrap();
+    assert_eq!(rec.metadata["tvapf"]["tool"], "tvapf");
+    rec.metadata["outcome"].clone()
+}
+
+#[test]
+fn sigterm_closes_the_recording_and_exits_143() {
+    let dir = tmp("sigterm");
+    // A finished run first: the interrupted one must not leave its audit
+    // and report beside the new recording.
+    let o = run_into(&short_scenario(&dir, "earlier", 3.0), &dir);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(dir.join("audit.json").exists() && dir.join("report.html").exists());
+
+    let (mut child, mut err) = paced_run(&dir, 8.0, "10.0 s of");
+    signal(&child, "TERM");
+    let status = child.wait().unwrap();
+    let mut rest = String::new();
+    err.read_to_string(&mut rest).unwrap();
+    assert_eq!(status.code(), Some(143), "{rest}");
+    assert!(rest.contains("interrupted by SIGTERM"), "{rest}");
+    let o = outcome(&dir);
+    assert_eq!(o["status"], "interrupted");
+    assert!(o["failures"].contains("SIGTERM"), "{o:?}");
+    let simulated: f64 = o["simulated_s"].parse().unwrap();
+    assert!((10.0..40.0).contains(&simulated), "{simulated}");
+    assert_eq!(parts(&dir), Vec::<String>::new());
+    assert!(!dir.join("audit.json").exists() && !dir.join("report.html").exists());
+
+    // Its report is written, and says it is incomplete.
+    let r = tvapf(&["report"]).arg(&dir).output().unwrap();
+    assert_eq!(r.status.code(), Some(0), "{}", stderr(&r));
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(html.contains("INTERRUPTED") && html.contains("Incomplete"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_killed_runs_part_files_do_not_block_the_folder() {
+    let dir = tmp("stale");
+    let (mut child, _err) = paced_run(&dir, 8.0, "10.0 s of");
+    signal(&child, "KILL");
+    child.wait().unwrap();
+    assert_eq!(parts(&dir), ["run.mcap.part"]);
+    // What a run killed while writing its audit or report would leave,
+    // and a file of the user's that only looks like ours.
+    for f in ["audit.json.part", "report.html.part", "notes.part"] {
+        std::fs::write(dir.join(f), b"half").unwrap();
+    }
+    let r = tvapf(&["report"]).arg(&dir).output().unwrap();
+    assert_eq!(r.status.code(), Some(2));
+    assert!(
+        stderr(&r).contains(
+            "run.mcap.part is the recording of a run that is still running or was killed"
+        ),
+        "{}",
+        stderr(&r)
+    );
+
+    let o = run_into(&short_scenario(&dir, "after", 3.0), &dir);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    for f in ["run.mcap.part", "audit.json.part", "report.html.part"] {
+        assert!(
+            stderr(&o).contains(&format!("removed {}", dir.join(f).display())),
+            "{}",
+            stderr(&o)
+        );
+    }
+    assert_eq!(parts(&dir), ["notes.part"]);
+    assert_eq!(outcome(&dir)["status"], "pass");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_folder_in_use_is_refused_untouched() {
+    let dir = tmp("concurrent");
+    let other = tmp("concurrent-input");
+    let second_scenario = short_scenario(&other, "second", 3.0);
+    // The first run is paced (40 s at 20x) and holds the folder meanwhile.
+    let (mut first, mut err) = paced_run(&dir, 20.0, "10.0 s of");
+    let before = names(&dir);
+    assert_eq!(before, [".tvapf.lock", "run.mcap.part"]);
+    let o = run_into(&second_scenario, &dir);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let msg = stderr(&o);
+    assert!(
+        msg.contains(&format!(
+            "{}: in use by another tvapf run (pid {})",
+            dir.display(),
+            first.id()
+        )),
+        "{msg}"
+    );
+    assert_eq!(names(&dir), before);
+
+    let status = first.wait().unwrap();
+    let mut rest = String::new();
+    err.read_to_string(&mut rest).unwrap();
+    assert_eq!(status.code(), Some(0), "{rest}");
+    assert_eq!(outcome(&dir)["status"], "pass");
+    let audit: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("audit.json")).unwrap()).unwrap();
+    assert_eq!(audit["scenario"], "fig3_overtake");
+    assert!(dir.join("report.html").exists());
+    assert_eq!(parts(&dir), Vec::<String>::new());
+    std::fs::remove_dir_all(&dir).ok();
+    std::fs::remove_dir_all(&other).ok();
+}
+
+#[test]
+fn a_failed_live_bind_leaves_the_folder_as_it_was() {
+    let dir = tmp("bind");
+    let later = short_scenario(&dir, "later", 2.0);
+    let o = run_into(&short_scenario(&dir, "earlier", 2.0), &dir);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let before = names(&dir);
+    let audit = std::fs::read(dir.join("audit.json")).unwrap();
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    let o = tvapf(&["run"])
+        .arg(&later)
+        .arg("--out")
+        .arg(&dir)
+        .args(["--live", "--live-port", &port])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("live server"), "{}", stderr(&o));
+    assert_eq!(names(&dir), before);
+    assert_eq!(std::fs::read(dir.join("audit.json")).unwrap(), audit);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_later_run_replaces_the_outputs_of_an_earlier_one() {
+    let dir = tmp("sequential");
+    let first = short_scenario(&dir, "first", 3.0);
+    let second = short_scenario(&dir, "second", 2.0);
+    for (file, name, duration) in [(&first, "first", "3"), (&second, "second", "2")] {
+        let o = run_into(file, &dir);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let rec = Recording::read(&dir.join("run.mcap")).unwrap();
+        assert_eq!(rec.metadata["tvapf"]["scenario"], name);
+        assert_eq!(rec.metadata["tvapf"]["duration_s"], duration);
+        let audit: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("audit.json")).unwrap()).unwrap();
+        assert_eq!(audit["scenario"], name);
+        let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+        assert!(html.contains(&format!("tvapf run: {name}")));
+        assert_eq!(parts(&dir), Vec::<String>::new());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn scenario_names_never_write_outside_out() {
+    let root = tmp("names");
+    let cwd = root.join("a").join("b");
+    std::fs::create_dir_all(&cwd).unwrap();
+    let absolute = root.join("abs").display().to_string();
+    for (name, folder) in [
+        ("../../x", "x".to_string()),
+        (absolute.as_str(), sim::run_dir::folder_name(&absolute)),
+        ("", "unnamed".to_string()),
+    ] {
+        let file = short_scenario(&root, name, 2.0);
+        let o = tvapf(&["run"])
+            .arg(&file)
+            .current_dir(&cwd)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{name:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("is not a plain folder name"),
+            "{}",
+            stderr(&o)
+        );
+        let out = cwd.join("out").join(&folder);
+        assert!(
+            out.join("run.mcap").exists(),
+            "{name:?} → {}",
+            out.display()
+        );
+    }
+    assert!(!root.join("x").exists() && !root.join("abs").exists());
+    assert!(!cwd.join("out").join("run.mcap").exists());
+    let mut folders = names(&cwd.join("out"));
+    folders.sort();
+    let mut expect = vec![
+        "x".to_string(),
+        "unnamed".to_string(),
+        sim::run_dir::folder_name(&absolute),
+    ];
+    expect.sort();
+    assert_eq!(folders, expect);
+    std::fs::remove_dir_all(&root).ok();
+}
+
+/// Metadata records: each a name and its key–value pairs.
+type Records<'a> = &'a [(&'a str, &'a [(&'a str, &'a str)])];
+
+/// A closed MCAP file with the given metadata records and one JSON message.
+fn write_mcap(path: &Path, metadata: Records<'_>) {
+    let file = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let mut w = mcap::Writer::new(file).unwrap();
+    for (name, pairs) in metadata {
+        let metadata = pairs
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        w.write_metadata(&mcap::records::Metadata {
+            name: name.to_string(),
+            metadata,
+        })
+        .unwrap();
+    }
+    let ch = w
+        .add_channel(0, "/chatter", "json", &BTreeMap::new())
+        .unwrap();
+    let header = mcap::records::MessageHeader {
+        channel_id: ch,
+        sequence: 0,
+        log_time: 0,
+        publish_time: 0,
+    };
+    w.write_to_known_channel(&header, br#"{"data":"hello"}"#)
+        .unwrap();
+    w.finish().unwrap();
+}
+
+#[test]
+fn report_refuses_what_is_not_a_finished_tvapf_run() {
+    let cases: [(&str, Records<'_>, &str); 2] = [
+        (
+            "foreign",
+            &[("ros", &[("distro", "jazzy")])],
+            "run.mcap: not a tvapf recording (no `tvapf` metadata with tool = tvapf)",
+        ),
+        (
+            "no-outcome",
+            &[("tvapf", &[("tool", "tvapf"), ("scenario", "x")])],
+            "run.mcap: recording has no outcome: the run crashed or is still running",
+        ),
+    ];
+    for (name, metadata, message) in cases {
+        let dir = tmp(name);
+        write_mcap(&dir.join("run.mcap"), metadata);
+        let o = tvapf(&["report"]).arg(&dir).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{name}");
+        assert!(stderr(&o).contains(message), "{name}: {}", stderr(&o));
+        assert_eq!(names(&dir), ["run.mcap"], "{name}: nothing written");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
