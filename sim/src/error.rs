@@ -36,6 +36,9 @@ pub enum Error {
     /// caller's stop flag.
     #[error("interrupted{} at t = {t_s:.2} s", crate::signals::by())]
     Interrupted { t_s: f64 },
+    /// A sweep stopped by a signal: its finished cases are kept.
+    #[error("interrupted{} after {done} of {todo} cases; the finished ones are kept (--resume runs the rest)", crate::signals::by())]
+    SweepInterrupted { done: usize, todo: usize },
     /// An output folder another live run holds (its lock file).
     #[error("{}: in use by another tvapf run{}; wait for it to end or choose another --out", path.display(), holder.map_or(String::new(), |p| format!(" (pid {p})")))]
     InUse { path: PathBuf, holder: Option<u32> },
@@ -81,7 +84,9 @@ impl Error {
             | Error::Recording { .. }
             | Error::InUse { .. } => 2,
             Error::Run { .. } => 1,
-            Error::Interrupted { .. } => crate::signals::exit_code(),
+            Error::Interrupted { .. } | Error::SweepInterrupted { .. } => {
+                crate::signals::exit_code()
+            }
         }
     }
 

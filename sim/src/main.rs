@@ -380,6 +380,7 @@ fn sweep(a: SweepArgs) -> Result<u8, sim::Error> {
         keep,
         progress: true,
         exe,
+        stop: stop_on_signals(),
     };
     let result = runner::run(&spec, &out, &options)?;
     let wall = started.elapsed().as_secs_f64();

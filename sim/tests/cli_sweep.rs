@@ -252,3 +252,74 @@ fn bad_specs_exit_2_naming_the_field() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The worker processes whose command line names `dir`.
+fn workers_in(dir: &Path) -> Vec<u32> {
+    let needle = dir.to_str().unwrap();
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
+                let c = String::from_utf8_lossy(&c).replace('\0', " ");
+                c.contains(needle) && c.contains("--worker")
+            })
+        })
+        .collect()
+}
+
+#[test]
+fn sigterm_stops_a_sweep_and_its_workers_and_resume_finishes_it() {
+    let dir = tmp("sigterm");
+    let spec = spec(&dir, "");
+    let out = dir.join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tvapf"))
+        .args([
+            "sweep",
+            spec.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--jobs", "1"])
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while !out.join("cases/c0000.json").exists() {
+        assert!(std::time::Instant::now() < deadline, "no case finished");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let kill = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(143), "{err}");
+    assert!(err.contains("interrupted by SIGTERM after"), "{err}");
+    assert!(workers_in(&out).is_empty(), "workers left running");
+    let done: Vec<serde_json::Value> = std::fs::read_dir(out.join("cases"))
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.ok()?.path();
+            (p.extension()? == "json").then(|| json(&p))
+        })
+        .collect();
+    assert!(!done.is_empty() && done.len() < 8, "{} cases", done.len());
+    assert!(done.iter().all(|c| c["verdict"] != "error"), "{done:?}");
+    let o = tvapf(&[
+        "sweep",
+        spec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--resume",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let all = json(&out.join("sweep.json"));
+    assert_eq!(all["totals"]["cases"], 8);
+    assert_eq!(all["totals"]["error"], 0, "{all}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -8,7 +8,8 @@
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
@@ -42,6 +43,10 @@ pub struct Options {
     pub progress: bool,
     /// The tvapf binary that runs the workers.
     pub exe: PathBuf,
+    /// Set by SIGINT or SIGTERM: the running workers are stopped, no new
+    /// case starts, and the interrupted cases leave no result (so
+    /// `--resume` runs them again).
+    pub stop: Arc<AtomicBool>,
 }
 
 /// How often a running worker is checked [s].
@@ -83,7 +88,9 @@ pub fn run(spec: &Spec, out: &Path, o: &Options) -> Result<SweepJson> {
         .map_err(|e| Error::recording(out, format!("thread pool: {e}")))?;
     pool.install(|| {
         todo.par_iter().for_each(|case| {
-            let r = run_case(spec, case, out, o);
+            let Some(r) = run_case(spec, case, out, o) else {
+                return;
+            };
             let k = match r.verdict {
                 Verdict::Pass => 0,
                 Verdict::Uncomfortable => 1,
@@ -99,6 +106,13 @@ pub fn run(spec: &Spec, out: &Path, o: &Options) -> Result<SweepJson> {
         });
     });
     bar.finish();
+    if o.stop.load(Ordering::Relaxed) {
+        let done: usize = counts.iter().map(|c| c.load(Ordering::Relaxed)).sum();
+        return Err(Error::SweepInterrupted {
+            done,
+            todo: todo.len(),
+        });
+    }
     summary::write(
         out,
         &record.spec,
@@ -122,14 +136,14 @@ fn progress_bar(on: bool, n: usize) -> indicatif::ProgressBar {
 }
 
 /// One case in its worker; with `Keep::Failing` a case that did not pass
-/// runs again with its recording.
-fn run_case(spec: &Spec, case: &Case, out: &Path, o: &Options) -> CaseResult {
+/// runs again with its recording. `None` once the sweep is stopped.
+fn run_case(spec: &Spec, case: &Case, out: &Path, o: &Options) -> Option<CaseResult> {
     let record = o.keep == Keep::All;
-    let r = run_worker(spec, case, out, o, record);
+    let r = run_worker(spec, case, out, o, record)?;
     if o.keep == Keep::Failing && r.verdict != Verdict::Pass && !r.crashed() {
         return run_worker(spec, case, out, o, true);
     }
-    r
+    Some(r)
 }
 
 impl CaseResult {
@@ -143,7 +157,18 @@ impl CaseResult {
     }
 }
 
-fn run_worker(spec: &Spec, case: &Case, out: &Path, o: &Options, record: bool) -> CaseResult {
+/// Runs one worker to its end, or kills it when the sweep is stopped
+/// (`None`: nothing written, the case stays to do).
+fn run_worker(
+    spec: &Spec,
+    case: &Case,
+    out: &Path,
+    o: &Options,
+    record: bool,
+) -> Option<CaseResult> {
+    if o.stop.load(Ordering::Relaxed) {
+        return None;
+    }
     let start = Instant::now();
     let json = out.join(CASES_DIR).join(format!("{}.json", case.id));
     let log = out.join("logs").join(format!("{}.log", case.id));
@@ -156,7 +181,10 @@ fn run_worker(spec: &Spec, case: &Case, out: &Path, o: &Options, record: bool) -
         r
     };
     let Ok(log_file) = File::create(&log) else {
-        return failed(format!("worker: cannot write its log {}", log.display()));
+        return Some(failed(format!(
+            "worker: cannot write its log {}",
+            log.display()
+        )));
     };
     let mut cmd = Command::new(&o.exe);
     cmd.arg("sweep")
@@ -172,14 +200,24 @@ fn run_worker(spec: &Spec, case: &Case, out: &Path, o: &Options, record: bool) -
     }
     let mut child = match cmd.spawn() {
         Ok(c) => c,
-        Err(e) => return failed(format!("worker: could not start {}: {e}", o.exe.display())),
+        Err(e) => {
+            return Some(failed(format!(
+                "worker: could not start {}: {e}",
+                o.exe.display()
+            )))
+        }
     };
     let limit_kb = spec.case_memory_mb * 1024;
     let status = loop {
         match child.try_wait() {
             Ok(Some(status)) => break status,
             Ok(None) => {}
-            Err(e) => return failed(format!("worker: {e}")),
+            Err(e) => return Some(failed(format!("worker: {e}"))),
+        }
+        if o.stop.load(Ordering::Relaxed) {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
         }
         let why = if start.elapsed().as_secs_f64() > spec.case_timeout_s {
             Some(format!(
@@ -198,15 +236,20 @@ fn run_worker(spec: &Spec, case: &Case, out: &Path, o: &Options, record: bool) -
         if let Some(why) = why {
             let _ = child.kill();
             let _ = child.wait();
-            return failed(why);
+            return Some(failed(why));
         }
         std::thread::sleep(Duration::from_secs_f64(POLL_S));
     };
-    match (status.success(), summary::read_case(&json)) {
+    // A worker that died of the signal that stops the sweep (Ctrl-C
+    // reaches the whole process group) has no result to record.
+    if !status.success() && o.stop.load(Ordering::Relaxed) {
+        return None;
+    }
+    Some(match (status.success(), summary::read_case(&json)) {
         (true, Ok(r)) => r,
         (true, Err(e)) => failed(format!("worker: no result: {e}")),
         (false, _) => failed(format!("worker: {status}: {}", log_tail(&log))),
-    }
+    })
 }
 
 /// Resident memory of a process [kB] (Linux).
