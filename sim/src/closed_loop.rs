@@ -376,6 +376,9 @@ fn run_loaded(l: &Loaded<'_>, progress: bool, observer: &mut dyn Observer) -> Re
     let steps = (sc.duration_s / dt).round() as usize;
     let record_every = (sc.rates.record_period_s / dt).round().max(1.0) as usize;
     let mut view = parts.world.view()?;
+    // The start itself is a frame: transforms, the road and the vehicles
+    // exist from t = 0, before the first instance's plan.
+    observer.on_frame(&parts.frame(l, &view));
     for k in 0..steps {
         if observer.stop_requested() {
             return Err(Error::Interrupted { t_s: view.t_s });

@@ -128,3 +128,74 @@ fn ctrl_c_stops_a_run_and_closes_its_recording() {
     assert!(!out.join("run.mcap.part").exists() && !out.join("audit.json").exists());
     std::fs::remove_dir_all(&out).ok();
 }
+
+#[test]
+fn a_viewer_that_joins_late_gets_the_road_at_once() {
+    let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = std::env::temp_dir().join(format!("tvapf-late-{}", std::process::id()));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tvapf"))
+        .args(["run"])
+        .arg(repo.join("scenarios/fig3_overtake.toml"))
+        .args(["--out", out.to_str().unwrap(), "--live", "--live-port", "0"])
+        .args(["--live-speed", "4"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let (mut line, mut url) = (String::new(), None);
+    while stderr.read_line(&mut line).unwrap() > 0 {
+        if let Some(k) = line.find("ws://") {
+            url = Some(line[k..].split_whitespace().next().unwrap().to_string());
+        }
+        if line.contains("10.0 s of") {
+            break;
+        }
+        line.clear();
+    }
+    // Between two of the road's periodic sends (every 5 s simulated).
+    std::thread::sleep(Duration::from_millis(400));
+    let mut req = url.unwrap().as_str().into_client_request().unwrap();
+    req.headers_mut()
+        .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let (mut ws, _) = tungstenite::connect(req).unwrap();
+    let mut first_scene = None;
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while Instant::now() < deadline && first_scene.is_none() {
+        match ws.read() {
+            Ok(Message::Text(t)) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+                let scene = v["channels"]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .find(|c| c["topic"] == "/scene");
+                if let (true, Some(c)) = (v["op"] == "advertise", scene) {
+                    let sub = serde_json::json!({
+                        "op": "subscribe",
+                        "subscriptions": [{"id": 7, "channelId": c["id"]}]
+                    });
+                    ws.send(Message::Text(sub.to_string().into())).unwrap();
+                }
+            }
+            // Opcode 1, subscription 7: [1, id (u32), log time (u64), payload].
+            Ok(Message::Binary(b)) if b.first() == Some(&1) && b[1..5] == 7u32.to_le_bytes() => {
+                first_scene = Some(b[13..].to_vec());
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    drop(ws);
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    child.wait().unwrap();
+    std::fs::remove_dir_all(&out).ok();
+    let payload = first_scene.expect("a /scene message");
+    assert!(
+        payload.windows(4).any(|w| w == b"road"),
+        "the first /scene message a late viewer gets has no road"
+    );
+}

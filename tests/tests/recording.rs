@@ -65,7 +65,8 @@ fn the_recording_reads_back_and_matches_the_run() {
             (schema.name.clone(), stats.channel_message_counts[id]),
         );
     }
-    let frames = (sc.duration_s / sc.rates.record_period_s).round() as u64;
+    // One frame at t = 0, then one every record period.
+    let frames = 1 + (sc.duration_s / sc.rates.record_period_s).round() as u64;
     let vehicles = 1 + sc.actors.len() as u64;
     let instances = summary.ltp.len() as u64;
     let expect = |topic: &str, schema: &str, count: u64| {
@@ -125,6 +126,9 @@ fn the_recording_reads_back_and_matches_the_run() {
 
     // Decoded messages match the run.
     let r = Recording::read(&file).unwrap();
+    for topic in [topics::TF, topics::SCENE, topics::EGO] {
+        assert_eq!(r.topic(topic)[0].t_s, 0.0, "{topic} starts at t = 0");
+    }
     let last = &r.topic(topics::EGO).last().unwrap().msg;
     let fe = summary.final_ego;
     assert!(

@@ -7,6 +7,7 @@
 //! `run.mcap` is always complete; a failed or interrupted run is closed
 //! properly too, with an `outcome` metadata record saying why it ended.
 
+mod latched;
 pub mod messages;
 pub mod read;
 pub mod scene;
@@ -67,7 +68,8 @@ pub use crate::outputs::LiveOptions;
 
 struct Channels {
     tf: Channel<FrameTransform>,
-    scene: Channel<SceneUpdate>,
+    /// Shared with the live server's [`latched::LatchedRoad`].
+    scene: Arc<Channel<SceneUpdate>>,
     field: Channel<Grid>,
     instance: Channel<Instance>,
     ego: Channel<EgoState>,
@@ -84,6 +86,8 @@ pub struct Recorder {
     ch: Channels,
     /// The road entity, built once, sent every [`ROAD_EVERY_S`].
     road: Option<foxglove::schemas::SceneEntity>,
+    /// The road and the time for a live viewer that subscribes late.
+    latched: latched::LatchedRoad,
     last_road_s: f64,
     zone_ids: Vec<String>,
     horizon_s: f64,
@@ -106,10 +110,15 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> Error {
 }
 
 /// The `--live` server, bound and started.
-fn start_live(ctx: &Arc<Context>, o: &LiveOptions) -> Result<(WebSocketServerHandle, f64), Error> {
+fn start_live(
+    ctx: &Arc<Context>,
+    o: &LiveOptions,
+    latched: &latched::LatchedRoad,
+) -> Result<(WebSocketServerHandle, f64), Error> {
     let server = ctx
         .websocket_server()
         .name("tvapf")
+        .listener(Arc::new(latched.clone()))
         // The clients' clock follows simulation time.
         .capabilities([foxglove::websocket::Capability::Time])
         .bind(o.host.clone(), o.port)
@@ -220,7 +229,17 @@ impl Recorder {
         let target = dir.join(MCAP_FILE);
         let part = dir.join(format!("{MCAP_FILE}.part"));
         let ctx = Context::new();
-        let live = live.map(|o| start_live(&ctx, &o)).transpose()?;
+        let ch = Channels {
+            tf: ctx.channel_builder(topics::TF).build(),
+            scene: Arc::new(ctx.channel_builder(topics::SCENE).build()),
+            field: ctx.channel_builder(topics::FIELD).build(),
+            instance: ctx.channel_builder(topics::INSTANCE).build(),
+            ego: ctx.channel_builder(topics::EGO).build(),
+            events: ctx.channel_builder(topics::EVENTS).build(),
+            actors: HashMap::new(),
+        };
+        let latched = latched::LatchedRoad::new(ch.scene.clone());
+        let live = live.map(|o| start_live(&ctx, &o, &latched)).transpose()?;
         let mcap = match open_mcap(&ctx, &part, scenario, scenario_file) {
             Ok(m) => m,
             Err(e) => {
@@ -230,15 +249,6 @@ impl Recorder {
                 return Err(e);
             }
         };
-        let ch = Channels {
-            tf: ctx.channel_builder(topics::TF).build(),
-            scene: ctx.channel_builder(topics::SCENE).build(),
-            field: ctx.channel_builder(topics::FIELD).build(),
-            instance: ctx.channel_builder(topics::INSTANCE).build(),
-            ego: ctx.channel_builder(topics::EGO).build(),
-            events: ctx.channel_builder(topics::EVENTS).build(),
-            actors: HashMap::new(),
-        };
         Ok(Self {
             ctx,
             mcap: Some(mcap),
@@ -246,6 +256,7 @@ impl Recorder {
             target,
             ch,
             road: None,
+            latched,
             last_road_s: f64::NEG_INFINITY,
             zone_ids: Vec::new(),
             horizon_s: scenario.planner.dt_s * scenario.planner.steps as f64,
@@ -568,13 +579,16 @@ fn instance_message(i: &InstanceFrame<'_>) -> Instance {
 
 impl Observer for Recorder {
     fn on_start(&mut self, road: &Road, _scenario: &Scenario) {
-        self.road = Some(scene::road_entity(road, 2.0));
+        let entity = scene::road_entity(road, 2.0);
+        self.latched.set_road(&entity);
+        self.road = Some(entity);
         self.wall0 = Instant::now();
     }
 
     fn on_frame(&mut self, f: &Frame<'_>) {
         let t = f.t_s;
         self.last_t_s = t;
+        self.latched.set_time(ns(t));
         self.pace(t);
         for v in std::iter::once(&f.ego).chain(&f.actors) {
             self.transform(t, v);
