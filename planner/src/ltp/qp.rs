@@ -49,6 +49,8 @@ pub struct QpModel {
     solver: QpSolver,
     ipm: Ipm,
     clarabel: Option<ClarabelQp>,
+    /// Clarabel with its conditioning on, when the fast settings fail.
+    robust: Option<ClarabelQp>,
     /// Interior-point iterations of the last solve.
     pub(crate) last_iterations: u32,
     /// QP solves so far.
@@ -76,6 +78,7 @@ impl QpModel {
             solver,
             ipm: Ipm::new(IpmSettings::default()),
             clarabel: None,
+            robust: None,
             last_iterations: 0,
             solves: 0,
             fallbacks: 0,
@@ -97,7 +100,8 @@ impl QpModel {
         self.solve_filled(warm)
     }
 
-    /// A failed warm solve is tried again cold, then by Clarabel.
+    /// A failed warm solve is tried again cold, then by Clarabel (fast,
+    /// then robust settings).
     fn solve_filled(&mut self, warm: bool) -> QpOutcome {
         self.last_iterations = 0;
         self.solves += 1;
@@ -120,8 +124,17 @@ impl QpModel {
         let clarabel = self
             .clarabel
             .get_or_insert_with(|| ClarabelQp::new(&self.ocp));
-        let r = clarabel.solve(&self.ocp);
+        let mut r = clarabel.solve(&self.ocp);
         self.last_iterations += clarabel.last_iterations;
+        if r.is_err() {
+            // Rare, and only after both fast solvers failed: Clarabel
+            // with its own conditioning.
+            let robust = self
+                .robust
+                .get_or_insert_with(|| ClarabelQp::robust(&self.ocp));
+            r = robust.solve(&self.ocp);
+            self.last_iterations += robust.last_iterations;
+        }
         match r {
             Ok(step) => QpOutcome::Step(step),
             Err(_) => QpOutcome::Failed,

@@ -161,6 +161,24 @@ impl ClarabelQp {
         Self::with_settings(qp, settings, false)
     }
 
+    /// The SQP's tolerances with Clarabel's own conditioning back on
+    /// (equilibration, iterative refinement) and more iterations: for the
+    /// badly scaled QPs on which the fast settings run out of iterations
+    /// (a property test found them: iterates far from the plan, whose
+    /// slacks carry most of the cost).
+    pub(crate) fn robust(qp: &OcpQp) -> Self {
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .tol_gap_abs(1e-4)
+            .tol_gap_rel(1e-4)
+            .tol_feas(1e-5)
+            .max_iter(200)
+            .build()
+            .expect("valid QP settings");
+        Self::with_settings(qp, settings, false)
+    }
+
     /// A reference for the tests: tolerances of 1e-10, with equilibration
     /// and iterative refinement, and only a full solve counts.
     #[cfg(test)]
