@@ -10,22 +10,34 @@ use std::time::{Duration, Instant};
 use tungstenite::client::IntoClientRequest;
 use tungstenite::Message;
 
-#[test]
-fn a_live_run_serves_its_topics_paced_at_the_given_speed() {
-    let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    let out = std::env::temp_dir().join(format!("tvapf-live-{}", std::process::id()));
-    let speed = 20.0;
-    let start = Instant::now();
+/// `tvapf run --live` of the Fig. 3 overtake into `out` at `speed`× real
+/// time on a free port, and its stderr.
+fn live_run(
+    out: &std::path::Path,
+    speed: f64,
+) -> (std::process::Child, BufReader<std::process::ChildStderr>) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_tvapf"))
         .args(["run"])
-        .arg(repo.join("scenarios/fig3_overtake.toml"))
+        .arg(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../scenarios/fig3_overtake.toml"),
+        )
         .args(["--out", out.to_str().unwrap(), "--live", "--live-port", "0"])
         .args(["--live-speed", &speed.to_string()])
-        .stdout(Stdio::piped())
+        .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let stderr = BufReader::new(child.stderr.take().unwrap());
+    (child, stderr)
+}
+
+#[test]
+fn a_live_run_serves_its_topics_paced_at_the_given_speed() {
+    let out = std::env::temp_dir().join(format!("tvapf-live-{}", std::process::id()));
+    let speed = 20.0;
+    let start = Instant::now();
+    let (mut child, mut stderr) = live_run(&out, speed);
     let mut url = None;
     let mut line = String::new();
     while stderr.read_line(&mut line).unwrap() > 0 {
@@ -97,19 +109,9 @@ fn a_live_run_serves_its_topics_paced_at_the_given_speed() {
 
 #[test]
 fn ctrl_c_stops_a_run_and_closes_its_recording() {
-    let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let out = std::env::temp_dir().join(format!("tvapf-sigint-{}", std::process::id()));
     // Paced (--live at 4x), so the run is still going when the signal comes.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tvapf"))
-        .args(["run"])
-        .arg(repo.join("scenarios/fig3_overtake.toml"))
-        .args(["--out", out.to_str().unwrap(), "--live", "--live-port", "0"])
-        .args(["--live-speed", "4"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let (mut child, mut stderr) = live_run(&out, 4.0);
     let mut line = String::new();
     while stderr.read_line(&mut line).unwrap() > 0 && !line.contains("10.0 s of") {
         line.clear();
@@ -131,18 +133,8 @@ fn ctrl_c_stops_a_run_and_closes_its_recording() {
 
 #[test]
 fn a_viewer_that_joins_late_gets_the_road_at_once() {
-    let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let out = std::env::temp_dir().join(format!("tvapf-late-{}", std::process::id()));
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tvapf"))
-        .args(["run"])
-        .arg(repo.join("scenarios/fig3_overtake.toml"))
-        .args(["--out", out.to_str().unwrap(), "--live", "--live-port", "0"])
-        .args(["--live-speed", "4"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let (mut child, mut stderr) = live_run(&out, 4.0);
     let (mut line, mut url) = (String::new(), None);
     while stderr.read_line(&mut line).unwrap() > 0 {
         if let Some(k) = line.find("ws://") {
