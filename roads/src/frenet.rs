@@ -157,13 +157,15 @@ impl ReferencePath {
         self.settle_ends(x, y, best)
     }
 
+    /// g of [`foot_residual`] at node k, from its cached tangent.
+    fn node_g(&self, k: usize, x: f64, y: f64) -> f64 {
+        let (q, t) = (&self.nodes[k], self.node_tangents[k]);
+        -((x - q.x) * t[0] + (y - q.y) * t[1])
+    }
+
     /// The foot point in the piece [k, k + 1] if g rises through zero there.
     fn foot_in_bracket(&self, k: usize, x: f64, y: f64) -> Option<Foot> {
-        let g = |k: usize| {
-            let (q, t) = (&self.nodes[k], self.node_tangents[k]);
-            -((x - q.x) * t[0] + (y - q.y) * t[1])
-        };
-        let (g0, g1) = (g(k), g(k + 1));
+        let (g0, g1) = (self.node_g(k, x, y), self.node_g(k + 1, x, y));
         if g0 <= 0.0 && g1 > 0.0 {
             let q = self.foot_on_piece(k, [x, y], [g0, g1], FOOT_TOL_M);
             let d = foot_residual(&q, x, y).1;
@@ -183,7 +185,7 @@ impl ReferencePath {
         mut best: Option<Foot>,
     ) -> Result<FrenetPoint, FrenetError> {
         let last = self.nodes.len() - 1;
-        let g = |k: usize| foot_residual(&self.nodes[k], x, y).0;
+        let g = |k: usize| self.node_g(k, x, y);
         // Round-off must not push a point exactly abeam an end outside.
         for k in [0, last] {
             if g(k).abs() <= END_TOL_M {

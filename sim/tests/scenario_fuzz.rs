@@ -157,6 +157,18 @@ fn paths() -> Vec<Vec<String>> {
     out
 }
 
+/// The base and its numeric fields, built once; field `k` set to `value`.
+fn pick(
+    k: prop::sample::Index,
+    value: toml::Value,
+) -> (Vec<String>, String, Result<Scenario, sim::Error>) {
+    static BASE: std::sync::OnceLock<(toml::Table, Vec<Vec<String>>)> = std::sync::OnceLock::new();
+    let (base, paths) = BASE.get_or_init(|| (base(), paths()));
+    let path = paths[k.index(paths.len())].clone();
+    let (text, parsed) = mutated(base, &path, value);
+    (path, text, parsed)
+}
+
 #[test]
 fn the_base_runs_and_every_field_is_reachable() {
     let (_, parsed) = mutated(&base(), &["seed".into()], toml::Value::Integer(4));
@@ -177,9 +189,7 @@ proptest! {
     /// Parsing never panics; a refusal names a field (or the TOML's line).
     #[test]
     fn any_number_anywhere_is_parsed_or_refused(k in any::<prop::sample::Index>(), value in hostile()) {
-        let paths = paths();
-        let path = &paths[k.index(paths.len())];
-        let (_, parsed) = mutated(&base(), path, value);
+        let (path, _, parsed) = pick(k, value);
         if let Err(e) = parsed {
             let msg = e.to_string();
             prop_assert!(msg.contains("fuzz.toml"), "{path:?}: {msg}");
@@ -194,9 +204,7 @@ proptest! {
     /// ends, or fails with an error.
     #[test]
     fn what_is_accepted_runs(k in any::<prop::sample::Index>(), value in hostile()) {
-        let paths = paths();
-        let path = &paths[k.index(paths.len())];
-        let (text, parsed) = mutated(&base(), path, value);
+        let (path, text, parsed) = pick(k, value);
         if let Ok(mut sc) = parsed {
             sc.duration_s = sc.duration_s.min(2.0);
             // A panic fails the case (proptest catches it); an error is an

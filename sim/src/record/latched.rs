@@ -32,10 +32,17 @@ impl LatchedRoad {
         }
     }
 
-    pub(super) fn set_road(&self, road: &SceneEntity) {
+    pub(super) fn set_road(&self, road: SceneEntity) {
         if let Ok(mut r) = self.road.lock() {
-            *r = Some(road.clone());
+            *r = Some(road);
         }
+    }
+
+    /// The road stamped with `t_s`, once the run has started.
+    pub(super) fn road_at(&self, t_s: f64) -> Option<SceneEntity> {
+        let mut road = self.road.lock().ok()?.clone()?;
+        road.timestamp = Some(scene::timestamp(t_s));
+        Some(road)
     }
 
     pub(super) fn set_time(&self, t_ns: u64) {
@@ -45,10 +52,8 @@ impl LatchedRoad {
     /// The road stamped with the current time, if the run has started.
     fn update(&self) -> Option<(SceneUpdate, u64)> {
         let t_ns = self.t_ns.load(Ordering::Relaxed);
-        let mut road = self.road.lock().ok()?.clone()?;
-        road.timestamp = Some(scene::timestamp(t_ns as f64 * 1e-9));
         let update = SceneUpdate {
-            entities: vec![road],
+            entities: vec![self.road_at(t_ns as f64 * 1e-9)?],
             ..SceneUpdate::default()
         };
         Some((update, t_ns))

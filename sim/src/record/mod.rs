@@ -84,9 +84,8 @@ pub struct Recorder {
     part: PathBuf,
     target: PathBuf,
     ch: Channels,
-    /// The road entity, built once, sent every [`ROAD_EVERY_S`].
-    road: Option<foxglove::schemas::SceneEntity>,
-    /// The road and the time for a live viewer that subscribes late.
+    /// The road entity, built once, sent every [`ROAD_EVERY_S`] (and to a
+    /// live viewer that subscribes in between).
     latched: latched::LatchedRoad,
     last_road_s: f64,
     zone_ids: Vec<String>,
@@ -255,7 +254,6 @@ impl Recorder {
             part,
             target,
             ch,
-            road: None,
             latched,
             last_road_s: f64::NEG_INFINITY,
             zone_ids: Vec::new(),
@@ -579,9 +577,7 @@ fn instance_message(i: &InstanceFrame<'_>) -> Instance {
 
 impl Observer for Recorder {
     fn on_start(&mut self, road: &Road, _scenario: &Scenario) {
-        let entity = scene::road_entity(road, 2.0);
-        self.latched.set_road(&entity);
-        self.road = Some(entity);
+        self.latched.set_road(scene::road_entity(road, 2.0));
         self.wall0 = Instant::now();
     }
 
@@ -595,10 +591,8 @@ impl Observer for Recorder {
         }
         let mut update = SceneUpdate::default();
         if t - self.last_road_s >= ROAD_EVERY_S - 1e-9 {
-            if let Some(r) = &self.road {
-                let mut e = r.clone();
-                e.timestamp = Some(scene::timestamp(t));
-                update.entities.push(e);
+            if let Some(road) = self.latched.road_at(t) {
+                update.entities.push(road);
                 self.last_road_s = t;
             }
         }
