@@ -364,3 +364,80 @@ fn report_refuses_what_is_not_a_finished_tvapf_run() {
         std::fs::remove_dir_all(&dir).ok();
     }
 }
+
+/// Where a corrupt recording goes wrong, as `tvapf report` says it.
+fn report_of(dir: &Path, bytes: &[u8]) -> (Option<i32>, String) {
+    std::fs::write(dir.join("run.mcap"), bytes).unwrap();
+    let o = tvapf(&["report"]).arg(dir).output().unwrap();
+    assert_eq!(names(dir), ["run.mcap"], "a corrupt file gets no report");
+    (o.status.code(), stderr(&o).trim().to_string())
+}
+
+#[test]
+fn report_says_what_is_wrong_with_a_corrupt_recording() {
+    let dir = tmp("corrupt");
+    let o = run_into(&short_scenario(&dir, "corrupt", 2.0), &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let good = std::fs::read(dir.join("run.mcap")).unwrap();
+    let n = good.len();
+    // The footer: opcode, length, summary start, summary offset start and
+    // the summary CRC, then the end magic.
+    let summary_start = u64::from_le_bytes(good[n - 28..n - 20].try_into().unwrap()) as usize;
+    assert!(
+        summary_start > n / 2 && summary_start < n - 37,
+        "{summary_start} of {n}"
+    );
+    let flips = [
+        ("start magic", 3),
+        ("header record", 20),
+        ("data, 1/4", n / 4),
+        ("data, 1/2", n / 2),
+        ("data, 3/4", 3 * summary_start / 4),
+        ("data end CRC", summary_start - 2),
+        ("summary", (summary_start + n) / 2),
+        ("footer: summary start", n - 25),
+        ("footer: summary CRC", n - 10),
+        ("end magic", n - 4),
+    ];
+    let cuts = [4, 100, n / 2, summary_start, n - 1];
+    let mut random = vec![0u8; 4096];
+    let mut x = 0x2545_f491_4f6c_dd1d_u64;
+    for b in &mut random {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        *b = (x >> 24) as u8;
+    }
+    let case_dir = tmp("corrupt-case");
+    let mut table = vec![format!(
+        "recording of {n} bytes, summary at byte {summary_start}"
+    )];
+    for (what, at) in flips {
+        let mut bad = good.clone();
+        bad[at] ^= 0x08;
+        let (code, msg) = report_of(&case_dir, &bad);
+        table.push(format!("flip byte {at} ({what}): exit {code:?}: {msg}"));
+        assert_eq!(code, Some(2), "{what}: {msg}");
+    }
+    for at in cuts {
+        let (code, msg) = report_of(&case_dir, &good[..at]);
+        table.push(format!("cut at byte {at}: exit {code:?}: {msg}"));
+        assert_eq!(code, Some(2), "cut at {at}: {msg}");
+        assert!(msg.contains("truncated"), "cut at {at}: {msg}");
+    }
+    let (code, msg) = report_of(&case_dir, &random);
+    table.push(format!("4096 random bytes: exit {code:?}: {msg}"));
+    assert_eq!(code, Some(2), "{msg}");
+    assert!(
+        msg.ends_with("run.mcap: not an MCAP file: no MCAP magic at byte 0"),
+        "{msg}"
+    );
+    // The intact file still reports.
+    std::fs::write(case_dir.join("run.mcap"), &good).unwrap();
+    let o = tvapf(&["report"]).arg(&case_dir).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    eprintln!("{}", table.join("\n"));
+    for d in [dir, case_dir] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}

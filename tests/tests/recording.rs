@@ -52,6 +52,17 @@ fn the_recording_reads_back_and_matches_the_run() {
     assert_eq!(file, dir.join(MCAP_FILE));
     assert!(!dir.join(format!("{MCAP_FILE}.part")).exists());
 
+    // The header names the writing library (the SDK sets it); tvapf's own
+    // version is in the `tvapf` metadata record.
+    let bytes = std::fs::read(&file).unwrap();
+    match mcap::read::LinearReader::new(&bytes).unwrap().next() {
+        Some(Ok(mcap::records::Record::Header(h))) => {
+            assert!(h.library.starts_with("foxglove-sdk"), "{}", h.library)
+        }
+        other => panic!("the first record is not a header: {other:?}"),
+    }
+    sim::record::integrity::check(&bytes).unwrap();
+
     // Channels, schemas and counts as the mcap crate sees them.
     let raw = raw_summary(&file);
     let stats = raw.stats.as_ref().expect("statistics");

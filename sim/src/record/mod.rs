@@ -7,6 +7,7 @@
 //! `run.mcap` is always complete; a failed or interrupted run is closed
 //! properly too, with an `outcome` metadata record saying why it ended.
 
+pub mod integrity;
 mod latched;
 pub mod messages;
 pub mod read;
@@ -153,10 +154,11 @@ fn open_mcap(
         ),
         _ => Error::io(part, e),
     })?;
-    let options = foxglove::McapWriteOptions::default()
-        .library(format!("tvapf {}", env!("CARGO_PKG_VERSION")));
+    // The header's `library` is the SDK's own ("foxglove-sdk-rust/… mcap-rs-…"):
+    // the SDK overwrites whatever it is given. tvapf's name and version
+    // are in the `tvapf` metadata record.
     let mcap = ctx
-        .mcap_writer_with_options(options)
+        .mcap_writer_with_options(foxglove::McapWriteOptions::default())
         .create(BufWriter::new(file));
     let header = mcap.map_err(|e| e.to_string()).and_then(|m| {
         match write_header(&m, scenario, scenario_file) {

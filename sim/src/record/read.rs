@@ -336,10 +336,12 @@ impl Recording {
     /// than its encoded bytes).
     pub fn read_selected(path: &Path, keep: impl Fn(&str, usize) -> bool) -> Result<Self, Error> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        super::integrity::check(&bytes).map_err(|e| Error::recording(path, e))?;
         Self::decode_selected(path, &bytes, keep)
     }
 
-    /// [`Recording::read_selected`] of the bytes read from `path`.
+    /// [`Recording::read_selected`] of the bytes read from `path`, which
+    /// the caller has checked with [`super::integrity::check`].
     pub fn decode_selected(
         path: &Path,
         bytes: &[u8],

@@ -32,6 +32,7 @@ const MAX_SNAPSHOTS: usize = 4;
 pub fn write(dir: &Path) -> Result<PathBuf, Error> {
     let mcap = dir.join(MCAP_FILE);
     let bytes = std::fs::read(&mcap).map_err(|e| unreadable(&mcap, e))?;
+    crate::record::integrity::check(&bytes).map_err(|e| Error::recording(&mcap, e))?;
     check_recording(&mcap, &read::metadata(&mcap, &bytes)?)?;
     // The report needs no transforms, and of the scene only the first
     // message, which carries the road.
