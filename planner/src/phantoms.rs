@@ -36,7 +36,7 @@ use crate::reachable::{ActorLimits, Direction};
 use crate::tvapf::Actor;
 
 /// Why the visible region of a lane ends where it does.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum SightLimit {
     /// The sensor's range.
@@ -50,7 +50,7 @@ pub enum SightLimit {
 }
 
 /// How far along one lane the ego sees, ahead and behind.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct VisibleLane {
     pub lane_id: i32,

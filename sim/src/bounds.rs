@@ -31,14 +31,30 @@ const ACCEL_OFFSET_MPS2: f64 = 0.05;
 /// Slack on the speed band [m/s].
 const SPEED_TOL_MPS: f64 = 0.15;
 
+/// An actor's speed when it was measured.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, schemars::JsonSchema)]
+pub struct Sighting {
+    /// [m/s]
+    pub speed_mps: f64,
+    /// [s]
+    pub t_s: f64,
+}
+
+/// A declared speed band [m/s].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, schemars::JsonSchema)]
+pub struct SpeedBand {
+    pub min_mps: f64,
+    pub max_mps: f64,
+}
+
 /// One actor's bounds and whether it kept them.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct ActorBounds {
     pub id: String,
-    /// Its speed when the planner first knew of it, and when [m/s, s].
-    pub first_seen: Option<(f64, f64)>,
-    /// Its declared speed band now [m/s] (`None` while unseen).
-    pub band_mps: Option<(f64, f64)>,
+    /// Its speed when the planner first knew of it, and when.
+    pub first_seen: Option<Sighting>,
+    /// Its declared speed band now (`None` while unseen).
+    pub band_mps: Option<SpeedBand>,
     /// When it first left its bounds [s], and how.
     pub out_of_bounds_s: Option<f64>,
     pub reason: Option<String>,
@@ -123,7 +139,10 @@ impl BoundsMonitor {
         let Some(a) = self.actors.get_mut(i) else {
             return;
         };
-        a.first_seen.get_or_insert((v_mps, t_s));
+        a.first_seen.get_or_insert(Sighting {
+            speed_mps: v_mps,
+            t_s,
+        });
         let class = planner::reachable::ActorLimits {
             speed_min_mps: a.class.speed_min_mps,
             speed_max_mps: a.class.speed_max_mps,
@@ -131,15 +150,21 @@ impl BoundsMonitor {
             accel_max_mps2: a.class.accel_max_mps2,
         };
         let (lo, hi) = planner::reachable::envelope_band(v_mps, self.band_mps, &class);
-        a.band_mps = Some(match a.band_mps {
-            Some((blo, bhi)) if lo.max(blo) <= hi.min(bhi) => (lo.max(blo), hi.min(bhi)),
+        let (min_mps, max_mps) = match a.band_mps {
+            Some(b) if lo.max(b.min_mps) <= hi.min(b.max_mps) => {
+                (lo.max(b.min_mps), hi.min(b.max_mps))
+            }
             _ => (lo, hi),
-        });
+        };
+        a.band_mps = Some(SpeedBand { min_mps, max_mps });
     }
 
     /// Every actor's declared speed band now [m/s].
     pub fn bands_mps(&self) -> Vec<Option<(f64, f64)>> {
-        self.actors.iter().map(|a| a.band_mps).collect()
+        self.actors
+            .iter()
+            .map(|a| a.band_mps.map(|b| (b.min_mps, b.max_mps)))
+            .collect()
     }
 
     /// Checks every present actor after a physics step of `dt_s`; returns
@@ -175,7 +200,7 @@ impl BoundsMonitor {
             } else if let Some(r) = v2x_breach(a, view.t_s, speed, self.v2x_sigma, self.horizon_s) {
                 Some(r)
             } else {
-                a.band_mps.and_then(|(lo, hi)| {
+                a.band_mps.and_then(|SpeedBand { min_mps: lo, max_mps: hi }| {
                     (speed < lo - SPEED_TOL_MPS || speed > hi + SPEED_TOL_MPS).then(|| {
                         format!(
                             "{speed:.2} m/s outside its band [{lo:.2}, {hi:.2}] m/s (±{dv} about every speed it was measured at)"

@@ -443,14 +443,18 @@ fn finish(
         .finish(sim_s, wall.elapsed().as_secs_f64());
     let t = parts.monitors.timeline;
     RunSummary {
+        tool: "tvapf".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
         scenario: l.scenario.name.clone(),
+        scenario_file: l.scenario.source.as_ref().map(|p| p.display().to_string()),
+        planner_config: serde_json::to_value(&l.scenario.planner).expect("config serialises"),
         ltp: t.ltp,
         met: t.met,
         left_lane_s: t.left_lane_s,
         returned_s: t.returned_s,
         passed,
         left_world: t.left_world,
-        final_ego: EgoStack::frenet(&view.ego),
+        final_ego: EgoStack::frenet(&view.ego).into(),
         audit,
     }
 }

@@ -130,7 +130,7 @@ impl FaultConfig {
 }
 
 /// How many faults were injected, by kind (in the audit).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 pub struct FaultCounts {
     pub ltp_failed: usize,
     pub ltp_late: usize,

@@ -6,11 +6,12 @@ use planner::nmpc::NmpcOutput;
 use planner::tvapf::Actor;
 use roads::{Direction, Road};
 
+use crate::audit::metrics::Body;
 use crate::audit::{AuditEvent, Auditor, EventKind};
 use crate::ego::Instance;
 use crate::summary::LtpRecord;
 use crate::timeline::Timeline;
-use crate::world::{World, WorldView};
+use crate::world::{VehicleView, World, WorldView};
 
 /// Physics steps before the comfort checks start (the plant settles on
 /// its suspension at t = 0) [s].
@@ -95,6 +96,18 @@ impl Monitors {
             .check_predictions(t, 0.5 * dt, &actor_s, (ego.s, ego.d));
         self.timeline.after_step(road, view);
         let cs = road.cross_section(ego.s);
+        if let Some(ego_body) = metrics_body(&view.ego) {
+            let actors: Vec<Body> = view
+                .present()
+                .filter_map(|(_, a)| metrics_body(a))
+                .collect();
+            let own_lane = cs
+                .lane_at(ego_body.d_m)
+                .is_some_and(|l| l.direction == Direction::Same);
+            self.auditor
+                .metrics
+                .on_step(t, dt, &ego_body, &actors, own_lane);
+        }
         let half_w = self.ego_half_width_m;
         let margin = cs.edges_near(ego.d).map_or(f64::NEG_INFINITY, |e| {
             (e.d_left - ego.d - half_w).min(ego.d - half_w - e.d_right)
@@ -116,6 +129,20 @@ impl Monitors {
     pub fn drain_events(&mut self) -> Vec<AuditEvent> {
         self.auditor.drain_events()
     }
+}
+
+/// A vehicle at its footprint centre, as the metrics take it.
+fn metrics_body(v: &VehicleView) -> Option<Body> {
+    let c = v.centre?;
+    Some(Body {
+        id: v.id.clone(),
+        s_m: c.s,
+        d_m: c.d,
+        v_s_mps: v.speed_along_s_mps(),
+        v_d_mps: v.state.speed_mps * v.psi_rad.sin(),
+        length_m: v.length_m(),
+        width_m: v.width_m(),
+    })
 }
 
 /// The speed limit the ego drives under: its own lane's, else the lane it

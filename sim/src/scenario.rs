@@ -108,6 +108,8 @@ pub struct Scenario {
     /// Seed of every random choice in the run (random behaviours, faults):
     /// a run is a pure function of its scenario, seed included.
     pub seed: u64,
+    /// The file it was read from (`None` for one built in code).
+    pub source: Option<PathBuf>,
 }
 
 /// The road a scenario or instance names.

@@ -150,12 +150,14 @@ impl Scenario {
     /// paths in it are relative to its folder).
     pub fn parse(text: &str, path: &Path) -> Result<Scenario, Error> {
         let base = path.parent().unwrap_or(Path::new("."));
-        parse(text, base).map_err(|e| Error::Scenario {
+        let mut sc = parse(text, base).map_err(|e| Error::Scenario {
             path: path.to_path_buf(),
             line: e.line,
             field: e.field,
             message: e.message,
-        })
+        })?;
+        sc.source = Some(path.to_path_buf());
+        Ok(sc)
     }
 }
 
@@ -212,6 +214,7 @@ fn parse(text: &str, base: &Path) -> Result<Scenario, FieldError> {
         nmpc: overrides::<NmpcConfig>("nmpc", &f.nmpc)?,
         faults: f.faults,
         seed: f.seed,
+        source: None,
     })
 }
 

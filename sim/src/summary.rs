@@ -3,13 +3,14 @@
 //! and the one-screen summary `tvapf run` prints.
 
 use planner::ltp::{Maneuver, PlanStatus};
+use schemars::JsonSchema;
 use serde::Serialize;
 
 use crate::audit::Audit;
 use crate::perception::VisibleLane;
 
 /// One LTP instance as the loop saw it.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, JsonSchema)]
 pub struct LtpRecord {
     pub t_s: f64,
     /// What made it run: the period or an event.
@@ -20,20 +21,53 @@ pub struct LtpRecord {
     pub solve_time_s: f64,
     /// Actors the planner knew of.
     pub known: Vec<String>,
-    /// Ego state at the instance: [s, d, ψ, ν].
-    pub ego: [f64; 4],
+    /// Ego state at the instance.
+    pub ego: FrenetState,
     /// When the plan first leaves the ego's own lane, from the instance
     /// [s]: a delayed overtake plans its lane change for later.
     pub lane_change_in_s: Option<f64>,
     /// What the ego saw of each lane (`sim::perception`).
     pub visible: Vec<VisibleLane>,
     /// The phantoms the planner added where that view ends.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
     pub phantoms: Vec<PhantomRecord>,
 }
 
+/// The ego's state in Frenet coordinates: its rear axle, as the NMPC's
+/// and the LTP's ego reference (Eq. 18).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, JsonSchema)]
+pub struct FrenetState {
+    /// Arc length of the rear axle's foot point on Π [m].
+    pub s_m: f64,
+    /// Lateral offset of the rear axle, positive left of Π [m].
+    pub d_m: f64,
+    /// Heading relative to Π's tangent (ψ) [rad].
+    pub psi_rad: f64,
+    /// Speed (ν) [m/s].
+    pub speed_mps: f64,
+}
+
+impl From<[f64; 4]> for FrenetState {
+    /// From [s, d, ψ, ν].
+    fn from([s_m, d_m, psi_rad, speed_mps]: [f64; 4]) -> Self {
+        Self {
+            s_m,
+            d_m,
+            psi_rad,
+            speed_mps,
+        }
+    }
+}
+
+/// Something an actor did, and when.
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
+pub struct ActorTime {
+    pub actor: String,
+    /// [s]
+    pub t_s: f64,
+}
+
 /// A phantom actor of an instance (`planner::phantoms`).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, JsonSchema)]
 pub struct PhantomRecord {
     pub id: String,
     /// Its centre [m].
@@ -45,13 +79,24 @@ pub struct PhantomRecord {
 
 /// What a run produced: the maneuver timeline, the audit, and the final
 /// state.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, JsonSchema)]
 pub struct RunSummary {
+    /// "tvapf".
+    pub tool: String,
+    /// tvapf's version.
+    pub version: String,
     pub scenario: String,
+    /// The scenario file the run was read from (`None` for one built in
+    /// code).
+    pub scenario_file: Option<String>,
+    /// The `[planner]` configuration the run used, every field resolved
+    /// (`planner::PlannerConfig`).
+    #[schemars(with = "serde_json::Map<String, serde_json::Value>")]
+    pub planner_config: serde_json::Value,
     /// One record per LTP instance.
     pub ltp: Vec<LtpRecord>,
-    /// When each actor and the ego passed each other along s [s].
-    pub met: Vec<(String, f64)>,
+    /// When each actor and the ego passed each other along s.
+    pub met: Vec<ActorTime>,
     /// When the ego's reference point first left its own lane [s]
     /// (an overtake started).
     pub left_lane_s: Option<f64>,
@@ -59,10 +104,10 @@ pub struct RunSummary {
     pub returned_s: Option<f64>,
     /// Same-direction actors the ego ended ahead of.
     pub passed: Vec<String>,
-    /// Actors that left the world at an end of the road, and when [s].
-    pub left_world: Vec<(String, f64)>,
-    /// Final ego state [s, d, ψ, ν].
-    pub final_ego: [f64; 4],
+    /// Actors that left the world at an end of the road, and when.
+    pub left_world: Vec<ActorTime>,
+    /// The ego's state at the end.
+    pub final_ego: FrenetState,
     pub audit: Audit,
 }
 
@@ -129,12 +174,26 @@ impl RunSummary {
         );
         let _ = writeln!(
             out,
-            "limits        |a_long| {:.2} m/s², |a_lat| {:.2} m/s², |jerk| {:.2} m/s³, |yaw rate| {:.2}°/s, |δ| {:.1}°",
-            a.comfort.max_abs_accel_long_mps2,
-            a.comfort.max_abs_accel_lat_mps2,
+            "limits        |a_long| {:.2} m/s², |a_lat| {:.2} m/s² (0.2 s-filtered), |jerk| {:.2} m/s³, |yaw rate| {:.2}°/s, |δ| {:.1}°",
+            a.comfort.max_abs_accel_long_filtered_mps2,
+            a.comfort.max_abs_accel_lat_filtered_mps2,
             a.comfort.max_abs_jerk_mps3,
             a.comfort.max_abs_yaw_rate_rps.to_degrees(),
             a.comfort.max_abs_steer_rad.to_degrees()
+        );
+        let m = &a.metrics;
+        let _ = writeln!(
+            out,
+            "metrics       min TTC {} (nuPlan: {:.1} s below {} s); RSS: {:.1} s longitudinal, {:.1} s lateral below the safe distance",
+            m.ttc.min_s.map_or("beyond 3 s".into(), |v| format!(
+                "{v:.2} s to {} at {:.1} s",
+                m.ttc.min_actor.clone().unwrap_or_default(),
+                m.ttc.min_t_s.unwrap_or(0.0)
+            )),
+            m.ttc.below_threshold_s,
+            m.ttc.threshold_s,
+            m.rss.longitudinal.time_s,
+            m.rss.lateral.time_s
         );
         let _ = writeln!(
             out,
@@ -187,4 +246,13 @@ impl RunSummary {
         );
         out
     }
+}
+
+/// The JSON Schema of `audit.json` (draft 2020-12), as published in
+/// `sim/schemas/audit.schema.json`.
+pub fn audit_schema() -> serde_json::Value {
+    let mut schema =
+        serde_json::to_value(schemars::schema_for!(RunSummary)).expect("a schema serialises");
+    schema["title"] = "tvapf audit.json".into();
+    schema
 }

@@ -14,13 +14,13 @@ use crate::world::WorldView;
 pub struct Timeline {
     pub ltp: Vec<LtpRecord>,
     /// When each actor and the ego passed each other along s [s].
-    pub met: Vec<(String, f64)>,
+    pub met: Vec<crate::summary::ActorTime>,
     /// When the ego's reference point first left its own lane [s].
     pub left_lane_s: Option<f64>,
     /// When it was back in its own lane after that [s].
     pub returned_s: Option<f64>,
     /// Actors that left the world at an end of the road, and when [s].
-    pub left_world: Vec<(String, f64)>,
+    pub left_world: Vec<crate::summary::ActorTime>,
     was_ahead: Vec<Option<bool>>,
 }
 
@@ -50,7 +50,7 @@ impl Timeline {
             winner: plan.winner,
             solve_time_s: plan.time_s,
             known: known.iter().map(|a| a.id.clone()).collect(),
-            ego,
+            ego: ego.into(),
             lane_change_in_s: lane_change_in(road, plan),
             visible: visible.to_vec(),
             phantoms: plan
@@ -76,7 +76,10 @@ impl Timeline {
             let Some(r) = a.rear else { continue };
             let ahead = r.s > ego.s;
             if self.was_ahead[i].is_some_and(|w| w != ahead) {
-                self.met.push((a.id.clone(), t));
+                self.met.push(crate::summary::ActorTime {
+                    actor: a.id.clone(),
+                    t_s: t,
+                });
             }
             self.was_ahead[i] = Some(ahead);
         }
@@ -94,7 +97,10 @@ impl Timeline {
     }
 
     pub fn on_left_world(&mut self, id: &str, t_s: f64) {
-        self.left_world.push((id.to_string(), t_s));
+        self.left_world.push(crate::summary::ActorTime {
+            actor: id.to_string(),
+            t_s,
+        });
     }
 }
 

@@ -117,7 +117,7 @@ fn an_actor_beyond_its_declared_bounds_is_reported() {
     // from O1's state; the ego neither touched nor entered a zone.
     let a = &audit["audit"];
     let left = a["plan_safety"]["left_committed_sets"].as_array().unwrap();
-    assert!(left.iter().any(|l| l[1] == "O1"), "{left:?}");
+    assert!(left.iter().any(|l| l["actor"] == "O1"), "{left:?}");
     assert_eq!(a["collisions"]["contacts"], 0);
     assert!(a["plan_safety"]["zone_entries"]
         .as_array()

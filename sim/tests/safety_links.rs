@@ -132,7 +132,7 @@ fn a_van_on_a_curve_keeps_the_ego_from_pulling_out_blind() {
     assert!(ph["min_oncoming_view_m"].as_f64().unwrap() < 250.0, "{ph}");
     // It did not pull out before O1 had passed it.
     let met = a["met"].as_array().unwrap();
-    let o1 = met.iter().find(|m| m[0] == "O1").expect("met O1")[1].as_f64();
+    let o1 = met.iter().find(|m| m["actor"] == "O1").expect("met O1")["t_s"].as_f64();
     if let Some(left) = a["left_lane_s"].as_f64() {
         assert!(left > o1.unwrap(), "left at {left} s, O1 met at {o1:?}");
     }

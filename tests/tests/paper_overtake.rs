@@ -13,9 +13,9 @@ fn paper_overtake_closed_loop() {
             r.status,
             r.maneuver,
             r.winner,
-            r.ego[0],
-            r.ego[1],
-            r.ego[3],
+            r.ego.s_m,
+            r.ego.d_m,
+            r.ego.speed_mps,
             r.known,
             r.solve_time_s * 1e3
         );
@@ -28,7 +28,8 @@ fn paper_overtake_closed_loop() {
             "soundness_checks": a.soundness.checks, "soundness_violations": a.soundness.violations.len(),
             "zone_checks": a.plan_safety.zone_checks, "zone_entries": a.plan_safety.zone_entries.len(),
             "min_edge_margin_m": a.road.min_edge_margin_m, "tracking": a.tracking, "solvers": a.solvers,
-            "accel_long": a.comfort.max_abs_accel_long_mps2, "accel_lat": a.comfort.max_abs_accel_lat_mps2,
+            "accel_long": a.comfort.max_abs_accel_long_filtered_mps2, "accel_lat": a.comfort.max_abs_accel_lat_filtered_mps2,
+            "metrics": a.metrics,
             "jerk": a.comfort.max_abs_jerk_mps3, "yaw_rate": a.comfort.max_abs_yaw_rate_rps,
             "met": summary.met, "left": summary.left_lane_s, "returned": summary.returned_s,
             "passed": summary.passed, "final": summary.final_ego, "real_time_factor": a.real_time_factor,
@@ -55,9 +56,9 @@ fn paper_overtake_closed_loop() {
     assert_eq!(a.solvers.nmpc_fallbacks, 0);
     // O1 drives off the start of the road at about 56 s and leaves the
     // world there (no NaN states, no fall off the road's edge).
-    let o1_left = summary.left_world.iter().find(|(id, _)| id == "O1");
+    let o1_left = summary.left_world.iter().find(|l| l.actor == "O1");
     assert!(
-        o1_left.is_some_and(|(_, t)| (50.0..60.0).contains(t)),
+        o1_left.is_some_and(|l| (50.0..60.0).contains(&l.t_s)),
         "{:?}",
         summary.left_world
     );
@@ -97,8 +98,8 @@ fn paper_overtake_closed_loop() {
         .comfort
         .speed_profile
         .iter()
-        .filter(|[t, _]| (15.0..left).contains(t))
-        .map(|p| p[1])
+        .filter(|p| (15.0..left).contains(&p.t_s))
+        .map(|p| p.speed_mps)
         .fold(f64::INFINITY, f64::min);
     assert!((6.0..10.0).contains(&v_min), "slowed to {v_min} m/s");
     // It leaves its lane only after O1 has passed, passes L1, and is back
@@ -108,9 +109,9 @@ fn paper_overtake_closed_loop() {
         summary
             .met
             .iter()
-            .find(|(a, _)| a == id)
+            .find(|m| m.actor == id)
             .unwrap_or_else(|| panic!("{id} never met the ego"))
-            .1
+            .t_s
     };
     assert!(
         left > met("O1"),
@@ -124,12 +125,12 @@ fn paper_overtake_closed_loop() {
         .any(|r| r.t_s < back && r.t_s > left - 5.0 && r.known.iter().any(|k| k == "O2")));
     assert!(met("O2") > back, "O2 passed at {} s", met("O2"));
     assert_eq!(summary.passed, vec!["L1".to_string()]);
-    let [_, d, _, v] = summary.final_ego;
+    let (d, v) = (summary.final_ego.d_m, summary.final_ego.speed_mps);
     assert!((d + 2.0).abs() < 0.5, "ended at d = {d}");
     assert!((v - 12.0).abs() < 1.0, "ended at {v} m/s");
     // Table 1's acceleration held (the verdict allows a 10 % margin).
-    assert!(a.comfort.max_abs_accel_long_mps2 <= 0.95);
-    assert!(a.comfort.max_abs_accel_lat_mps2 <= 1.2);
+    assert!(a.comfort.max_abs_accel_long_filtered_mps2 <= 0.95);
+    assert!(a.comfort.max_abs_accel_lat_filtered_mps2 <= 1.2);
 }
 
 #[test]

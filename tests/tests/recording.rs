@@ -143,13 +143,13 @@ fn the_recording_reads_back_and_matches_the_run() {
     let last = &r.topic(topics::EGO).last().unwrap().msg;
     let fe = summary.final_ego;
     assert!(
-        (last.num("s_m") - fe[0]).abs() < 1e-9,
+        (last.num("s_m") - fe.s_m).abs() < 1e-9,
         "{} vs {}",
         last.num("s_m"),
-        fe[0]
+        fe.s_m
     );
-    assert!((last.num("d_m") - fe[1]).abs() < 1e-9);
-    assert!((last.num("speed_mps") - fe[3]).abs() < 1e-9);
+    assert!((last.num("d_m") - fe.d_m).abs() < 1e-9);
+    assert!((last.num("speed_mps") - fe.speed_mps).abs() < 1e-9);
     assert!((r.topic(topics::EGO).last().unwrap().t_s - sc.duration_s).abs() < 1e-6);
     let got: Vec<(f64, String, String)> = r
         .topic(topics::INSTANCE)

@@ -30,9 +30,9 @@ fn run(name: &str) -> RunSummary {
 fn met(s: &RunSummary, id: &str) -> f64 {
     s.met
         .iter()
-        .find(|(a, _)| a == id)
+        .find(|m| m.actor == id)
         .unwrap_or_else(|| panic!("{id} never met the ego"))
-        .1
+        .t_s
 }
 
 #[test]

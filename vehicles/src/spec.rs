@@ -6,7 +6,9 @@
 //! axle on the ground, X forward, Y left, Z up.
 
 /// Table 1 of the paper, per vehicle.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema,
+)]
 pub struct KinematicLimits {
     /// [m/s]
     pub speed_min_mps: f64,

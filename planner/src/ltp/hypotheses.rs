@@ -10,7 +10,17 @@ use super::stage::{D, PSI, S, V};
 use crate::safe_stop::stopping_distance;
 
 /// Where an initial guess came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    serde::Serialize,
+    serde::Deserialize,
+    schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Hypothesis {
     /// The previous plan, shifted to this instance's time.

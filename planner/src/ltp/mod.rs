@@ -36,7 +36,7 @@ pub use sqp::SolveStatus;
 use stage::{D, S, V};
 
 /// The decision a plan expresses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Maneuver {
     KeepLane,
@@ -49,7 +49,7 @@ pub enum Maneuver {
 }
 
 /// The status of an instance.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum PlanStatus {
     Converged,

@@ -11,7 +11,7 @@ use serde::Serialize;
 use crate::scenario::Rates;
 
 /// Why an LTP instance runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Trigger {
     Period,
@@ -22,7 +22,7 @@ pub enum Trigger {
 }
 
 /// Instances by trigger (in the audit).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 pub struct TriggerCounts {
     pub period: usize,
     pub new_actor: usize,

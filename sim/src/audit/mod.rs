@@ -2,9 +2,16 @@
 //! reachable-set soundness, plan safety, road departure, comfort and
 //! limits, tracking, solvers, and the maneuver timeline, with a verdict.
 
+mod checks;
+pub mod metrics;
+
 use planner::tvapf::Tvapf;
+use schemars::JsonSchema;
 use serde::Serialize;
 use vehicles::KinematicLimits;
+
+pub use checks::{Check, CheckGroup, Relation};
+pub use metrics::Metrics;
 
 use crate::bounds::{ActorBounds, BoundsMonitor};
 use crate::faults::FaultCounts;
@@ -63,7 +70,7 @@ pub struct AuditEvent {
 }
 
 /// A reachable-set prediction that reality broke.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, JsonSchema)]
 pub struct SoundnessViolation {
     pub actor: String,
     /// Time of the LTP instance that made the prediction [s].
@@ -80,7 +87,7 @@ pub struct SoundnessViolation {
 }
 
 /// The executed ego inside a zone its LTP instance predicted.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, JsonSchema)]
 pub struct ZoneEntry {
     pub actor: String,
     pub instance_t_s: f64,
@@ -91,7 +98,7 @@ pub struct ZoneEntry {
     pub depth_m: f64,
 }
 
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, JsonSchema)]
 pub struct Collisions {
     /// Physics steps with the ego in contact.
     pub contacts: usize,
@@ -107,7 +114,7 @@ pub struct Collisions {
 /// Contacts between two actors (not the ego): a scenario's traffic should
 /// have none; reported apart from the ego's collisions and not a verdict
 /// input.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, JsonSchema)]
 pub struct ActorContacts {
     /// Physics steps with a pair of actors in contact.
     pub contacts: usize,
@@ -118,7 +125,7 @@ pub struct ActorContacts {
     pub pairs: Vec<String>,
 }
 
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, JsonSchema)]
 pub struct Soundness {
     pub checks: usize,
     pub violations: Vec<SoundnessViolation>,
@@ -127,7 +134,7 @@ pub struct Soundness {
     pub violations_out_of_bounds: usize,
 }
 
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, JsonSchema)]
 pub struct PlanSafety {
     /// Largest constraint violation of any executed plan.
     pub max_plan_violation: f64,
@@ -137,16 +144,54 @@ pub struct PlanSafety {
     pub fallbacks: usize,
     pub fallbacks_verified: usize,
     /// Actors the planner observed outside the sets it had committed to
-    /// (their sets rebuilt): (instance time [s], actor, why).
-    pub left_committed_sets: Vec<(f64, String, String)>,
+    /// (their sets rebuilt).
+    pub left_committed_sets: Vec<CommitExit>,
     /// What the planner took to be hidden beyond the ego's view.
     pub phantoms: PhantomCounts,
+}
+
+/// An actor the planner saw outside the set it had committed to.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct CommitExit {
+    /// The instance that saw it [s].
+    pub instance_t_s: f64,
+    pub actor: String,
+    pub reason: String,
+}
+
+/// The lane the ego's reference point was in.
+#[derive(Debug, Clone, Copy, Serialize, JsonSchema)]
+pub struct LaneSample {
+    /// [s]
+    pub t_s: f64,
+    /// OpenDRIVE lane id (0: between lanes or off the road).
+    pub lane_id: i32,
+}
+
+/// One point of the g-g diagram: the 0.2 s-filtered accelerations.
+#[derive(Debug, Clone, Copy, Serialize, JsonSchema)]
+pub struct GgSample {
+    /// [s]
+    pub t_s: f64,
+    /// [m/s²]
+    pub a_long_mps2: f64,
+    /// Positive left [m/s²].
+    pub a_lat_mps2: f64,
+}
+
+/// The ego's speed at an instant.
+#[derive(Debug, Clone, Copy, Serialize, JsonSchema)]
+pub struct SpeedSample {
+    /// [s]
+    pub t_s: f64,
+    /// [m/s]
+    pub speed_mps: f64,
 }
 
 /// The phantom actors of a run (`planner::phantoms`): the ego's plans keep
 /// clear of their zones as of real actors' (entries are counted in
 /// `zone_entries`, under the phantom's id).
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, JsonSchema)]
 pub struct PhantomCounts {
     /// Instances with at least one phantom.
     pub instances: usize,
@@ -160,23 +205,30 @@ pub struct PhantomCounts {
     pub min_oncoming_view_m: Option<f64>,
 }
 
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, JsonSchema)]
 pub struct RoadAudit {
     /// Physics steps with the footprint beyond a carriageway edge.
     pub departure_steps: usize,
     pub first_departure_s: Option<f64>,
     /// Smallest distance from the footprint's side to the nearer edge [m].
     pub min_edge_margin_m: f64,
-    /// (t [s], lane id) once a second.
-    pub lane_occupancy: Vec<(f64, i32)>,
+    /// Once a second.
+    pub lane_occupancy: Vec<LaneSample>,
 }
 
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, JsonSchema)]
 pub struct Comfort {
     pub limits: Option<KinematicLimits>,
-    /// Measured (first-order filtered, 0.2 s) accelerations [m/s²].
-    pub max_abs_accel_long_mps2: f64,
-    pub max_abs_accel_lat_mps2: f64,
+    /// Time constant of the first-order filter on the measured
+    /// accelerations that the verdict and the g-g diagram use [s]: the
+    /// plant's accelerations carry contact transients of a few ms.
+    pub accel_filter_tau_s: f64,
+    /// Peaks of the filtered accelerations [m/s²] (the verdict's inputs).
+    pub max_abs_accel_long_filtered_mps2: f64,
+    pub max_abs_accel_lat_filtered_mps2: f64,
+    /// Peaks of the raw, per-physics-step accelerations [m/s²].
+    pub max_abs_accel_long_raw_mps2: f64,
+    pub max_abs_accel_lat_raw_mps2: f64,
     /// Jerk of the commanded acceleration [m/s³].
     pub max_abs_jerk_mps3: f64,
     pub max_abs_yaw_rate_rps: f64,
@@ -189,13 +241,13 @@ pub struct Comfort {
     /// deceleration.
     pub emergency_s: f64,
     pub emergency_fallbacks: usize,
-    /// g-g samples [a_long, a_lat] at 10 Hz.
-    pub gg: Vec<[f64; 2]>,
-    /// [t, v] at 1 Hz.
-    pub speed_profile: Vec<[f64; 2]>,
+    /// The g-g diagram at 10 Hz.
+    pub gg: Vec<GgSample>,
+    /// At 1 Hz.
+    pub speed_profile: Vec<SpeedSample>,
 }
 
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, JsonSchema)]
 pub struct Tracking {
     pub max_lateral_error_m: f64,
     pub rms_lateral_error_m: f64,
@@ -206,7 +258,7 @@ pub struct Tracking {
     n: usize,
 }
 
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, JsonSchema)]
 pub struct Solvers {
     pub ltp_instances: usize,
     pub ltp_not_converged: usize,
@@ -231,7 +283,7 @@ pub struct Solvers {
 }
 
 /// The whole audit, written to `audit.json`.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, JsonSchema)]
 pub struct Audit {
     pub scenario: String,
     /// Safe and comfortable.
@@ -248,6 +300,13 @@ pub struct Audit {
     pub comfort_failures: Vec<String>,
     /// Not verdict inputs: assumption violations, unverified fallbacks.
     pub notes: Vec<String>,
+    /// Every check of the verdict: what was measured, against which
+    /// threshold, and whether it passed (`safe` is every safety check
+    /// passing, `comfortable` every comfort check).
+    pub checks: Vec<Check>,
+    /// Metrics compared across tools, reported but not verdict inputs:
+    /// time to collision and RSS safe distances.
+    pub metrics: Metrics,
     pub collisions: Collisions,
     pub actor_contacts: ActorContacts,
     pub soundness: Soundness,
@@ -268,6 +327,9 @@ pub struct Audit {
 /// A Table 1 limit fails the verdict when exceeded by more than this
 /// factor: measured accelerations carry the plant's transients.
 const LIMIT_MARGIN: f64 = 1.1;
+
+/// The measured accelerations' filter [s].
+const ACCEL_FILTER_TAU_S: f64 = 0.2;
 
 /// Footprints closer than this are in contact [m]: Rapier's contact
 /// solver keeps touching bodies a hair apart (a crash reads as a clearance
@@ -296,6 +358,8 @@ pub struct Auditor {
     pub audit: Audit,
     /// Whether each actor keeps to its declared bounds.
     pub bounds: BoundsMonitor,
+    /// Time to collision and RSS distances, per physics step.
+    pub metrics: metrics::MetricsMonitor,
     /// Predictions not yet due, latest first.
     pending: Vec<Pending>,
     seq: usize,
@@ -321,6 +385,7 @@ impl Auditor {
         a.audit.collisions.min_clearance_m = f64::INFINITY;
         a.audit.road.min_edge_margin_m = f64::INFINITY;
         a.audit.comfort.limits = Some(limits);
+        a.audit.comfort.accel_filter_tau_s = ACCEL_FILTER_TAU_S;
         a.lateral_limit_mps2 = f64::INFINITY;
         a
     }
@@ -367,11 +432,11 @@ impl Auditor {
     ) {
         for e in &plan.commit_events {
             if let planner::committed::CommitEvent::Outside { actor, reason } = e {
-                self.audit.plan_safety.left_committed_sets.push((
-                    t0,
-                    actor.clone(),
-                    reason.clone(),
-                ));
+                self.audit.plan_safety.left_committed_sets.push(CommitExit {
+                    instance_t_s: t0,
+                    actor: actor.clone(),
+                    reason: reason.clone(),
+                });
             }
         }
         let s = &mut self.audit.solvers;
@@ -625,7 +690,7 @@ impl Auditor {
         lane: Option<i32>,
         settled: bool,
     ) {
-        let tau = 0.2;
+        let tau = ACCEL_FILTER_TAU_S;
         let f = &mut self.accel_filtered;
         f[0] += (state.accel_long_mps2 - f[0]) * dt / tau;
         f[1] += (state.accel_lat_mps2 - f[1]) * dt / tau;
@@ -637,8 +702,14 @@ impl Auditor {
         }
         let per = |p: f64| (p / dt).round().max(1.0) as u64;
         if k.is_multiple_of(per(1.0)) {
-            r.lane_occupancy.push((t, lane.unwrap_or(0)));
-            self.audit.comfort.speed_profile.push([t, state.speed_mps]);
+            r.lane_occupancy.push(LaneSample {
+                t_s: t,
+                lane_id: lane.unwrap_or(0),
+            });
+            self.audit.comfort.speed_profile.push(SpeedSample {
+                t_s: t,
+                speed_mps: state.speed_mps,
+            });
         }
         if edge_margin_m < 0.0 {
             let r = &mut self.audit.road;
@@ -660,8 +731,12 @@ impl Auditor {
             return;
         }
         let c = &mut self.audit.comfort;
-        c.max_abs_accel_long_mps2 = c.max_abs_accel_long_mps2.max(f[0].abs());
-        c.max_abs_accel_lat_mps2 = c.max_abs_accel_lat_mps2.max(f[1].abs());
+        c.max_abs_accel_long_filtered_mps2 = c.max_abs_accel_long_filtered_mps2.max(f[0].abs());
+        c.max_abs_accel_lat_filtered_mps2 = c.max_abs_accel_lat_filtered_mps2.max(f[1].abs());
+        c.max_abs_accel_long_raw_mps2 = c
+            .max_abs_accel_long_raw_mps2
+            .max(state.accel_long_mps2.abs());
+        c.max_abs_accel_lat_raw_mps2 = c.max_abs_accel_lat_raw_mps2.max(state.accel_lat_mps2.abs());
         c.max_abs_yaw_rate_rps = c.max_abs_yaw_rate_rps.max(state.yaw_rate_rps.abs());
         c.max_abs_steer_rad = c.max_abs_steer_rad.max(state.steer_rad.abs());
         if let Some(prev) = self.last_steer_rad {
@@ -677,7 +752,11 @@ impl Auditor {
         self.last_steer_rad = Some(state.steer_rad);
         c.max_speed_mps = c.max_speed_mps.max(state.speed_mps);
         if k.is_multiple_of(per(0.1)) {
-            c.gg.push(f);
+            c.gg.push(GgSample {
+                t_s: t,
+                a_long_mps2: f[0],
+                a_lat_mps2: f[1],
+            });
         }
         if let Some(l) = c.limits {
             let a_lim = l.accel_max_mps2.max(-l.accel_min_mps2);
@@ -738,8 +817,17 @@ impl Auditor {
         a.sim_time_s = sim_time_s;
         a.wall_time_s = wall_time_s;
         a.real_time_factor = sim_time_s / wall_time_s.max(1e-9);
-        a.safety_failures = safety_failures(a);
-        a.comfort_failures = comfort_failures(a, self.lateral_limit_mps2);
+        a.checks = checks::all(a, self.lateral_limit_mps2, LIMIT_MARGIN);
+        let failed = |group| {
+            a.checks
+                .iter()
+                .filter(|c| c.group == group && !c.pass)
+                .map(|c| c.failure.clone())
+                .collect()
+        };
+        a.safety_failures = failed(CheckGroup::Safety);
+        a.comfort_failures = failed(CheckGroup::Comfort);
+        a.metrics = self.metrics.finish();
         a.notes = notes(a);
         a.safe = a.safety_failures.is_empty();
         a.comfortable = a.comfort_failures.is_empty();
@@ -752,99 +840,6 @@ impl Auditor {
             .collect();
         self.audit
     }
-}
-
-/// What makes a run unsafe: an ego contact, a zone entry or a soundness
-/// violation by an actor within its declared bounds, a road departure.
-fn safety_failures(a: &Audit) -> Vec<String> {
-    let mut fail = Vec::new();
-    if let Some(t) = a.collisions.first_contact_s {
-        fail.push(format!(
-            "collision with {} at {t:.2} s",
-            a.collisions.first_contact_actor.clone().unwrap_or_default()
-        ));
-    }
-    let snd = &a.soundness;
-    if let Some(v) = snd.violations.iter().find(|v| v.in_bounds) {
-        fail.push(format!(
-            "{} reachable-set violations by actors within their declared bounds (first: {} at {:.1} s, s = {:.1} m outside [{:.1}, {:.1}] m predicted at {:.1} s)",
-            snd.violations_in_bounds, v.actor, v.t_s, v.s, v.s_min, v.s_max, v.instance_t_s
-        ));
-    }
-    let zones = &a.plan_safety.zone_entries;
-    if let Some(z) = zones.iter().find(|z| z.in_bounds) {
-        fail.push(format!(
-            "{} entries into predicted TVAPF zones of actors within their bounds (first: {} at {:.1} s, predicted at {:.1} s)",
-            zones.iter().filter(|z| z.in_bounds).count(),
-            z.actor,
-            z.t_s,
-            z.instance_t_s
-        ));
-    }
-    if let Some(t) = a.road.first_departure_s {
-        fail.push(format!("road departure at {t:.2} s"));
-    }
-    fail
-}
-
-/// What makes a run uncomfortable: Table 1's limits (with the verdict's
-/// 10 % margin), the planner's lateral comfort bound, the steering rate.
-fn comfort_failures(a: &Audit, lateral_limit_mps2: f64) -> Vec<String> {
-    let mut fail = Vec::new();
-    let Some(l) = a.comfort.limits else {
-        return fail;
-    };
-    let c = &a.comfort;
-    for (name, v, lim, source) in [
-        (
-            "longitudinal acceleration",
-            c.max_abs_accel_long_mps2,
-            l.accel_max_mps2.max(-l.accel_min_mps2),
-            "Table 1's",
-        ),
-        (
-            "jerk",
-            c.max_abs_jerk_mps3,
-            l.jerk_max_mps3.max(-l.jerk_min_mps3),
-            "Table 1's",
-        ),
-        (
-            "yaw rate",
-            c.max_abs_yaw_rate_rps,
-            l.yaw_rate_max_rps,
-            "Table 1's",
-        ),
-        (
-            "steering angle",
-            c.max_abs_steer_rad,
-            l.steer_max_rad,
-            "Table 1's",
-        ),
-        ("speed", c.max_speed_mps, l.speed_max_mps, "Table 1's"),
-        (
-            "lateral acceleration",
-            c.max_abs_accel_lat_mps2,
-            lateral_limit_mps2,
-            "the comfort bound",
-        ),
-        (
-            "steering rate",
-            c.max_abs_steer_rate_rps,
-            l.steer_rate_max_rps,
-            "the steering's",
-        ),
-    ] {
-        if v > lim * LIMIT_MARGIN {
-            fail.push(format!("{name} {v:.3} beyond {source} {lim:.3}"));
-        }
-    }
-    if c.emergency_s > 0.0 {
-        fail.push(format!(
-            "{:.1} s of emergency braking ({} emergency fallbacks)",
-            c.emergency_s, c.emergency_fallbacks
-        ));
-    }
-    fail
 }
 
 /// What the verdict does not count but a reader must see: assumption
