@@ -339,7 +339,7 @@ impl<'r> Parts<'r> {
 
     /// The recorded frame of the loop at `view`.
     fn frame<'a>(&'a self, l: &Loaded<'_>, view: &WorldView) -> Frame<'a> {
-        let ego = VehicleFrame::of(&view.ego, view.ego.rear);
+        let ego = VehicleFrame::of(&view.ego);
         let e = ego.clone();
         let limits = &l.ego_spec.limits;
         let limit = speed_limit_at(&l.road, e.s_m, e.d_m, limits.speed_max_mps);
@@ -347,10 +347,7 @@ impl<'r> Parts<'r> {
         Frame {
             t_s: view.t_s,
             ego,
-            actors: view
-                .present()
-                .map(|(_, a)| VehicleFrame::of(a, a.centre))
-                .collect(),
+            actors: view.present().map(|(_, a)| VehicleFrame::of(a)).collect(),
             accel_cmd_mps2: ctl.input[0],
             jerk_cmd_mps3: ctl.jerk_cmd_mps3,
             ref_speed_mps: planner::ltp::problem::reference_speed_at(

@@ -25,25 +25,45 @@ pub struct VehicleFrame {
     /// Half extents of the box [m].
     pub half_extents_m: [f64; 3],
     pub state: VehicleState,
-    /// Arc length and lateral offset of the reference point [m].
+    /// Arc length and lateral offset of the rear axle [m] (NaN off Π).
     pub s_m: f64,
     pub d_m: f64,
+    /// The same of the footprint's centre [m].
+    pub centre_s_m: f64,
+    pub centre_d_m: f64,
     /// Heading relative to Π's tangent at s [rad].
     pub psi_rad: f64,
     pub direction: Direction,
 }
 
 impl VehicleFrame {
-    /// The frame of a vehicle of the world, at the Frenet point `sd` (its
-    /// rear axle or footprint centre; NaN when off Π).
-    pub fn of(v: &VehicleView, sd: Option<roads::FrenetPoint>) -> Self {
+    /// The footprint's length along the body [m].
+    pub fn length_m(&self) -> f64 {
+        2.0 * self.half_extents_m[0]
+    }
+
+    /// Gap along Π from this vehicle's footprint to `other`'s: positive
+    /// when `other` is ahead, negative behind, 0 while they overlap
+    /// along Π [m].
+    pub fn gap_to(&self, other: &VehicleFrame) -> f64 {
+        let between = other.centre_s_m - self.centre_s_m;
+        let half = 0.5 * (self.length_m() + other.length_m());
+        between.signum() * (between.abs() - half).max(0.0)
+    }
+
+    /// The frame of a vehicle of the world.
+    pub fn of(v: &VehicleView) -> Self {
+        let s = |p: Option<roads::FrenetPoint>| p.map_or(f64::NAN, |p| p.s);
+        let d = |p: Option<roads::FrenetPoint>| p.map_or(f64::NAN, |p| p.d);
         Self {
             id: v.id.clone(),
             footprint: v.footprint,
             half_extents_m: v.half_extents_m,
             state: v.state,
-            s_m: sd.map_or(f64::NAN, |p| p.s),
-            d_m: sd.map_or(f64::NAN, |p| p.d),
+            s_m: s(v.rear),
+            d_m: d(v.rear),
+            centre_s_m: s(v.centre),
+            centre_d_m: d(v.centre),
             psi_rad: v.psi_rad,
             direction: v.direction,
         }

@@ -134,7 +134,8 @@ fn ctrl_c_stops_a_run_and_closes_its_recording() {
 #[test]
 fn a_viewer_that_joins_late_gets_the_road_at_once() {
     let out = std::env::temp_dir().join(format!("tvapf-late-{}", std::process::id()));
-    let (mut child, mut stderr) = live_run(&out, 4.0);
+    // Slow enough that the run outlasts the connection on a loaded machine.
+    let (mut child, mut stderr) = live_run(&out, 2.0);
     let (mut line, mut url) = (String::new(), None);
     while stderr.read_line(&mut line).unwrap() > 0 {
         if let Some(k) = line.find("ws://") {
@@ -151,7 +152,7 @@ fn a_viewer_that_joins_late_gets_the_road_at_once() {
     req.headers_mut()
         .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
     let (mut ws, _) = tungstenite::connect(req).unwrap();
-    let mut first_scene = None;
+    let (mut first_scene, mut ws_error) = (None, None);
     let deadline = Instant::now() + Duration::from_secs(20);
     while Instant::now() < deadline && first_scene.is_none() {
         match ws.read() {
@@ -175,7 +176,10 @@ fn a_viewer_that_joins_late_gets_the_road_at_once() {
                 first_scene = Some(b[13..].to_vec());
             }
             Ok(_) => {}
-            Err(_) => break,
+            Err(e) => {
+                ws_error = Some(e.to_string());
+                break;
+            }
         }
     }
     drop(ws);
@@ -185,7 +189,8 @@ fn a_viewer_that_joins_late_gets_the_road_at_once() {
         .unwrap();
     child.wait().unwrap();
     std::fs::remove_dir_all(&out).ok();
-    let payload = first_scene.expect("a /scene message");
+    let payload =
+        first_scene.unwrap_or_else(|| panic!("no /scene message (connection: {ws_error:?})"));
     assert!(
         payload.windows(4).any(|w| w == b"road"),
         "the first /scene message a late viewer gets has no road"

@@ -192,24 +192,13 @@ impl Episodes {
 }
 
 /// Accumulates the metrics over a run's physics steps.
+#[derive(Default)]
 pub struct MetricsMonitor {
     pub params: RssParams,
     ttc_min: Option<(f64, f64, String)>,
     ttc: Episodes,
     long: Episodes,
     lat: Episodes,
-}
-
-impl Default for MetricsMonitor {
-    fn default() -> Self {
-        Self {
-            params: RssParams::default(),
-            ttc_min: None,
-            ttc: Episodes::default(),
-            long: Episodes::default(),
-            lat: Episodes::default(),
-        }
-    }
 }
 
 /// Gap between two footprints along Π and across it [m] (negative:

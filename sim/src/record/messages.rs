@@ -33,6 +33,14 @@ pub struct EgoState {
     pub speed_limit_mps: f64,
     /// The NMPC's lateral tracking error [m].
     pub lateral_error_m: f64,
+    /// The footprint's centre in Frenet and world coordinates [m], and
+    /// its length and width [m].
+    pub centre_s_m: f64,
+    pub centre_d_m: f64,
+    pub centre_x_m: f64,
+    pub centre_y_m: f64,
+    pub length_m: f64,
+    pub width_m: f64,
 }
 
 /// `/actors/<id>/state`: one actor at a recorded instant.
@@ -42,14 +50,17 @@ pub struct ActorState {
     pub id: String,
     /// "same" or "opposite" to Π's direction.
     pub direction: String,
+    /// Frenet coordinates of the rear axle [m], as the ego's.
     pub s_m: f64,
     pub d_m: f64,
+    /// World position of the rear axle [m] and heading [rad].
     pub x_m: f64,
     pub y_m: f64,
     pub yaw_rad: f64,
     pub speed_mps: f64,
     pub accel_long_mps2: f64,
-    /// Distance along s from the ego's reference point (positive ahead) [m].
+    /// Gap along Π from the ego's footprint to this actor's: positive
+    /// ahead, negative behind, 0 while they overlap along Π [m].
     pub gap_m: f64,
     /// Measured lateral acceleration [m/s²], yaw rate [rad/s] and
     /// steering angle [rad].
@@ -58,6 +69,15 @@ pub struct ActorState {
     pub steer_rad: f64,
     /// Heading relative to Π's tangent [rad] (about π when opposite).
     pub psi_rad: f64,
+    /// The footprint's centre in Frenet and world coordinates [m] (the
+    /// actor's reference point in the TVAPF, Eq. 7), and its length and
+    /// width [m].
+    pub centre_s_m: f64,
+    pub centre_d_m: f64,
+    pub centre_x_m: f64,
+    pub centre_y_m: f64,
+    pub length_m: f64,
+    pub width_m: f64,
 }
 
 /// One step of a planned trajectory Ξ* (Eq. 12's state and input).

@@ -60,7 +60,7 @@ const ROAD_EVERY_S: f64 = 5.0;
 /// Grid of the potential field around the ego: from this far behind to
 /// this far ahead, with cells of this size [m].
 pub const FIELD_BEHIND_M: f64 = 20.0;
-pub const FIELD_AHEAD_M: f64 = 100.0;
+pub const FIELD_AHEAD_M: f64 = 200.0;
 /// Beyond the paved extent on either side [m].
 pub const FIELD_SIDE_MARGIN_M: f64 = 1.0;
 const FIELD_CELL_M: (f64, f64) = (1.0, 0.25);
@@ -639,6 +639,12 @@ impl Observer for Recorder {
             ref_speed_mps: f.ref_speed_mps,
             speed_limit_mps: f.speed_limit_mps,
             lateral_error_m: f.lateral_error_m,
+            centre_s_m: e.centre_s_m,
+            centre_d_m: e.centre_d_m,
+            centre_x_m: e.footprint.translation.x,
+            centre_y_m: e.footprint.translation.y,
+            length_m: e.length_m(),
+            width_m: 2.0 * e.half_extents_m[1],
         };
         self.ch.ego.log_with_time(&ego, ns(t));
         for a in &f.actors {
@@ -653,11 +659,17 @@ impl Observer for Recorder {
                 yaw_rad: a.state.yaw_rad,
                 speed_mps: a.state.speed_mps,
                 accel_long_mps2: a.state.accel_long_mps2,
-                gap_m: a.s_m - e.s_m,
+                gap_m: e.gap_to(a),
                 accel_lat_mps2: a.state.accel_lat_mps2,
                 yaw_rate_rps: a.state.yaw_rate_rps,
                 steer_rad: a.state.steer_rad,
                 psi_rad: a.psi_rad,
+                centre_s_m: a.centre_s_m,
+                centre_d_m: a.centre_d_m,
+                centre_x_m: a.footprint.translation.x,
+                centre_y_m: a.footprint.translation.y,
+                length_m: a.length_m(),
+                width_m: 2.0 * a.half_extents_m[1],
             };
             self.actor_channel(&a.id).log_with_time(&msg, ns(t));
         }

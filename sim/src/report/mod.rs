@@ -177,7 +177,15 @@ fn page(rec: &Recording) -> Result<String, String> {
     fig5(&mut h, ego, &lim)?;
     // Fig. 4.
     let svg = top_view(rec, instances)?;
-    figure(&mut h, "fig4", &svg, "The road from above: lane borders, the ego's driven path, the actors' paths, and the plan of every LTP instance (thin) with the positions at each instance (dots, labelled by time). The lateral axis is stretched.");
+    figure(&mut h, "fig4", &svg, "The road from above: lane borders, the ego's driven path, the actors' paths (each in its colour), and the plan of every LTP instance (thin, dashed) with the ego's position at each instance (dots, labelled by time where there is room). The lateral axis is stretched; the next figure is at true scale.");
+    if let Some(t) = audit
+        .as_ref()
+        .and_then(|a| a.pointer("/audit/collisions/min_clearance_t_s"))
+        .and_then(Json::as_f64)
+    {
+        let svg = true_scale_view(rec, t)?;
+        figure(&mut h, "fig4b", &svg, &format!("At true scale around the ego at t = {t:.1} s, its closest approach to an actor: the footprints (the boxes the audit checks with Parry) of the ego (blue) and every actor, the driven paths and the lane borders."));
+    }
     fig3(&mut h, rec, instances, horizon_s)?;
     view_figure(&mut h, instances)?;
     let _ = write!(h, "</body></html>");
@@ -281,10 +289,21 @@ fn fig5(h: &mut String, ego: &[Stamped], lim: &Limits) -> Result<(), String> {
     let jerk = series(ego, |m| m.num("jerk_cmd_mps3"));
     let yaw: Vec<_> = series(ego, |m| m.num("yaw_rate_rps").to_degrees());
     let steer: Vec<_> = series(ego, |m| m.num("steer_rad").to_degrees());
+    // A limit far beyond the signal would flatten it: scale to the data
+    // and name the limit in the title instead.
     let panel = |title: &str, y: &str, pts: Vec<(f64, f64)>, l: f64, c| {
+        let peak = pts.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
         let mut s = vec![Series::new(title, pts.clone(), c)];
-        s.extend(band(&pts, l));
-        (title.to_string(), y.to_string(), s)
+        let title = if l > 3.0 * peak && peak > 0.0 {
+            format!(
+                "{title} (limit ±{l:.1} {}, off scale)",
+                y.trim_matches(['[', ']'])
+            )
+        } else {
+            s.extend(band(&pts, l));
+            title.to_string()
+        };
+        (title, y.to_string(), s)
     };
     let svg = plots::stacked(
         "t [s]",
@@ -320,22 +339,36 @@ fn fig3(
     instances: &[Stamped],
     horizon_s: f64,
 ) -> Result<(), String> {
-    // Fig. 3.
     let _ = write!(*h, "<h2>TVAPF snapshots (Fig. 3)</h2>");
-    for (k, inst) in snapshot_instances(instances).into_iter().enumerate() {
-        let svg = snapshot(inst, horizon_s)?;
+    let colours = actor_colours(rec);
+    let chosen = snapshot_instances(instances);
+    let grids: Vec<Option<GridData>> = chosen
+        .iter()
+        .map(|i| grid_at(rec, i).map(|g| g.coarsened(2)))
+        .collect();
+    // One colour scale for every field of the report.
+    let (lo, hi) = grids
+        .iter()
+        .flatten()
+        .flat_map(|g| g.values.iter().copied().filter(|v| v.is_finite()))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    let scale = if lo.is_finite() { (lo, hi) } else { (0.0, 1.0) };
+    for (k, (inst, grid)) in chosen.into_iter().zip(&grids).enumerate() {
+        let svg = snapshot(inst, &colours)?;
         let caption = format!(
-            "t = {:.1} s, decision {} ({}): the safety zones of every known actor over the horizon, every 2 s, coloured by prediction time (blue now, red at {:.0} s), with the plan's points in the same colours.",
+            "t = {:.1} s, decision {} ({}): each actor's safety zone (Eq. 7, in the actor's colour) as predicted at prediction times τ = {} s of the {:.0} s horizon, with the plan (light blue) and the ego's planned position at that τ (blue dot).",
             inst.t_s,
             inst.msg.text("maneuver"),
             inst.msg.text("winner"),
+            SNAPSHOT_TAUS_S.map(|t| format!("{t:.0}")).join(", "),
             horizon_s
         );
         figure(h, &format!("fig3-{k}"), &svg, &caption);
-        if let Some(g) = grid_at(rec, inst) {
-            let g = g.coarsened(2);
-            let svg = plots::heat(&g.heat(inst), (900, 300))?;
-            figure(h, &format!("field-{k}"), &svg, "The potential the planner sees at this instance (static field plus k_o·TVAPF at step 0, log₁₀(1 + W)), on the grid recorded on /planner/potential_field, with the plan over it.");
+        if let Some(g) = grid {
+            let svg = plots::heat(&g.heat(inst, scale), (900, 300))?;
+            figure(h, &format!("field-{k}"), &svg, "The potential the planner sees at this instance (static field plus k_o·TVAPF at step 0, log₁₀(1 + W)), on the grid recorded on /planner/potential_field (20 m behind to 200 m ahead), with the plan over it. Every field of this report shares one colour scale.");
         }
     }
     Ok(())
@@ -486,6 +519,7 @@ fn top_view(rec: &Recording, instances: &[Stamped]) -> Result<String, String> {
     let mut series_v = vec![Series::new("ego", ego_xy.clone(), BLUE_)];
     let mut all: Vec<(f64, f64)> = ego_xy.clone();
     let mut labels = Vec::new();
+    let mut time_labels = Vec::new();
     let mut dots = Vec::new();
     for (k, id) in rec.actor_ids().iter().enumerate() {
         let msgs = rec.topic(&topics::actor(id));
@@ -493,23 +527,13 @@ fn top_view(rec: &Recording, instances: &[Stamped]) -> Result<String, String> {
             .iter()
             .map(|m| (m.msg.num("x_m"), m.msg.num("y_m")))
             .collect();
-        let opposite = msgs
-            .first()
-            .is_some_and(|m| m.msg.text("direction") == "opposite");
-        let c = if opposite {
-            RED_
-        } else {
-            PALETTE[(k + 1) % PALETTE.len()]
-        };
+        let c = plots::ACTOR_COLOURS[k % plots::ACTOR_COLOURS.len()];
         all.extend(xy.iter().copied());
         for i in instances {
             if let Some(m) = nearest(msgs, i.t_s) {
                 let p = (m.msg.num("x_m"), m.msg.num("y_m"));
                 dots.push((p, c));
             }
-        }
-        if let Some(p) = xy.first() {
-            labels.push((*p, id.clone()));
         }
         series_v.push(Series::new(id, xy, c));
     }
@@ -524,10 +548,11 @@ fn top_view(rec: &Recording, instances: &[Stamped]) -> Result<String, String> {
         if let Some(m) = nearest(ego, i.t_s) {
             let p = (m.msg.num("x_m"), m.msg.num("y_m"));
             dots.push((p, BLUE_));
-            labels.push((p, format!("{:.0}s", i.t_s)));
+            time_labels.push((p, format!("{:.0}s", i.t_s)));
         }
     }
     let xr = plots::range(all.iter().map(|p| p.0), 0.03);
+    labels.extend(spaced(time_labels, xr, 820.0));
     let road = rec.road_lines();
     // The lateral range: the road near the driven part, at least 10 m.
     let near: Vec<f64> = road
@@ -553,11 +578,100 @@ fn top_view(rec: &Recording, instances: &[Stamped]) -> Result<String, String> {
             .map(|l| l.into_iter().map(|p| (p[0], p[1])).collect())
             .collect(),
         rects: Vec::new(),
+        polygons: Vec::new(),
         series: series_v,
         dots,
         labels,
     };
     plots::map(&p, (900, 380))
+}
+
+/// The footprint rectangle of a `/ego/state` or `/actors/<id>/state`
+/// message, in the world frame [m].
+fn footprint(m: &Msg) -> Vec<(f64, f64)> {
+    let (cx, cy, yaw) = (m.num("centre_x_m"), m.num("centre_y_m"), m.num("yaw_rad"));
+    let (hl, hw) = (0.5 * m.num("length_m"), 0.5 * m.num("width_m"));
+    let (c, s) = (yaw.cos(), yaw.sin());
+    [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
+        .into_iter()
+        .map(|(u, v)| (cx + c * u - s * v, cy + s * u + c * v))
+        .collect()
+}
+
+/// The road around the ego at `t_s` at true scale, with every vehicle's
+/// footprint (Fig. 4's detail).
+fn true_scale_view(rec: &Recording, t_s: f64) -> Result<String, String> {
+    let size = (900, 330);
+    let ego = rec.topic(topics::EGO);
+    let Some(e) = nearest(ego, t_s) else {
+        return Err("no ego state".into());
+    };
+    let (cx, cy) = (e.msg.num("centre_x_m"), e.msg.num("centre_y_m"));
+    // Equal scales: the plot area is about 830 × 250 px.
+    let half_x = 45.0;
+    let half_y = half_x * 250.0 / 830.0;
+    let xr = (cx - half_x, cx + half_x);
+    let yr = (cy - half_y, cy + half_y);
+    let inside = |p: &(f64, f64)| p.0 >= xr.0 && p.0 <= xr.1;
+    let path = |msgs: &[Stamped]| -> Vec<(f64, f64)> {
+        msgs.iter()
+            .map(|m| (m.msg.num("x_m"), m.msg.num("y_m")))
+            .filter(inside)
+            .collect()
+    };
+    let mut series = vec![Series::new("ego", path(ego), BLUE_)];
+    let mut polygons = vec![(footprint(&e.msg), BLUE_)];
+    let mut labels = vec![((cx, cy + 1.2), "ego".to_string())];
+    for (k, id) in rec.actor_ids().iter().enumerate() {
+        let msgs = rec.topic(&topics::actor(id));
+        let c = plots::ACTOR_COLOURS[k % plots::ACTOR_COLOURS.len()];
+        series.push(Series::new(id, path(msgs), c));
+        if let Some(a) = nearest(msgs, t_s).filter(|a| (a.t_s - e.t_s).abs() < 0.06) {
+            let (ax, ay) = (a.msg.num("centre_x_m"), a.msg.num("centre_y_m"));
+            if inside(&(ax, ay)) {
+                polygons.push((footprint(&a.msg), c));
+                labels.push(((ax, ay + 1.2), id.clone()));
+            }
+        }
+    }
+    let p = MapPlot {
+        title: &format!("At true scale, t = {:.1} s", e.t_s),
+        x_desc: "x [m]",
+        y_desc: "y [m]",
+        x_range: xr,
+        y_range: yr,
+        background: rec
+            .road_lines()
+            .into_iter()
+            .map(|l| l.into_iter().map(|p| (p[0], p[1])).collect())
+            .collect(),
+        rects: Vec::new(),
+        polygons,
+        series,
+        dots: Vec::new(),
+        labels,
+    };
+    plots::map(&p, size)
+}
+
+/// The labels that keep 40 px apart along x on a plot `width_px` wide
+/// over `x_range` (earlier labels win), so time labels do not overlap.
+fn spaced(
+    labels: Vec<((f64, f64), String)>,
+    x_range: (f64, f64),
+    width_px: f64,
+) -> Vec<((f64, f64), String)> {
+    let px_per_m = width_px / (x_range.1 - x_range.0).max(1e-9);
+    let mut kept: Vec<((f64, f64), String)> = Vec::new();
+    for l in labels {
+        if kept
+            .iter()
+            .all(|k| ((k.0 .0 - l.0 .0) * px_per_m).abs() >= 40.0)
+        {
+            kept.push(l);
+        }
+    }
+    kept
 }
 
 fn nearest(msgs: &[Stamped], t: f64) -> Option<&Stamped> {
@@ -589,72 +703,102 @@ fn snapshot_instances(instances: &[Stamped]) -> Vec<&Stamped> {
     out
 }
 
-/// One Fig. 3 snapshot in Frenet coordinates.
-fn snapshot(inst: &Stamped, horizon_s: f64) -> Result<String, String> {
+/// Prediction times of a Fig. 3 snapshot's panels [s].
+const SNAPSHOT_TAUS_S: [f64; 4] = [0.0, 5.0, 10.0, 20.0];
+
+/// Each actor's colour, the same in every figure (the ego is blue).
+fn actor_colours(rec: &Recording) -> BTreeMap<String, plots::RGBColor> {
+    rec.actor_ids()
+        .into_iter()
+        .enumerate()
+        .map(|(k, id)| (id, plots::ACTOR_COLOURS[k % plots::ACTOR_COLOURS.len()]))
+        .collect()
+}
+
+fn colour_of(colours: &BTreeMap<String, plots::RGBColor>, id: &str) -> plots::RGBColor {
+    colours.get(id).copied().unwrap_or(GREY)
+}
+
+/// One Fig. 3 snapshot in Frenet coordinates: as the paper draws it, the
+/// zones of every known actor at a few prediction times, each panel with
+/// the plan's position at that time, on one shared s-range that holds
+/// every zone drawn.
+fn snapshot(inst: &Stamped, colours: &BTreeMap<String, plots::RGBColor>) -> Result<String, String> {
     let m = &inst.msg;
     let t0 = inst.t_s;
-    let every = 2.0;
-    let mut rects = Vec::new();
-    for z in m.msgs("zones") {
-        let tau = z.num("t_s") - t0;
-        if (tau / every - (tau / every).round()).abs() > 1e-6 {
-            continue;
-        }
-        rects.push(Rect {
-            x: (z.num("s_lo_m"), z.num("s_hi_m")),
-            y: (z.num("d_lo_m"), z.num("d_hi_m")),
-            color: plots::time_color(tau, horizon_s),
-            alpha: 0.18,
-        });
-    }
     let plan: Vec<&Msg> = m.msgs("plan").collect();
-    let dots = plan
-        .iter()
-        .map(|p| {
-            (
-                (p.num("s_m"), p.num("d_m")),
-                plots::time_color(p.num("t_s") - t0, horizon_s),
-            )
-        })
-        .collect();
-    let s0 = m.num("ego_s_m");
-    let s_end = plan.last().map_or(s0 + 100.0, |p| p.num("s_m"));
-    let xr = (s0 - 30.0, s_end.max(s0 + 50.0) + 30.0);
+    let at_tau = |tau: f64| {
+        plan.iter()
+            .min_by(|a, b| {
+                (a.num("t_s") - t0 - tau)
+                    .abs()
+                    .total_cmp(&(b.num("t_s") - t0 - tau).abs())
+            })
+            .map(|p| (p.num("s_m"), p.num("d_m")))
+    };
+    let zones_at = |tau: f64| {
+        m.msgs("zones")
+            .filter(move |z| (z.num("t_s") - t0 - tau).abs() < 1e-6)
+    };
+    let mut s_values: Vec<f64> = Vec::new();
+    for tau in SNAPSHOT_TAUS_S {
+        for z in zones_at(tau) {
+            s_values.extend([z.num("s_lo_m"), z.num("s_hi_m")]);
+        }
+        s_values.extend(at_tau(tau).map(|p| p.0));
+    }
+    let xr = plots::range(s_values.into_iter(), 0.04);
     let borders: Vec<f64> = m.nums("lane_borders_d_m").collect();
     let yr = if borders.is_empty() {
         (-6.0, 6.0)
     } else {
-        plots::range(borders.iter().copied(), 0.1)
+        plots::range(borders.iter().copied(), 0.15)
     };
-    let mut labels: Vec<((f64, f64), String)> = Vec::new();
-    for z in m.msgs("zones") {
-        if (z.num("t_s") - t0).abs() < 1e-6 {
-            labels.push((
-                (z.num("s_hi_m"), z.num("d_hi_m")),
-                z.text("actor").to_string(),
-            ));
-        }
-    }
-    let p = MapPlot {
-        title: &format!("TVAPF safety zones over the horizon at t = {t0:.1} s"),
-        x_desc: "s [m]",
-        y_desc: "d [m]",
-        x_range: xr,
-        y_range: yr,
-        background: borders
-            .iter()
-            .map(|&d| vec![(xr.0, d), (xr.1, d)])
-            .collect(),
-        rects,
-        series: vec![Series::new(
-            "plan",
-            plan.iter().map(|p| (p.num("s_m"), p.num("d_m"))).collect(),
-            BLUE_,
-        )],
-        dots,
-        labels,
-    };
-    plots::map(&p, (900, 320))
+    let titles: Vec<String> = SNAPSHOT_TAUS_S
+        .iter()
+        .map(|tau| format!("τ = {tau:.0} s (t = {:.1} s)", t0 + tau))
+        .collect();
+    let plan_line: Vec<(f64, f64)> = plan.iter().map(|p| (p.num("s_m"), p.num("d_m"))).collect();
+    let panels: Vec<MapPlot> = SNAPSHOT_TAUS_S
+        .iter()
+        .zip(&titles)
+        .map(|(&tau, title)| {
+            let mut rects = Vec::new();
+            let mut labels = Vec::new();
+            for z in zones_at(tau) {
+                let actor = z.text("actor");
+                rects.push(Rect {
+                    x: (z.num("s_lo_m"), z.num("s_hi_m")),
+                    y: (z.num("d_lo_m"), z.num("d_hi_m")),
+                    color: colour_of(colours, actor),
+                    alpha: 0.25,
+                    outline: true,
+                });
+                labels.push(((z.num("s_lo_m"), z.num("d_hi_m")), actor.to_string()));
+            }
+            let ego = at_tau(tau);
+            if let Some(p) = ego {
+                labels.push((p, "ego".into()));
+            }
+            MapPlot {
+                title,
+                x_desc: "s [m]",
+                y_desc: "d [m]",
+                x_range: xr,
+                y_range: yr,
+                background: borders
+                    .iter()
+                    .map(|&d| vec![(xr.0, d), (xr.1, d)])
+                    .collect(),
+                rects,
+                polygons: Vec::new(),
+                series: vec![Series::new("", plan_line.clone(), plots::LIGHT_BLUE)],
+                dots: ego.into_iter().map(|p| (p, BLUE_)).collect(),
+                labels,
+            }
+        })
+        .collect();
+    plots::maps(&panels, 2, (900, 520))
 }
 
 /// A `/planner/potential_field` grid, decoded.
@@ -697,11 +841,8 @@ impl GridData {
         }
     }
 
-    fn heat<'a>(&'a self, inst: &Stamped) -> plots::Heat<'a> {
-        let finite = self.values.iter().copied().filter(|v| v.is_finite());
-        let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
+    /// The heat map of this grid on the colour scale `(lo, hi)`.
+    fn heat<'a>(&'a self, inst: &Stamped, (lo, hi): (f64, f64)) -> plots::Heat<'a> {
         let s0 = inst.msg.num("ego_s_m");
         let x1 = self.x0 + self.cols as f64 * self.cell.0;
         // The plan drawn in the grid's frame: straight-road approximation
@@ -719,8 +860,9 @@ impl GridData {
             cell: self.cell,
             cols: self.cols,
             values: &self.values,
-            lo: if lo.is_finite() { lo } else { 0.0 },
-            hi: if hi.is_finite() { hi } else { 1.0 },
+            lo,
+            hi,
+            scale_title: "log₁₀(1 + W)",
             overlay: vec![Series::new("plan", plan, RED_)],
         }
     }
