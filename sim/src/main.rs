@@ -73,6 +73,10 @@ enum Command {
         /// Simulated seconds per wall second for --live.
         #[arg(long, value_name = "FACTOR", default_value_t = 1.0, requires = "live")]
         live_speed: f64,
+        /// With --live: after the run (and its outputs), keep serving its
+        /// final state until Ctrl-C, for a viewer that connects late.
+        #[arg(long, requires = "live")]
+        live_hold: bool,
         /// Exit 1 when the run is not comfortable too (by default only an
         /// unsafe run exits 1).
         #[arg(long)]
@@ -171,6 +175,7 @@ fn main() -> ExitCode {
             live_host,
             live_port,
             live_speed,
+            live_hold,
             strict,
         } => {
             if live && !(live_speed.is_finite() && live_speed > 0.0) {
@@ -181,6 +186,7 @@ fn main() -> ExitCode {
                 host: live_host,
                 port: live_port,
                 speed: live_speed,
+                hold: live_hold,
             });
             run(scenario, out, live, strict)
         }

@@ -25,6 +25,8 @@ pub struct LiveOptions {
     pub port: u16,
     /// Simulated seconds per wall second (1 = real time).
     pub speed: f64,
+    /// After the run, keep serving its final state until Ctrl-C.
+    pub hold: bool,
 }
 
 impl Default for LiveOptions {
@@ -33,6 +35,7 @@ impl Default for LiveOptions {
             host: "127.0.0.1".into(),
             port: 8765,
             speed: 1.0,
+            hold: false,
         }
     }
 }
@@ -78,6 +81,7 @@ pub fn run(
         let recording = mcap?;
         let audit = write_audit(dir, &summary)?;
         let report = crate::report::write(dir)?;
+        recorder.hold_until_stopped();
         Ok(RunOutputs {
             summary,
             audit,

@@ -1,7 +1,9 @@
 //! `tvapf run --live`: the run's topics on a Foxglove WebSocket server on
 //! loopback while it proceeds, paced against the wall clock; a client sees
 //! the channels advertised and receives messages; the run still leaves its
-//! recording and audit.
+//! recording and audit. Clients that speak the protocol's older name
+//! (`foxglove.websocket.v1`: Lichtblick, older Foxglove Studio) connect too,
+//! and `--live-hold` keeps serving the run's end after it.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
@@ -16,6 +18,14 @@ fn live_run(
     out: &std::path::Path,
     speed: f64,
 ) -> (std::process::Child, BufReader<std::process::ChildStderr>) {
+    live_run_with(out, speed, &[])
+}
+
+fn live_run_with(
+    out: &std::path::Path,
+    speed: f64,
+    extra: &[&str],
+) -> (std::process::Child, BufReader<std::process::ChildStderr>) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_tvapf"))
         .args(["run"])
         .arg(
@@ -24,6 +34,7 @@ fn live_run(
         )
         .args(["--out", out.to_str().unwrap(), "--live", "--live-port", "0"])
         .args(["--live-speed", &speed.to_string()])
+        .args(extra)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -195,4 +206,127 @@ fn a_viewer_that_joins_late_gets_the_road_at_once() {
         payload.windows(4).any(|w| w == b"road"),
         "the first /scene message a late viewer gets has no road"
     );
+}
+
+/// The stderr lines up to the one containing `until`; the live URL in them.
+fn url_until(stderr: &mut BufReader<std::process::ChildStderr>, until: &str) -> String {
+    let (mut line, mut url) = (String::new(), None);
+    while stderr.read_line(&mut line).unwrap() > 0 {
+        if let Some(k) = line.find("ws://") {
+            url = Some(line[k..].split_whitespace().next().unwrap().to_string());
+        }
+        if line.contains(until) {
+            break;
+        }
+        line.clear();
+    }
+    url.expect("the run printed its live URL")
+}
+
+/// Connects offering `subprotocol`; returns the socket and the one the
+/// server chose.
+fn connect(
+    url: &str,
+    subprotocol: &str,
+) -> (
+    tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::net::TcpStream>>,
+    String,
+) {
+    let mut req = url.into_client_request().unwrap();
+    req.headers_mut()
+        .insert("Sec-WebSocket-Protocol", subprotocol.parse().unwrap());
+    let (ws, resp) = tungstenite::connect(req).unwrap();
+    let chosen = resp
+        .headers()
+        .get("sec-websocket-protocol")
+        .map_or(String::new(), |v| v.to_str().unwrap().to_string());
+    (ws, chosen)
+}
+
+/// Reads until a message on `topic` that `wanted` accepts arrives
+/// (subscribing when the topic is advertised); returns the serverInfo's
+/// name and the message's payload.
+fn first_message_on(
+    ws: &mut tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::net::TcpStream>>,
+    topic: &str,
+    wanted: impl Fn(&[u8]) -> bool,
+) -> (Option<String>, Option<Vec<u8>>) {
+    let (mut server_name, mut payload) = (None, None);
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while Instant::now() < deadline && payload.is_none() {
+        match ws.read() {
+            Ok(Message::Text(t)) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+                if v["op"] == "serverInfo" {
+                    server_name = v["name"].as_str().map(str::to_string);
+                }
+                let ch = v["channels"]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .find(|c| c["topic"] == topic);
+                if let (true, Some(c)) = (v["op"] == "advertise", ch) {
+                    let sub = serde_json::json!({
+                        "op": "subscribe",
+                        "subscriptions": [{"id": 9, "channelId": c["id"]}]
+                    });
+                    ws.send(Message::Text(sub.to_string().into())).unwrap();
+                }
+            }
+            Ok(Message::Binary(b))
+                if b.first() == Some(&1) && b[1..5] == 9u32.to_le_bytes() && wanted(&b[13..]) =>
+            {
+                payload = Some(b[13..].to_vec());
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    (server_name, payload)
+}
+
+#[test]
+fn a_client_of_the_older_protocol_name_connects_and_receives() {
+    let out = std::env::temp_dir().join(format!("tvapf-legacy-{}", std::process::id()));
+    let (mut child, mut stderr) = live_run(&out, 2.0);
+    let url = url_until(&mut stderr, "10.0 s of");
+    let (mut ws, chosen) = connect(&url, "foxglove.websocket.v1");
+    assert_eq!(chosen, "foxglove.websocket.v1");
+    let (name, payload) = first_message_on(&mut ws, "/ego/state", |_| true);
+    drop(ws);
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    child.wait().unwrap();
+    std::fs::remove_dir_all(&out).ok();
+    assert_eq!(name.as_deref(), Some("tvapf"));
+    assert!(payload.is_some_and(|p| !p.is_empty()));
+}
+
+#[test]
+fn live_hold_serves_the_end_of_the_run_until_ctrl_c() {
+    let out = std::env::temp_dir().join(format!("tvapf-hold-{}", std::process::id()));
+    let (mut child, mut stderr) = live_run_with(&out, 40.0, &["--live-hold"]);
+    let url = url_until(&mut stderr, "serving its end");
+    // The run is over and its outputs are written.
+    assert!(out.join("run.mcap").exists() && out.join("report.html").exists());
+    let (mut ws, chosen) = connect(&url, "foxglove.sdk.v1");
+    assert_eq!(chosen, "foxglove.sdk.v1");
+    // The road comes at once on subscribing, then the whole final scene.
+    let has = |p: &[u8], id: &[u8]| p.windows(id.len()).any(|w| w == id);
+    let (_, payload) = first_message_on(&mut ws, "/scene", |p| has(p, b"vehicle/"));
+    drop(ws);
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let status = child.wait().unwrap();
+    std::fs::remove_dir_all(&out).ok();
+    // The final scene: the road, the vehicles and the plan.
+    let payload = payload.expect("a /scene message with the vehicles after the run");
+    for id in [&b"road"[..], b"vehicle/", b"plan"] {
+        assert!(has(&payload, id), "{}", String::from_utf8_lossy(id));
+    }
+    assert_eq!(status.code(), Some(0), "the run's verdict, not the signal");
 }

@@ -7,11 +7,13 @@
 //! `run.mcap` is always complete; a failed or interrupted run is closed
 //! properly too, with an `outcome` metadata record saying why it ended.
 
+mod held;
 pub mod integrity;
 mod latched;
 pub mod messages;
 pub mod read;
 pub mod scene;
+pub mod ws_compat;
 
 use std::collections::{BTreeMap, HashMap};
 use std::io::BufWriter;
@@ -91,7 +93,9 @@ pub struct Recorder {
     last_road_s: f64,
     zone_ids: Vec<String>,
     horizon_s: f64,
-    live: Option<(WebSocketServerHandle, f64)>,
+    live: Option<Live>,
+    /// The end of the run for `--live-hold` (kept only then).
+    held: Option<held::Held>,
     wall0: Instant,
     stop: Arc<AtomicBool>,
     /// The last simulated time logged [s].
@@ -109,33 +113,64 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::recording(path, e)
 }
 
+/// The `--live` server: the SDK's on a loopback port, behind the front
+/// that serves both names of the protocol on the user's address.
+struct Live {
+    server: WebSocketServerHandle,
+    front: ws_compat::Front,
+    /// Simulated seconds per wall second.
+    speed: f64,
+    /// Serve the end of the run until Ctrl-C (`--live-hold`).
+    hold: bool,
+}
+
+impl Live {
+    fn stop(self) {
+        self.front.stop();
+        self.server.stop().wait_blocking();
+    }
+}
+
 /// The `--live` server, bound and started.
 fn start_live(
     ctx: &Arc<Context>,
     o: &LiveOptions,
     latched: &latched::LatchedRoad,
-) -> Result<(WebSocketServerHandle, f64), Error> {
+) -> Result<Live, Error> {
+    let bind_err = |e: &dyn std::fmt::Display| {
+        Error::recording(
+            format!("{}:{}", o.host, o.port),
+            format!("live server: {e}"),
+        )
+    };
     let server = ctx
         .websocket_server()
         .name("tvapf")
         .listener(Arc::new(latched.clone()))
         // The clients' clock follows simulation time.
         .capabilities([foxglove::websocket::Capability::Time])
-        .bind(o.host.clone(), o.port)
+        .bind("127.0.0.1", 0)
         .start_blocking()
-        .map_err(|e| {
-            Error::recording(
-                format!("{}:{}", o.host, o.port),
-                format!("live server: {e}"),
-            )
-        })?;
+        .map_err(|e| bind_err(&e))?;
+    let front = match ws_compat::Front::start(&o.host, o.port, server.port()) {
+        Ok(f) => f,
+        Err(e) => {
+            server.stop().wait_blocking();
+            return Err(bind_err(&e));
+        }
+    };
     eprintln!(
-        "tvapf run: live view on ws://{}:{} (Foxglove: Open connection → Foxglove WebSocket), {}x real time",
+        "tvapf run: live view on ws://{}:{} (Foxglove, Lichtblick: Open connection → Foxglove WebSocket), {}x real time",
         o.host,
-        server.port(),
+        front.port(),
         o.speed
     );
-    Ok((server, o.speed.max(1e-3)))
+    Ok(Live {
+        server,
+        front,
+        speed: o.speed.max(1e-3),
+        hold: o.hold,
+    })
 }
 
 /// Creates `part` (never over an existing file: in a locked run folder a
@@ -244,8 +279,8 @@ impl Recorder {
         let mcap = match open_mcap(&ctx, &part, scenario, scenario_file) {
             Ok(m) => m,
             Err(e) => {
-                if let Some((server, _)) = live {
-                    server.stop().wait_blocking();
+                if let Some(live) = live {
+                    live.stop();
                 }
                 return Err(e);
             }
@@ -260,6 +295,10 @@ impl Recorder {
             last_road_s: f64::NEG_INFINITY,
             zone_ids: Vec::new(),
             horizon_s: scenario.planner.dt_s * scenario.planner.steps as f64,
+            held: live
+                .as_ref()
+                .filter(|l| l.hold)
+                .map(|_| held::Held::default()),
             live,
             wall0: Instant::now(),
             stop,
@@ -270,16 +309,19 @@ impl Recorder {
     }
 
     /// Closes the file and renames it to `run.mcap`; returns its path.
-    pub fn finish(mut self) -> Result<PathBuf, Error> {
-        self.close()
+    pub fn finish(&mut self) -> Result<PathBuf, Error> {
+        // With `--live-hold` the server outlives the file.
+        self.close(self.held.is_some())
     }
 
     /// A file that could not be closed, or whose outcome could not be
     /// written, is removed rather than renamed: `run.mcap` is only ever a
     /// complete recording, and no `.part` is left to block the folder.
-    fn close(&mut self) -> Result<PathBuf, Error> {
-        if let Some((server, _)) = self.live.take() {
-            server.stop().wait_blocking();
+    fn close(&mut self, keep_live: bool) -> Result<PathBuf, Error> {
+        if !keep_live {
+            if let Some(live) = self.live.take() {
+                live.stop();
+            }
         }
         self.write_missing_outcome();
         let Some(mcap) = self.mcap.take() else {
@@ -353,6 +395,50 @@ impl Recorder {
 
     fn scene(&mut self, t_s: f64, update: SceneUpdate) {
         self.ch.scene.log_with_time(&update, ns(t_s));
+        if let Some(h) = &mut self.held {
+            h.on_scene(&update);
+        }
+    }
+
+    /// With `--live-hold`: after the run, sends its final state to the
+    /// live viewers every second until `stop` is set (Ctrl-C), then stops
+    /// the server. Call after [`Recorder::finish`]; without the flag it
+    /// returns at once.
+    pub fn hold_until_stopped(mut self) {
+        let (Some(live), Some(h)) = (self.live.take(), self.held.take()) else {
+            return;
+        };
+        eprintln!(
+            "tvapf run: the run is over; serving its end on port {} until Ctrl-C",
+            live.front.port()
+        );
+        let t = ns(self.last_t_s);
+        while !self.stop.load(Ordering::Relaxed) {
+            live.server.broadcast_time(t);
+            self.ch.scene.log_with_time(&h.scene_update(), t);
+            for tf in h.tf.values() {
+                self.ch.tf.log_with_time(tf, t);
+            }
+            if let Some(e) = &h.ego {
+                self.ch.ego.log_with_time(e, t);
+            }
+            for (id, a) in &h.actors {
+                self.actor_channel(id).log_with_time(a, t);
+            }
+            if let Some(i) = &h.instance {
+                self.ch.instance.log_with_time(i, t);
+            }
+            if let Some(g) = &h.field {
+                self.ch.field.log_with_time(g, t);
+            }
+            for _ in 0..10 {
+                if self.stop.load(Ordering::Relaxed) {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+        live.stop();
     }
 
     fn actor_channel(&mut self, id: &str) -> &Channel<ActorState> {
@@ -366,12 +452,12 @@ impl Recorder {
     /// Sleeps until the wall clock catches up with simulated time, then
     /// tells the live clients the time.
     fn pace(&self, t_s: f64) {
-        if let Some((server, speed)) = &self.live {
-            let due = Duration::from_secs_f64(t_s / speed);
+        if let Some(live) = &self.live {
+            let due = Duration::from_secs_f64(t_s / live.speed);
             if let Some(wait) = due.checked_sub(self.wall0.elapsed()) {
                 std::thread::sleep(wait);
             }
-            server.broadcast_time(ns(t_s));
+            live.server.broadcast_time(ns(t_s));
         }
     }
 
@@ -385,6 +471,9 @@ impl Recorder {
             rotation: pose.orientation,
         };
         self.ch.tf.log_with_time(&msg, ns(t_s));
+        if let Some(h) = &mut self.held {
+            h.tf.insert(v.id.clone(), msg);
+        }
     }
 
     /// The potential the planner sees (`Problem::potential`)
@@ -647,6 +736,9 @@ impl Observer for Recorder {
             width_m: 2.0 * e.half_extents_m[1],
         };
         self.ch.ego.log_with_time(&ego, ns(t));
+        if let Some(h) = &mut self.held {
+            h.ego = Some(ego.clone());
+        }
         for a in &f.actors {
             let msg = ActorState {
                 t_s: t,
@@ -672,6 +764,9 @@ impl Observer for Recorder {
                 width_m: 2.0 * a.half_extents_m[1],
             };
             self.actor_channel(&a.id).log_with_time(&msg, ns(t));
+            if let Some(h) = &mut self.held {
+                h.actors.insert(a.id.clone(), msg);
+            }
         }
     }
 
@@ -681,8 +776,13 @@ impl Observer for Recorder {
         let update = self.instance_scene(i, &msg);
         self.scene(t, update);
         self.ch.instance.log_with_time(&msg, ns(t));
-        if let Some(grid) = self.potential_grid(i) {
-            self.ch.field.log_with_time(&grid, ns(t));
+        let grid = self.potential_grid(i);
+        if let Some(grid) = &grid {
+            self.ch.field.log_with_time(grid, ns(t));
+        }
+        if let Some(h) = &mut self.held {
+            h.instance = Some(msg);
+            h.field = grid;
         }
     }
 
@@ -795,7 +895,7 @@ impl Recorder {
 impl Drop for Recorder {
     /// A recorder dropped on an error path still closes its file.
     fn drop(&mut self) {
-        if let Err(e) = self.close() {
+        if let Err(e) = self.close(false) {
             eprintln!("tvapf: closing the recording: {e}");
         }
     }
