@@ -146,62 +146,16 @@ fn ctrl_c_stops_a_run_and_closes_its_recording() {
 fn a_viewer_that_joins_late_gets_the_road_at_once() {
     let out = std::env::temp_dir().join(format!("tvapf-late-{}", std::process::id()));
     // Slow enough that the run outlasts the connection on a loaded machine.
-    let (mut child, mut stderr) = live_run(&out, 2.0);
-    let (mut line, mut url) = (String::new(), None);
-    while stderr.read_line(&mut line).unwrap() > 0 {
-        if let Some(k) = line.find("ws://") {
-            url = Some(line[k..].split_whitespace().next().unwrap().to_string());
-        }
-        if line.contains("10.0 s of") {
-            break;
-        }
-        line.clear();
-    }
+    let (child, mut stderr) = live_run(&out, 2.0);
+    let url = url_until(&mut stderr, "10.0 s of");
     // Between two of the road's periodic sends (every 5 s simulated).
     std::thread::sleep(Duration::from_millis(400));
-    let mut req = url.unwrap().as_str().into_client_request().unwrap();
-    req.headers_mut()
-        .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
-    let (mut ws, _) = tungstenite::connect(req).unwrap();
-    let (mut first_scene, mut ws_error) = (None, None);
-    let deadline = Instant::now() + Duration::from_secs(20);
-    while Instant::now() < deadline && first_scene.is_none() {
-        match ws.read() {
-            Ok(Message::Text(t)) => {
-                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
-                let scene = v["channels"]
-                    .as_array()
-                    .into_iter()
-                    .flatten()
-                    .find(|c| c["topic"] == "/scene");
-                if let (true, Some(c)) = (v["op"] == "advertise", scene) {
-                    let sub = serde_json::json!({
-                        "op": "subscribe",
-                        "subscriptions": [{"id": 7, "channelId": c["id"]}]
-                    });
-                    ws.send(Message::Text(sub.to_string().into())).unwrap();
-                }
-            }
-            // Opcode 1, subscription 7: [1, id (u32), log time (u64), payload].
-            Ok(Message::Binary(b)) if b.first() == Some(&1) && b[1..5] == 7u32.to_le_bytes() => {
-                first_scene = Some(b[13..].to_vec());
-            }
-            Ok(_) => {}
-            Err(e) => {
-                ws_error = Some(e.to_string());
-                break;
-            }
-        }
-    }
+    let (mut ws, _) = connect(&url, "foxglove.sdk.v1");
+    let (_, first_scene) = first_message_on(&mut ws, "/scene", |_| true);
     drop(ws);
-    Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    child.wait().unwrap();
+    interrupt(child);
     std::fs::remove_dir_all(&out).ok();
-    let payload =
-        first_scene.unwrap_or_else(|| panic!("no /scene message (connection: {ws_error:?})"));
+    let payload = first_scene.expect("a /scene message");
     assert!(
         payload.windows(4).any(|w| w == b"road"),
         "the first /scene message a late viewer gets has no road"
@@ -288,17 +242,13 @@ fn first_message_on(
 #[test]
 fn a_client_of_the_older_protocol_name_connects_and_receives() {
     let out = std::env::temp_dir().join(format!("tvapf-legacy-{}", std::process::id()));
-    let (mut child, mut stderr) = live_run(&out, 2.0);
+    let (child, mut stderr) = live_run(&out, 2.0);
     let url = url_until(&mut stderr, "10.0 s of");
     let (mut ws, chosen) = connect(&url, "foxglove.websocket.v1");
     assert_eq!(chosen, "foxglove.websocket.v1");
     let (name, payload) = first_message_on(&mut ws, "/ego/state", |_| true);
     drop(ws);
-    Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    child.wait().unwrap();
+    interrupt(child);
     std::fs::remove_dir_all(&out).ok();
     assert_eq!(name.as_deref(), Some("tvapf"));
     assert!(payload.is_some_and(|p| !p.is_empty()));
@@ -307,7 +257,7 @@ fn a_client_of_the_older_protocol_name_connects_and_receives() {
 #[test]
 fn live_hold_serves_the_end_of_the_run_until_ctrl_c() {
     let out = std::env::temp_dir().join(format!("tvapf-hold-{}", std::process::id()));
-    let (mut child, mut stderr) = live_run_with(&out, 40.0, &["--live-hold"]);
+    let (child, mut stderr) = live_run_with(&out, 40.0, &["--live-hold"]);
     let url = url_until(&mut stderr, "serving its end");
     // The run is over and its outputs are written.
     assert!(out.join("run.mcap").exists() && out.join("report.html").exists());
@@ -317,11 +267,7 @@ fn live_hold_serves_the_end_of_the_run_until_ctrl_c() {
     let has = |p: &[u8], id: &[u8]| p.windows(id.len()).any(|w| w == id);
     let (_, payload) = first_message_on(&mut ws, "/scene", |p| has(p, b"vehicle/"));
     drop(ws);
-    Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    let status = child.wait().unwrap();
+    let status = interrupt(child);
     std::fs::remove_dir_all(&out).ok();
     // The final scene: the road, the vehicles and the plan.
     let payload = payload.expect("a /scene message with the vehicles after the run");
@@ -329,4 +275,13 @@ fn live_hold_serves_the_end_of_the_run_until_ctrl_c() {
         assert!(has(&payload, id), "{}", String::from_utf8_lossy(id));
     }
     assert_eq!(status.code(), Some(0), "the run's verdict, not the signal");
+}
+
+/// SIGINT, then the exit status.
+fn interrupt(mut child: std::process::Child) -> std::process::ExitStatus {
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    child.wait().unwrap()
 }
