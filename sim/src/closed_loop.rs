@@ -167,6 +167,7 @@ impl<'r> Parts<'r> {
         )?;
         let mut auditor = Auditor::new(&sc.name, l.ego_spec.limits);
         auditor.lateral_limit_mps2 = sc.planner.lateral_accel_max_mps2;
+        auditor.config = sc.audit;
         auditor.bounds = BoundsMonitor::new(
             sc.actors
                 .iter()

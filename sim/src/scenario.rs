@@ -105,6 +105,8 @@ pub struct Scenario {
     pub nmpc: NmpcConfig,
     /// Injected faults (none by default).
     pub faults: FaultConfig,
+    /// Which reported metrics count in the verdict (none by default).
+    pub audit: crate::audit::AuditConfig,
     /// Seed of every random choice in the run (random behaviours, faults):
     /// a run is a pure function of its scenario, seed included.
     pub seed: u64,

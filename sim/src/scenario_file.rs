@@ -57,6 +57,8 @@ struct ScenarioFile {
     #[serde(default)]
     faults: FaultConfig,
     #[serde(default)]
+    audit: crate::audit::AuditConfig,
+    #[serde(default)]
     seed: u64,
 }
 
@@ -213,6 +215,7 @@ fn parse(text: &str, base: &Path) -> Result<Scenario, FieldError> {
         planner: overrides::<PlannerConfig>("planner", &f.planner)?,
         nmpc: overrides::<NmpcConfig>("nmpc", &f.nmpc)?,
         faults: f.faults,
+        audit: f.audit,
         seed: f.seed,
         source: None,
     })

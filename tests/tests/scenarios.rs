@@ -85,3 +85,26 @@ fn curved_opendrive_road_overtakes_within_the_limits() {
     let l = s.audit.comfort.limits.unwrap();
     assert!(s.audit.comfort.max_abs_yaw_rate_rps <= 1.1 * l.yaw_rate_max_rps);
 }
+
+/// The blocked lane with RSS as a verdict input (`[audit]`): the ego
+/// swerves around the parked S closer than RSS's braking distance, which
+/// the default audit reports and this one fails on.
+#[test]
+fn blocked_lane_fails_only_when_rss_counts_in_the_verdict() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/blocked_lane.toml");
+    let text = std::fs::read_to_string(&path).unwrap() + "\n[audit]\nrss_in_verdict = true\n";
+    let sc = Scenario::parse(&text, &path).unwrap();
+    assert!(sc.audit.rss_in_verdict && !sc.audit.ttc_in_verdict);
+    let a = sim::closed_loop::run(&sc, false).unwrap().audit;
+    let rss = &a.metrics.rss.longitudinal;
+    assert!(rss.time_s > 0.0 && rss.episodes[0].actor == "S", "{rss:?}");
+    assert!(!a.safe);
+    assert_eq!(a.safety_failures.len(), 1, "{:?}", a.safety_failures);
+    assert!(a.safety_failures[0].starts_with("RSS longitudinal:"));
+    let check = a
+        .checks
+        .iter()
+        .find(|c| c.name == "RSS longitudinal")
+        .unwrap();
+    assert_eq!(check.measured, Some(rss.time_s));
+}

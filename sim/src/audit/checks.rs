@@ -253,6 +253,52 @@ fn comfort(a: &Audit, lateral_limit_mps2: f64, margin: f64) -> Vec<Check> {
     checks
 }
 
+/// The metrics' checks the scenario's `[audit]` asks for (safety checks:
+/// no time in violation).
+pub(super) fn metrics(m: &super::Metrics, config: super::AuditConfig) -> Vec<Check> {
+    let mut checks = Vec::new();
+    if config.ttc_in_verdict {
+        let t = &m.ttc;
+        checks.push(Check::new(
+            "time to collision",
+            CheckGroup::Safety,
+            (Some(t.below_threshold_s), Relation::AtMost, 0.0, "s"),
+            format!(
+                "time with nuPlan's TTC to an actor ahead in the path below {} s (look-ahead {} s); on by `[audit] ttc_in_verdict`",
+                t.threshold_s, t.look_ahead_s
+            ),
+            || {
+                let e = &t.episodes[0];
+                format!(
+                    "TTC {:.2} s to {} at {:.1} s, below {} s for {:.1} s in all",
+                    e.worst, e.actor, e.worst_t_s, t.threshold_s, t.below_threshold_s
+                )
+            },
+        ));
+    }
+    if config.rss_in_verdict {
+        for (name, v) in [
+            ("RSS longitudinal", &m.rss.longitudinal),
+            ("RSS lateral", &m.rss.lateral),
+        ] {
+            checks.push(Check::new(
+                name,
+                CheckGroup::Safety,
+                (Some(v.time_s), Relation::AtMost, 0.0, "s"),
+                "time closer than the RSS safe distance (parameters in metrics.rss.params); on by `[audit] rss_in_verdict`".into(),
+                || {
+                    let e = &v.episodes[0];
+                    format!(
+                        "{name}: {:.1} m to {} at {:.1} s against {:.1} m required ({:.1} s in all)",
+                        e.worst, e.actor, e.worst_t_s, e.required, v.time_s
+                    )
+                },
+            ));
+        }
+    }
+    checks
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -282,5 +328,46 @@ mod tests {
         let audit = a.finish(10.0, 1.0);
         assert_eq!(audit.checks[0].measured, None);
         assert!(audit.checks[0].pass);
+    }
+
+    #[test]
+    fn metrics_count_in_the_verdict_only_when_configured() {
+        let closing = |config| {
+            let mut a = super::super::Auditor::new("t", vehicles::KinematicLimits::paper());
+            a.config = config;
+            let body = |id: &str, s_m: f64, v_s_mps: f64| super::super::metrics::Body {
+                id: id.into(),
+                s_m,
+                d_m: 0.0,
+                v_s_mps,
+                v_d_mps: 0.0,
+                length_m: 4.5,
+                width_m: 1.8,
+            };
+            // 10 m/s closing from a 5.5 m gap: TTC 0.55 s.
+            a.metrics.on_step(
+                1.0,
+                0.1,
+                &body("ego", 0.0, 12.0),
+                &[body("L1", 10.0, 2.0)],
+                true,
+            );
+            a.finish(10.0, 1.0)
+        };
+        let reported = closing(super::super::AuditConfig::default());
+        assert!(reported.pass && reported.metrics.ttc.below_threshold_s > 0.0);
+        let judged = closing(super::super::AuditConfig {
+            ttc_in_verdict: true,
+            rss_in_verdict: true,
+        });
+        assert!(!judged.safe);
+        let failed: Vec<&str> = judged
+            .checks
+            .iter()
+            .filter(|c| !c.pass)
+            .map(|c| c.name.as_str())
+            .collect();
+        assert_eq!(failed, ["time to collision", "RSS longitudinal"]);
+        assert!(judged.safety_failures[0].starts_with("TTC 0.55 s to L1 at 1.0 s"));
     }
 }

@@ -304,9 +304,11 @@ pub struct Audit {
     /// threshold, and whether it passed (`safe` is every safety check
     /// passing, `comfortable` every comfort check).
     pub checks: Vec<Check>,
-    /// Metrics compared across tools, reported but not verdict inputs:
-    /// time to collision and RSS safe distances.
+    /// Metrics compared across tools: time to collision and RSS safe
+    /// distances; verdict inputs only as the scenario's `[audit]` says.
     pub metrics: Metrics,
+    /// The scenario's `[audit]`.
+    pub config: AuditConfig,
     pub collisions: Collisions,
     pub actor_contacts: ActorContacts,
     pub soundness: Soundness,
@@ -322,6 +324,18 @@ pub struct Audit {
     pub sim_time_s: f64,
     pub wall_time_s: f64,
     pub real_time_factor: f64,
+}
+
+/// A scenario's `[audit]`: which of the reported metrics also count in
+/// the verdict (none by default: they are for comparing tools).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize, JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct AuditConfig {
+    /// A safety check: no time with nuPlan's TTC below its threshold.
+    pub ttc_in_verdict: bool,
+    /// Safety checks: no time closer than an RSS safe distance,
+    /// longitudinal and lateral.
+    pub rss_in_verdict: bool,
 }
 
 /// A Table 1 limit fails the verdict when exceeded by more than this
@@ -375,6 +389,8 @@ pub struct Auditor {
     breached: Vec<&'static str>,
     /// The planner's lateral comfort bound a_l,max [m/s²].
     pub lateral_limit_mps2: f64,
+    /// Which metrics count in the verdict.
+    pub config: AuditConfig,
     last_steer_rad: Option<f64>,
 }
 
@@ -814,10 +830,13 @@ impl Auditor {
         (a.solvers.nmpc_median_s, a.solvers.nmpc_max_s) = median_max(&mut a.solvers.nmpc_times);
         a.tracking.rms_lateral_error_m = (a.tracking.sum_sq / a.tracking.n.max(1) as f64).sqrt();
         a.actor_bounds = self.bounds.actors.clone();
+        a.config = self.config;
         a.sim_time_s = sim_time_s;
         a.wall_time_s = wall_time_s;
         a.real_time_factor = sim_time_s / wall_time_s.max(1e-9);
+        a.metrics = self.metrics.finish();
         a.checks = checks::all(a, self.lateral_limit_mps2, LIMIT_MARGIN);
+        a.checks.extend(checks::metrics(&a.metrics, self.config));
         let failed = |group| {
             a.checks
                 .iter()
@@ -827,7 +846,6 @@ impl Auditor {
         };
         a.safety_failures = failed(CheckGroup::Safety);
         a.comfort_failures = failed(CheckGroup::Comfort);
-        a.metrics = self.metrics.finish();
         a.notes = notes(a);
         a.safe = a.safety_failures.is_empty();
         a.comfortable = a.comfort_failures.is_empty();

@@ -184,7 +184,9 @@ fn page(rec: &Recording) -> Result<String, String> {
         .and_then(Json::as_f64)
     {
         let svg = true_scale_view(rec, t)?;
-        figure(&mut h, "fig4b", &svg, &format!("At true scale around the ego at t = {t:.1} s, its closest approach to an actor: the footprints (the boxes the audit checks with Parry) of the ego (blue) and every actor, the driven paths and the lane borders."));
+        if !svg.is_empty() {
+            figure(&mut h, "fig4b", &svg, &format!("At true scale around the ego at t = {t:.1} s, its closest approach to an actor: the footprints (the boxes the audit checks with Parry) of the ego (blue) and every actor, the driven paths and the lane borders."));
+        }
     }
     fig3(&mut h, rec, instances, horizon_s)?;
     view_figure(&mut h, instances)?;
@@ -606,6 +608,10 @@ fn true_scale_view(rec: &Recording, t_s: f64) -> Result<String, String> {
     let Some(e) = nearest(ego, t_s) else {
         return Err("no ego state".into());
     };
+    if e.msg.num("length_m") <= 0.0 {
+        // A recording from before the footprints were recorded.
+        return Ok(String::new());
+    }
     let (cx, cy) = (e.msg.num("centre_x_m"), e.msg.num("centre_y_m"));
     // Equal scales: the plot area is about 830 × 250 px.
     let half_x = 45.0;
