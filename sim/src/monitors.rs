@@ -132,10 +132,10 @@ impl Monitors {
 }
 
 /// A vehicle at its footprint centre, as the metrics take it.
-fn metrics_body(v: &VehicleView) -> Option<Body> {
+fn metrics_body(v: &VehicleView) -> Option<Body<'_>> {
     let c = v.centre?;
     Some(Body {
-        id: v.id.clone(),
+        id: &v.id,
         s_m: c.s,
         d_m: c.d,
         v_s_mps: v.speed_along_s_mps(),

@@ -335,8 +335,8 @@ mod tests {
         let closing = |config| {
             let mut a = super::super::Auditor::new("t", vehicles::KinematicLimits::paper());
             a.config = config;
-            let body = |id: &str, s_m: f64, v_s_mps: f64| super::super::metrics::Body {
-                id: id.into(),
+            let body = |id: &'static str, s_m: f64, v_s_mps: f64| super::super::metrics::Body {
+                id,
                 s_m,
                 d_m: 0.0,
                 v_s_mps,

@@ -19,10 +19,11 @@ pub const TTC_THRESHOLD_S: f64 = 0.95;
 /// Episodes kept per metric (the count and total time cover them all).
 const MAX_EPISODES: usize = 50;
 
-/// One vehicle as the metrics see it.
+/// One vehicle as the metrics see it (built every physics step, so it
+/// borrows its id).
 #[derive(Debug, Clone)]
-pub struct Body {
-    pub id: String,
+pub struct Body<'a> {
+    pub id: &'a str,
     /// Footprint centre [m].
     pub s_m: f64,
     pub d_m: f64,
@@ -203,7 +204,7 @@ pub struct MetricsMonitor {
 
 /// Gap between two footprints along Π and across it [m] (negative:
 /// overlapping in that direction).
-fn gaps(a: &Body, b: &Body) -> (f64, f64) {
+fn gaps(a: &Body<'_>, b: &Body<'_>) -> (f64, f64) {
     (
         (a.s_m - b.s_m).abs() - 0.5 * (a.length_m + b.length_m),
         (a.d_m - b.d_m).abs() - 0.5 * (a.width_m + b.width_m),
@@ -266,7 +267,14 @@ pub fn rss_lateral(p: &RssParams, v_left: f64, v_right: f64) -> f64 {
 
 impl MetricsMonitor {
     /// One physics step of `dt` ending at `t`, the ego driving towards +s.
-    pub fn on_step(&mut self, t: f64, dt: f64, ego: &Body, actors: &[Body], ego_in_own_lane: bool) {
+    pub fn on_step(
+        &mut self,
+        t: f64,
+        dt: f64,
+        ego: &Body<'_>,
+        actors: &[Body<'_>],
+        ego_in_own_lane: bool,
+    ) {
         for a in actors {
             let (gap_s, gap_d) = gaps(ego, a);
             let ahead = a.s_m > ego.s_m;
@@ -284,7 +292,7 @@ impl MetricsMonitor {
                     (gap_s < required).then_some((gap_s, required))
                 })
                 .flatten();
-            self.long.step(t, dt, &a.id, long);
+            self.long.step(t, dt, a.id, long);
             let lat = (gap_s < 0.0 && gap_d > 0.0)
                 .then(|| {
                     let (left, right) = if ego.d_m > a.d_m { (ego, a) } else { (a, ego) };
@@ -292,12 +300,12 @@ impl MetricsMonitor {
                     (gap_d < required).then_some((gap_d, required))
                 })
                 .flatten();
-            self.lat.step(t, dt, &a.id, lat);
+            self.lat.step(t, dt, a.id, lat);
         }
     }
 
     /// The TTC with an actor ahead in the path `gap_s` away [m].
-    fn ttc_step(&mut self, t: f64, dt: f64, ego: &Body, a: &Body, gap_s: Option<f64>) {
+    fn ttc_step(&mut self, t: f64, dt: f64, ego: &Body<'_>, a: &Body<'_>, gap_s: Option<f64>) {
         let closing = ego.v_s_mps - a.v_s_mps;
         let ttc = gap_s
             .filter(|_| closing > 1e-6)
@@ -305,13 +313,13 @@ impl MetricsMonitor {
             .filter(|&ttc| ttc <= TTC_LOOK_AHEAD_S);
         if let Some(ttc) = ttc {
             if self.ttc_min.as_ref().is_none_or(|m| ttc < m.0) {
-                self.ttc_min = Some((ttc, t, a.id.clone()));
+                self.ttc_min = Some((ttc, t, a.id.to_string()));
             }
         }
         let below = ttc
             .filter(|&x| x < TTC_THRESHOLD_S)
             .map(|x| (x, TTC_THRESHOLD_S));
-        self.ttc.step(t, dt, &a.id, below);
+        self.ttc.step(t, dt, a.id, below);
     }
 
     pub fn finish(self) -> Metrics {
@@ -351,9 +359,9 @@ impl MetricsMonitor {
 mod tests {
     use super::*;
 
-    fn body(id: &str, s_m: f64, d_m: f64, v_s_mps: f64) -> Body {
+    fn body(id: &str, s_m: f64, d_m: f64, v_s_mps: f64) -> Body<'_> {
         Body {
-            id: id.into(),
+            id,
             s_m,
             d_m,
             v_s_mps,

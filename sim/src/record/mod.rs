@@ -120,8 +120,6 @@ struct Live {
     front: ws_compat::Front,
     /// Simulated seconds per wall second.
     speed: f64,
-    /// Serve the end of the run until Ctrl-C (`--live-hold`).
-    hold: bool,
 }
 
 impl Live {
@@ -169,7 +167,6 @@ fn start_live(
         server,
         front,
         speed: o.speed.max(1e-3),
-        hold: o.hold,
     })
 }
 
@@ -275,6 +272,7 @@ impl Recorder {
             actors: HashMap::new(),
         };
         let latched = latched::LatchedRoad::new(ch.scene.clone());
+        let hold = live.as_ref().is_some_and(|o| o.hold);
         let live = live.map(|o| start_live(&ctx, &o, &latched)).transpose()?;
         let mcap = match open_mcap(&ctx, &part, scenario, scenario_file) {
             Ok(m) => m,
@@ -295,10 +293,7 @@ impl Recorder {
             last_road_s: f64::NEG_INFINITY,
             zone_ids: Vec::new(),
             horizon_s: scenario.planner.dt_s * scenario.planner.steps as f64,
-            held: live
-                .as_ref()
-                .filter(|l| l.hold)
-                .map(|_| held::Held::default()),
+            held: hold.then(held::Held::default),
             live,
             wall0: Instant::now(),
             stop,

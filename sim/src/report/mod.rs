@@ -523,13 +523,13 @@ fn top_view(rec: &Recording, instances: &[Stamped]) -> Result<String, String> {
     let mut labels = Vec::new();
     let mut time_labels = Vec::new();
     let mut dots = Vec::new();
-    for (k, id) in rec.actor_ids().iter().enumerate() {
+    for (id, c) in &actor_colours(rec) {
+        let (id, c) = (id.as_str(), *c);
         let msgs = rec.topic(&topics::actor(id));
         let xy: Vec<_> = msgs
             .iter()
             .map(|m| (m.msg.num("x_m"), m.msg.num("y_m")))
             .collect();
-        let c = plots::ACTOR_COLOURS[k % plots::ACTOR_COLOURS.len()];
         all.extend(xy.iter().copied());
         for i in instances {
             if let Some(m) = nearest(msgs, i.t_s) {
@@ -628,15 +628,15 @@ fn true_scale_view(rec: &Recording, t_s: f64) -> Result<String, String> {
     let mut series = vec![Series::new("ego", path(ego), BLUE_)];
     let mut polygons = vec![(footprint(&e.msg), BLUE_)];
     let mut labels = vec![((cx, cy + 1.2), "ego".to_string())];
-    for (k, id) in rec.actor_ids().iter().enumerate() {
+    for (id, c) in &actor_colours(rec) {
+        let (id, c) = (id.as_str(), *c);
         let msgs = rec.topic(&topics::actor(id));
-        let c = plots::ACTOR_COLOURS[k % plots::ACTOR_COLOURS.len()];
         series.push(Series::new(id, path(msgs), c));
         if let Some(a) = nearest(msgs, t_s).filter(|a| (a.t_s - e.t_s).abs() < 0.06) {
             let (ax, ay) = (a.msg.num("centre_x_m"), a.msg.num("centre_y_m"));
             if inside(&(ax, ay)) {
                 polygons.push((footprint(&a.msg), c));
-                labels.push(((ax, ay + 1.2), id.clone()));
+                labels.push(((ax, ay + 1.2), id.to_string()));
             }
         }
     }
@@ -712,7 +712,8 @@ fn snapshot_instances(instances: &[Stamped]) -> Vec<&Stamped> {
 /// Prediction times of a Fig. 3 snapshot's panels [s].
 const SNAPSHOT_TAUS_S: [f64; 4] = [0.0, 5.0, 10.0, 20.0];
 
-/// Each actor's colour, the same in every figure (the ego is blue).
+/// Each actor's colour, the same in every figure (the ego is blue), by
+/// id in the recording's order.
 fn actor_colours(rec: &Recording) -> BTreeMap<String, plots::RGBColor> {
     rec.actor_ids()
         .into_iter()
