@@ -181,6 +181,9 @@ impl Default for PlannerConfig {
     }
 }
 
+/// The longest LTP step [s] (the paper's is 0.5 s).
+pub const MAX_DT_S: f64 = 2.0;
+
 impl PlannerConfig {
     /// Checks ranges; the error names the field.
     pub fn validate(&self) -> Result<(), String> {
@@ -208,6 +211,14 @@ impl PlannerConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{name} must be positive, got {v}"));
             }
+        }
+        // The point-mass model is discretised per step (Eq. 12); a step of
+        // seconds is no model of a car, and a huge one overflows to NaN.
+        if self.dt_s > MAX_DT_S {
+            return Err(format!(
+                "dt_s must be at most {MAX_DT_S} s, got {}",
+                self.dt_s
+            ));
         }
         let nonneg = [
             ("k_v", self.k_v),

@@ -215,3 +215,16 @@ proptest! {
         }
     }
 }
+
+/// Found by `what_is_accepted_runs` (a random seed in CI): an LTP step of
+/// 1e300 s passed the checks and the planner's bounds became NaN.
+#[test]
+fn a_huge_planner_step_is_refused_not_run() {
+    let (_, parsed) = mutated(
+        &base(),
+        &["planner".into(), "dt_s".into()],
+        toml::Value::Float(1e300),
+    );
+    let e = parsed.expect_err("refused").to_string();
+    assert!(e.contains("dt_s must be at most 2 s"), "{e}");
+}
