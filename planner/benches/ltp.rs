@@ -87,6 +87,67 @@ fn bench(c: &mut Criterion) {
         ratio(r[2], c[2]),
         ratio(r[3], c[3])
     );
+    cold_instances();
+}
+
+/// Cases of the oracle test (`planner::oracle_cases`, its seed) timed cold.
+const COLD_CASES: usize = 60;
+const COLD_SEED: u64 = 17;
+
+/// The fast planner on the oracle test's first cases, each from a fresh
+/// planner (no previous plan to warm it): the median of 5 runs per case,
+/// then the median and max over the cases, per family and overall.
+fn cold_instances() {
+    let road = roads::Road::paper();
+    let config = PlannerConfig::default();
+    let mut rows: Vec<(String, f64)> = planner::oracle_cases::generate(COLD_SEED, COLD_CASES)
+        .iter()
+        .map(|case| {
+            let ego = case.ego_input();
+            let mut runs: Vec<f64> = (0..5)
+                .map(|_| {
+                    let mut ltp = Ltp::new(config.clone()).unwrap();
+                    let t = Instant::now();
+                    std::hint::black_box(ltp.plan(&road, &ego, &case.actors, 0.0).unwrap());
+                    t.elapsed().as_secs_f64() * 1e3
+                })
+                .collect();
+            runs.sort_by(f64::total_cmp);
+            (case.name.clone(), runs[2])
+        })
+        .collect();
+    rows.sort_by(|a, b| a.1.total_cmp(&b.1));
+    println!("\ncold instances: the first {COLD_CASES} cases of the oracle test (seed {COLD_SEED}), riccati");
+    println!("{:<32} {:>12} {:>10}", "family", "inst median", "inst max");
+    let mut families: Vec<&str> = rows
+        .iter()
+        .map(|(n, _)| n.split('/').next().unwrap())
+        .collect();
+    families.sort();
+    families.dedup();
+    let line = |name: &str, t: Vec<f64>| {
+        println!(
+            "{name:<32} {:>9.2} ms {:>7.2} ms",
+            t[t.len() / 2],
+            t[t.len() - 1]
+        )
+    };
+    for f in families {
+        let t = rows
+            .iter()
+            .filter(|(n, _)| n.starts_with(&format!("{f}/")))
+            .map(|r| r.1)
+            .collect();
+        line(f, t);
+    }
+    line("all", rows.iter().map(|r| r.1).collect());
+    let slowest: Vec<String> = rows
+        .iter()
+        .rev()
+        .take(3)
+        .map(|(n, t)| format!("{n} {t:.1} ms"))
+        .collect();
+    println!("slowest: {}", slowest.join(", "));
 }
 
 /// Per instance: the instance and single-solve times [ms].

@@ -116,6 +116,9 @@ pub struct PlannerConfig {
     /// tolerance for "feasible" [m-equivalent], and the L1 penalty on the
     /// slacks of the elastic constraints.
     pub sqp_max_iter: usize,
+    /// SQP: a solve whose QPs needed their slacks this many iterations in
+    /// a row is given up as infeasible (0: never given up early).
+    pub sqp_relaxed_streak: usize,
     pub sqp_step_tol: f64,
     pub sqp_gain_tol: f64,
     pub feasibility_tol: f64,
@@ -170,6 +173,7 @@ impl Default for PlannerConfig {
             v2x_speed_sigma_mps: 0.3,
             v2x_sigma_growth_mps_per_s: 0.05,
             sqp_max_iter: 25,
+            sqp_relaxed_streak: 4,
             sqp_step_tol: 5e-3,
             sqp_gain_tol: 1e-3,
             feasibility_tol: 1e-3,

@@ -263,7 +263,8 @@ fn check_actor(i: usize, a: &Actor, road: &Road) -> Result<(), String> {
     Ok(())
 }
 
-/// What `tvapf plan` prints: the plan's summary and Ξ* step by step.
+/// What `tvapf plan` prints: the plan's summary and Ξ* step by step (with
+/// `--exhaustive`, also the oracle's winning guess and every candidate).
 #[derive(Debug, Clone, Serialize)]
 pub struct PlanOutput<'a> {
     #[serde(flatten)]
@@ -271,9 +272,36 @@ pub struct PlanOutput<'a> {
     /// Rows of (t [s], s [m], d [m], ψ [rad], v [m/s], α [m/s²], ω
     /// [rad/s]); the last row has no input.
     pub trajectory: Vec<[f64; 7]>,
+    /// With `--exhaustive`: the oracle's winning guess and candidates.
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub oracle: Option<OracleOutput<'a>>,
+}
+
+/// The exhaustive mode's part of `tvapf plan`'s output.
+#[derive(Debug, Clone, Serialize)]
+pub struct OracleOutput<'a> {
+    /// `null` when no candidate was feasible.
+    pub winning_guess: Option<crate::ltp::exhaustive::Guess>,
+    pub candidates: &'a [crate::ltp::exhaustive::Candidate],
 }
 
 impl<'a> PlanOutput<'a> {
+    /// The oracle's plan, its winning guess and its candidates.
+    pub fn exhaustive(o: &'a crate::ltp::exhaustive::ExhaustivePlan) -> Self {
+        Self {
+            oracle: Some(OracleOutput {
+                winning_guess: o.winning_guess,
+                candidates: &o.candidates,
+            }),
+            ..Self::new(&o.plan)
+        }
+    }
+
+    /// Pretty JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a plan serialises")
+    }
+
     pub fn new(plan: &'a Plan) -> Self {
         let t = &plan.trajectory;
         let trajectory =
@@ -292,6 +320,10 @@ impl<'a> PlanOutput<'a> {
                     ]
                 })
                 .collect();
-        Self { plan, trajectory }
+        Self {
+            plan,
+            trajectory,
+            oracle: None,
+        }
     }
 }

@@ -8,6 +8,7 @@ pub mod config;
 pub mod instance;
 pub mod ltp;
 pub mod nmpc;
+pub mod oracle_cases;
 pub mod phantoms;
 pub mod reachable;
 pub mod resample;

@@ -45,6 +45,11 @@ enum Command {
     Plan {
         /// The instance file.
         instance: PathBuf,
+        /// Solve it with the exhaustive reference mode (the oracle: the
+        /// same problem from a grid of many more guesses, slow) and list
+        /// every candidate.
+        #[arg(long)]
+        exhaustive: bool,
     },
     /// Run a scenario in the closed loop on the physics plant and audit it:
     /// writes DIR/audit.json, prints a summary, exits 0 when the audit
@@ -198,7 +203,10 @@ fn main() -> ExitCode {
                 ExitCode::from(e.exit_code())
             }
         },
-        Command::Plan { instance } => {
+        Command::Plan {
+            instance,
+            exhaustive,
+        } => {
             let loaded = match planner::instance::Instance::load(&instance) {
                 Ok(l) => l,
                 Err(e) => {
@@ -206,20 +214,25 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
-            let mut ltp = match planner::ltp::Ltp::new(loaded.config) {
+            let mut ltp = match planner::ltp::Ltp::new(loaded.config.clone()) {
                 Ok(l) => l,
                 Err(e) => {
                     eprintln!("tvapf plan: {}: {e}", instance.display());
                     return ExitCode::from(2);
                 }
             };
-            match ltp.plan(&loaded.road, &loaded.ego, &loaded.actors, loaded.time_s) {
-                Ok(plan) => {
-                    let out = planner::instance::PlanOutput::new(&plan);
-                    println!(
-                        "{}",
-                        serde_json::to_string_pretty(&out).expect("plan serialises")
-                    );
+            let (l, t) = (&loaded, loaded.time_s);
+            let json = if exhaustive {
+                let options = planner::ltp::exhaustive::ExhaustiveOptions::default();
+                ltp.plan_exhaustive(&l.road, &l.ego, &l.actors, t, &options)
+                    .map(|o| planner::instance::PlanOutput::exhaustive(&o).to_json())
+            } else {
+                ltp.plan(&l.road, &l.ego, &l.actors, t)
+                    .map(|plan| planner::instance::PlanOutput::new(&plan).to_json())
+            };
+            match json {
+                Ok(json) => {
+                    println!("{json}");
                     ExitCode::SUCCESS
                 }
                 Err(e) => {

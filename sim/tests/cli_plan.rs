@@ -18,14 +18,54 @@ fn instance(name: &str) -> String {
         .to_string()
 }
 
-fn plan(name: &str) -> serde_json::Value {
-    let out = tvapf(&["plan", &instance(name)]);
+fn plan_with(args: &[&str], name: &str) -> serde_json::Value {
+    let file = instance(name);
+    let out = tvapf(&[args, &[file.as_str()]].concat());
     assert!(
         out.status.success(),
         "{name}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+fn plan(name: &str) -> serde_json::Value {
+    plan_with(&["plan"], name)
+}
+
+#[test]
+fn the_exhaustive_mode_lists_its_candidates_and_is_never_dearer() {
+    // The oracle's guesses include the fast planner's, so it is never
+    // dearer.
+    let name = "paper_lead_only.json";
+    let fast = plan(name);
+    let oracle = plan_with(&["plan", "--exhaustive"], name);
+    assert_eq!(oracle["maneuver"], "overtake");
+    let cost = |v: &serde_json::Value| v["cost"].as_f64().unwrap();
+    assert!(
+        cost(&oracle) <= cost(&fast) + 1e-9,
+        "{} > {}",
+        cost(&oracle),
+        cost(&fast)
+    );
+    let candidates = oracle["candidates"].as_array().unwrap();
+    assert!(candidates.len() > 30, "{}", candidates.len());
+    assert!(candidates
+        .iter()
+        .any(|c| c["guess"].get("script").is_some() && c["maneuver"] == "follow"));
+    assert!(candidates.iter().any(|c| c["guess"]["fast"] == "overtake"));
+    // The winning guess names a candidate with the plan's cost.
+    let won = &oracle["winning_guess"];
+    assert!(candidates
+        .iter()
+        .any(|c| &c["guess"] == won && (cost(c) - cost(&oracle)).abs() < 1e-9));
+    assert!(fast.get("candidates").is_none() && fast.get("winning_guess").is_none());
+    // With nothing feasible, there is no winning guess and the plan is the
+    // same checked fallback.
+    let stuck = plan_with(&["plan", "--exhaustive"], "paper_fallback.json");
+    assert_eq!(stuck["status"], "fallback");
+    assert!(stuck["winning_guess"].is_null());
+    assert!(!stuck["candidates"].as_array().unwrap().is_empty());
 }
 
 #[test]

@@ -30,6 +30,34 @@ pub enum Hypothesis {
     /// Change to the next lane on the left, pass the lead's worst-case
     /// front, come back.
     Overtake,
+    /// A scripted guess of the exhaustive reference mode
+    /// (`ltp::exhaustive`; its report names the script).
+    Scripted,
+}
+
+/// A scripted guide policy (the exhaustive mode's grid): stay in the home
+/// lane until `out_at_s`, drive in the lane centred at `d_pass_m` until
+/// `back`, then return; never faster than `speed_mps`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, schemars::JsonSchema)]
+pub struct Script {
+    /// When to leave the home lane [s after the instance]; `None` stays.
+    pub out_at_s: Option<f64>,
+    /// Centre of the lane to drive in [m].
+    pub d_pass_m: f64,
+    pub back: Back,
+    /// Speed cap on the reference speed [m/s].
+    pub speed_mps: f64,
+}
+
+/// When a scripted guess comes back to the home lane.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Back {
+    /// Once 2 m past the worst-case front of this actor (index into the
+    /// problem's actors).
+    AfterPassing { actor: usize },
+    /// At this time [s after the instance].
+    At { t_s: f64 },
 }
 
 /// The lateral target and the car-following rule a policy applies.
@@ -37,25 +65,26 @@ pub enum Hypothesis {
 enum Lateral {
     Home,
     PassThenHome { lead: usize, d_pass: f64 },
+    Scripted(Script),
 }
 
 /// One step of the guide policy at step j: lane keeping towards `d_target`
-/// and IDM-style speed keeping behind `leader_rear` (if any), clamped to the
-/// input and rate bounds.
+/// and IDM-style speed keeping at `v_target` behind `leader_rear` (if any),
+/// clamped to the input and rate bounds.
 fn policy(
     pb: &Problem,
     j: usize,
     x: &State,
     prev: &Input,
-    d_target: f64,
+    (d_target, v_target): (f64, f64),
     leader: Option<(f64, f64)>,
 ) -> Input {
     let c = pb.config;
     let l = &pb.limits;
     let r = pb.step_road(j, x[S]);
     let v = x[V].max(0.0);
-    // IDM towards v_ref, with the worst-case leader's rear as the obstacle.
-    let mut accel = l.accel_max_mps2 * (1.0 - (v / r.v_ref.max(0.1)).powi(4));
+    // IDM towards v_target, with the worst-case leader's rear as the obstacle.
+    let mut accel = l.accel_max_mps2 * (1.0 - (v / v_target.max(0.1)).powi(4));
     if let Some((rear, v_lead)) = leader {
         let gap = (rear - x[S]).max(0.1);
         let wanted = 2.0
@@ -151,26 +180,38 @@ fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: Option<Shifted<'_>>) ->
     let mut prev = pb.u_prev;
     let mut passed = false;
     let model = vehicles::models::FrenetPointMass;
+    let past = |actor: usize, j: usize, s: f64| {
+        let z = &pb.tvapf.actors[actor].zones[j];
+        s > z.s_c + z.half_s + 2.0
+    };
     for j in 0..n {
         let r = pb.step_road(j, x[S]);
+        let home = || (r.d_home, leader_at(pb, j, x[S], r.d_home));
         let u = if let Some(u) = fixed.and_then(|f| Some((f.inputs.get(j)?, f.states.get(j)?))) {
             track(pb, &x, &prev, *u.0, u.1)
         } else {
-            let (d_target, leader) = match lateral {
-                Lateral::Home => (r.d_home, leader_at(pb, j, x[S], r.d_home)),
+            let ((d_target, leader), v_target) = match lateral {
+                Lateral::Home => (home(), r.v_ref),
                 Lateral::PassThenHome { lead, d_pass } => {
-                    let z = &pb.tvapf.actors[lead].zones[j];
-                    if x[S] > z.s_c + z.half_s + 2.0 {
-                        passed = true;
-                    }
-                    if passed {
-                        (r.d_home, leader_at(pb, j, x[S], r.d_home))
-                    } else {
-                        (d_pass, None)
-                    }
+                    passed |= past(lead, j, x[S]);
+                    (if passed { home() } else { (d_pass, None) }, r.v_ref)
+                }
+                Lateral::Scripted(script) => {
+                    let t = j as f64 * pb.config.dt_s;
+                    let out = script.out_at_s.is_some_and(|t_out| t >= t_out);
+                    passed |= out
+                        && match script.back {
+                            Back::AfterPassing { actor } => past(actor, j, x[S]),
+                            Back::At { t_s } => t >= t_s,
+                        };
+                    let pass_lane = || (script.d_pass_m, leader_at(pb, j, x[S], script.d_pass_m));
+                    (
+                        if out && !passed { pass_lane() } else { home() },
+                        r.v_ref.min(script.speed_mps),
+                    )
                 }
             };
-            policy(pb, j, &x, &prev, d_target, leader)
+            policy(pb, j, &x, &prev, (d_target, v_target), leader)
         };
         let next = vehicles::models::ContinuousModel::step(&model, &x.into(), &u.into(), dt);
         x = [next[S], next[D], next[PSI], next[V].max(0.0)];
@@ -178,6 +219,11 @@ fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: Option<Shifted<'_>>) ->
         prev = u;
     }
     Trajectory::rollout(pb.x0, lam, dt)
+}
+
+/// The rollout of a scripted guess.
+pub fn scripted_guess(pb: &Problem, script: Script) -> Trajectory {
+    rollout_policy(pb, Lateral::Scripted(script), None)
 }
 
 /// Largest violation (Eq. 15's units: metres, the TVAPF's normalised
@@ -236,17 +282,11 @@ pub fn initial_guesses(
         .filter(|(_, a)| a.reach.centre(0) > pb.x0[S])
         .min_by(|a, b| a.1.reach.centre(0).total_cmp(&b.1.reach.centre(0)));
     if let (false, Some((lead, _)), Some(pass)) = (overtake_covered, lead, pass_lane) {
-        out.push((
-            Hypothesis::Overtake,
-            rollout_policy(
-                pb,
-                Lateral::PassThenHome {
-                    lead,
-                    d_pass: pass.centre(),
-                },
-                None,
-            ),
-        ));
+        let lateral = Lateral::PassThenHome {
+            lead,
+            d_pass: pass.centre(),
+        };
+        out.push((Hypothesis::Overtake, rollout_policy(pb, lateral, None)));
     }
     out
 }

@@ -10,6 +10,7 @@
 
 mod constraints;
 mod cost_terms;
+pub mod exhaustive;
 mod fallback;
 pub mod hypotheses;
 pub(crate) mod ipm;
@@ -27,6 +28,7 @@ use serde::Serialize;
 use vehicles::KinematicLimits;
 
 use crate::apf::{lane_centring_k_l, Comfort, StaticField};
+use crate::committed::CommitEvent;
 use crate::config::PlannerConfig;
 use crate::tvapf::{Actor, EgoShape, Tvapf};
 pub use fallback::{CandidateCheck, FallbackReport};
@@ -128,6 +130,16 @@ pub struct Plan {
     /// What the instance found of the actors' commitments (new actors,
     /// actors outside their committed sets).
     pub commit_events: Vec<crate::committed::CommitEvent>,
+}
+
+impl Plan {
+    /// Whether a hypothesis's solve is the plan (not a fallback).
+    pub fn is_feasible(&self) -> bool {
+        matches!(
+            self.status,
+            PlanStatus::Converged | PlanStatus::FeasibleNotConverged
+        )
+    }
 }
 
 /// Why an instance could not even be posed.
@@ -277,17 +289,43 @@ impl Ltp {
         time_s: f64,
     ) -> Result<Plan, PlanError> {
         let start = Instant::now();
-        // The actors within their committed bands (committed.rs).
-        let mut actors = actors.to_vec();
-        let commit_events = if self.config.commit_sets {
-            self.commitments.apply(time_s, &mut actors)
-        } else {
-            Vec::new()
-        };
+        let (actors, commit_events) = self.posed(time_s, actors);
         let pb = self.problem(road, ego, &actors)?;
-        let c = &self.config;
-        let previous = self.last_feasible.as_ref().map(|p| {
-            let k = ((time_s - p.t0_s) / c.dt_s).round().max(0.0) as usize;
+        let guesses = hypotheses::initial_guesses(&pb, self.previous_plan(time_s));
+        let results = solve_all(&pb, guesses, self.config.threads, |h| {
+            *h == Hypothesis::Overtake
+        });
+        let mut plan = self.best_of(&pb, time_s, results);
+        if self.config.commit_sets {
+            self.commitments.commit(time_s, self.config.dt_s, &pb.tvapf);
+        }
+        plan.actors = actors;
+        plan.commit_events = commit_events;
+        plan.time_s = start.elapsed().as_secs_f64();
+        if plan.is_feasible() {
+            self.last_feasible = Some(plan.clone());
+            self.last_fallback = None;
+        } else {
+            self.last_fallback = Some(plan.clone());
+        }
+        Ok(plan)
+    }
+
+    /// The actors as this instance poses them: within their committed
+    /// bands (committed.rs) when sets are committed, and what that found.
+    fn posed(&self, time_s: f64, actors: &[Actor]) -> (Vec<Actor>, Vec<CommitEvent>) {
+        if self.config.commit_sets {
+            self.committed(time_s, actors)
+        } else {
+            (actors.to_vec(), Vec::new())
+        }
+    }
+
+    /// The last feasible plan from `time_s` on, and the maneuver it
+    /// expressed.
+    fn previous_plan(&self, time_s: f64) -> Option<(hypotheses::Shifted<'_>, Maneuver)> {
+        self.last_feasible.as_ref().map(|p| {
+            let k = ((time_s - p.t0_s) / self.config.dt_s).round().max(0.0) as usize;
             (
                 hypotheses::Shifted {
                     inputs: p.trajectory.lam.get(k..).unwrap_or(&[]),
@@ -295,9 +333,17 @@ impl Ltp {
                 },
                 p.maneuver,
             )
-        });
-        let guesses = hypotheses::initial_guesses(&pb, previous);
-        let results = solve_all(&pb, guesses, c.threads);
+        })
+    }
+
+    /// The cheapest feasible solve as the instance's plan, or the fallback
+    /// when none is feasible.
+    fn best_of(
+        &self,
+        pb: &Problem,
+        time_s: f64,
+        results: Vec<(Hypothesis, sqp::SolveResult)>,
+    ) -> Plan {
         let reports: Vec<HypothesisReport> = results
             .iter()
             .map(|(h, r)| HypothesisReport {
@@ -309,49 +355,30 @@ impl Ltp {
             .iter()
             .filter(|(_, r)| r.stats.status != SolveStatus::Infeasible)
             .min_by(|a, b| a.1.stats.cost.total_cmp(&b.1.stats.cost));
-        let plan = match best {
-            Some((h, r)) => Plan {
-                t0_s: time_s,
-                dt_s: c.dt_s,
-                maneuver: label(&pb, &r.trajectory),
-                trajectory: r.trajectory.clone(),
-                status: if r.stats.status == SolveStatus::Converged {
-                    PlanStatus::Converged
-                } else {
-                    PlanStatus::FeasibleNotConverged
-                },
-                winner: Some(*h),
-                cost: r.stats.cost,
-                max_violation: r.stats.max_violation,
-                iterations: r.stats.iterations,
-                time_s: 0.0,
-                hypotheses: reports,
-                fallback_verified: None,
-                fallback: None,
-                actors: Vec::new(),
-                commit_events: Vec::new(),
-            },
-            None => self.fallback(&pb, time_s, reports),
+        let Some((h, r)) = best else {
+            return self.fallback(pb, time_s, reports);
         };
-        let committed = pb.tvapf.clone();
-        let (dt, commit) = (c.dt_s, c.commit_sets);
-        if commit {
-            self.commitments.commit(time_s, dt, &committed);
+        Plan {
+            t0_s: time_s,
+            dt_s: pb.config.dt_s,
+            maneuver: label(pb, &r.trajectory),
+            trajectory: r.trajectory.clone(),
+            status: if r.stats.status == SolveStatus::Converged {
+                PlanStatus::Converged
+            } else {
+                PlanStatus::FeasibleNotConverged
+            },
+            winner: Some(*h),
+            cost: r.stats.cost,
+            max_violation: r.stats.max_violation,
+            iterations: r.stats.iterations,
+            time_s: 0.0,
+            hypotheses: reports,
+            fallback_verified: None,
+            fallback: None,
+            actors: Vec::new(),
+            commit_events: Vec::new(),
         }
-        let mut plan = plan;
-        plan.actors = actors;
-        plan.commit_events = commit_events;
-        plan.time_s = start.elapsed().as_secs_f64();
-        if matches!(
-            plan.status,
-            PlanStatus::Converged | PlanStatus::FeasibleNotConverged
-        ) {
-            self.last_feasible = Some(plan.clone());
-            self.last_fallback = None;
-        } else {
-            self.last_fallback = Some(plan.clone());
-        }
-        Ok(plan)
     }
 
     /// The recursive-feasibility fallback (`fallback.rs`): braking
@@ -394,12 +421,15 @@ impl Ltp {
     }
 }
 
-/// Solves every hypothesis, on up to `threads` threads.
-fn solve_all(
+/// Solves every guess, on up to `threads` threads; a guess that `heavy`
+/// picks (usually the slowest solve) gets a thread of its own and the
+/// others share the rest.
+fn solve_all<G: Copy + Send + Sync>(
     pb: &Problem,
-    guesses: Vec<(Hypothesis, Trajectory)>,
+    guesses: Vec<(G, Trajectory)>,
     threads: usize,
-) -> Vec<(Hypothesis, sqp::SolveResult)> {
+    heavy: impl Fn(&G) -> bool,
+) -> Vec<(G, sqp::SolveResult)> {
     let pairs = qp::relevant_pairs(pb);
     let solver = pb.config.qp_solver;
     let n = pb.steps();
@@ -411,20 +441,17 @@ fn solve_all(
             .map(|(h, g)| (h, sqp::solve(pb, g, &mut qp)))
             .collect();
     }
-    let mut buckets: Vec<Vec<(usize, Hypothesis, Trajectory)>> =
-        (0..threads).map(|_| Vec::new()).collect();
-    // The overtake hypothesis is usually the slowest solve: when there is
-    // one it gets a thread of its own and the others share the rest.
-    let has_overtake = guesses.iter().any(|(h, _)| *h == Hypothesis::Overtake);
+    let mut buckets: Vec<Vec<(usize, G, Trajectory)>> = (0..threads).map(|_| Vec::new()).collect();
+    let has_heavy = guesses.iter().any(|(h, _)| heavy(h));
     for (k, (h, g)) in guesses.into_iter().enumerate() {
-        let bucket = match (has_overtake, h) {
-            (true, Hypothesis::Overtake) => 0,
-            (true, _) => 1 + k % (threads - 1),
+        let bucket = match (has_heavy, heavy(&h)) {
+            (true, true) => 0,
+            (true, false) => 1 + k % (threads - 1),
             (false, _) => k % threads,
         };
         buckets[bucket].push((k, h, g));
     }
-    let mut out: Vec<(usize, Hypothesis, sqp::SolveResult)> = std::thread::scope(|scope| {
+    let mut out: Vec<(usize, G, sqp::SolveResult)> = std::thread::scope(|scope| {
         let handles: Vec<_> = buckets
             .into_iter()
             .map(|bucket| {

@@ -49,8 +49,8 @@ pub struct SolveResult {
 /// interior-point iterations but shortens the slowest overtake solves.
 const MU_MIN: f64 = 0.1;
 
-/// Iterations during which the road data follow the iterate.
-const FOLLOW_ROAD_DATA_ITERATIONS: usize = 3;
+/// Small steps an infeasible solve may take before it is given up.
+const SMALL_INFEASIBLE_STEPS: usize = 2;
 
 /// Solves the FHOCP from the initial inputs of `init` (re-rolled out).
 pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
@@ -70,6 +70,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     let (solves_before, fallbacks_before) = (qp.solves, qp.fallbacks);
     let mut converged = false;
     let mut relaxed_streak = 0;
+    let mut small_infeasible = 0;
     // The QP of the next iteration starts from this one's multipliers
     // unless this one needed its slacks (an infeasible linearisation's
     // multipliers sit at the slack penalty and mislead the next).
@@ -93,7 +94,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
         // feasible from where it is: stop early and report it infeasible.
         if step.slack_sum > c.feasibility_tol {
             relaxed_streak += 1;
-            if relaxed_streak >= 4 {
+            if relaxed_streak == c.sqp_relaxed_streak {
                 break;
             }
         } else {
@@ -115,22 +116,41 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
             Some((cand, p, _)) => {
                 let gain = phi - p;
                 t = cand;
-                // The discrete choices in the road data (which lane is free,
-                // which actor bounds the terminal set) follow the iterate for
-                // the first iterations, then stay put so the problem the SQP
-                // converges on is smooth; the final check uses fresh data.
-                if iterations <= FOLLOW_ROAD_DATA_ITERATIONS {
-                    rd = pb.road_data(&t);
-                }
-                phi = merit(&t, &rd).0;
+                // The discrete choices in the road data (which lane is free
+                // for the keep-right field, which actor bounds the terminal
+                // set) follow every accepted iterate; they stay put only
+                // within a line search, so the merit does not jump between
+                // trial points. Frozen after a few iterations (as before
+                // issue 17), the SQP converged on a problem other than the
+                // one its result is scored on: where the keep-right field is
+                // waived moved with the trajectory, and the oracle test
+                // (tests/oracle_agreement.rs) found 15 % of its instances
+                // 1–5 % dearer than the oracle's and some overtakes missed.
+                rd = pb.road_data(&t);
+                let violation;
+                (phi, violation) = merit(&t, &rd);
                 mu = (mu / 3.0).max(MU_MIN);
-                if alpha * norm < c.sqp_step_tol || gain < c.sqp_gain_tol * phi.abs().max(1.0) {
+                // A small step ends the solve as converged only on a
+                // feasible iterate: a keep-lane plan converged 1e-3 m into a
+                // zone is one more iteration from feasible, not a fallback
+                // (two of the oracle test's misses). On an infeasible one it
+                // is given SMALL_INFEASIBLE_STEPS more tries, then ends the
+                // solve as infeasible.
+                let small =
+                    alpha * norm < c.sqp_step_tol || gain < c.sqp_gain_tol * phi.abs().max(1.0);
+                if small && violation <= c.feasibility_tol {
                     converged = true;
                     break;
                 }
+                if small {
+                    small_infeasible += 1;
+                    if small_infeasible > SMALL_INFEASIBLE_STEPS {
+                        break;
+                    }
+                }
             }
             None => {
-                if norm < c.sqp_step_tol {
+                if norm < c.sqp_step_tol && merit(&t, &rd).1 <= c.feasibility_tol {
                     converged = true;
                     break;
                 }
