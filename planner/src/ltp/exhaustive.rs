@@ -108,16 +108,13 @@ impl Ltp {
                 .collect();
         // The fast planner leaves out a fresh keep-lane or overtake guess
         // when its previous plan stands in for it; the oracle solves both.
-        for h in [Hypothesis::KeepLane, Hypothesis::Overtake] {
-            if !guesses.iter().any(|(g, _)| *g == Guess::Fast(h)) {
-                let fresh = hypotheses::initial_guesses(&pb, None);
-                guesses.extend(
-                    fresh
-                        .into_iter()
-                        .filter(|(g, _)| *g == h)
-                        .map(|(g, t)| (Guess::Fast(g), t)),
-                );
-            }
+        if self.last_feasible.is_some() {
+            let fresh: Vec<_> = hypotheses::initial_guesses(&pb, None)
+                .into_iter()
+                .map(|(h, t)| (Guess::Fast(h), t))
+                .filter(|(g, _)| !guesses.iter().any(|(have, _)| have == g))
+                .collect();
+            guesses.extend(fresh);
         }
         guesses.extend(
             scripts(&pb, options)

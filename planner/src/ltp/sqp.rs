@@ -63,7 +63,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
         (pb.cost(t, rd) + c.slack_penalty * sum, max)
     };
     let mut rd = pb.road_data(&t);
-    let mut phi = merit(&t, &rd).0;
+    let (mut phi, mut violation) = merit(&t, &rd);
     let mut mu = MU_MIN;
     let mut iterations = 0;
     let mut qp_iterations = 0;
@@ -127,7 +127,6 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
                 // (tests/oracle_agreement.rs) found 15 % of its instances
                 // 1–5 % dearer than the oracle's and some overtakes missed.
                 rd = pb.road_data(&t);
-                let violation;
                 (phi, violation) = merit(&t, &rd);
                 mu = (mu / 3.0).max(MU_MIN);
                 // A small step ends the solve as converged only on a
@@ -150,7 +149,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
                 }
             }
             None => {
-                if norm < c.sqp_step_tol && merit(&t, &rd).1 <= c.feasibility_tol {
+                if norm < c.sqp_step_tol && violation <= c.feasibility_tol {
                     converged = true;
                     break;
                 }
