@@ -106,6 +106,14 @@ pub struct PlannerConfig {
     /// successive sets nest; false re-centres every instance's envelope on
     /// the measured speed (the paper's literal reading).
     pub commit_sets: bool,
+    /// How much of the horizon the plan is held to every actor's worst
+    /// case [s]: at least the time to the next instance (the LTP period).
+    /// Beyond it a same-direction actor's rear is where it could be had it
+    /// kept its speed until this long before and then braked at its worst,
+    /// and the plan must be stoppable behind the worst case where the
+    /// window ends (`safe_stop.rs`, README "What is guaranteed"). The
+    /// horizon or more: the paper's reading, the worst case throughout.
+    pub worst_case_window_s: f64,
     /// V2X: speed uncertainty of a received intent at age 0 [m/s], and its
     /// growth with the message's age and the prediction time [m/s per s].
     pub v2x_speed_sigma_mps: f64,
@@ -117,7 +125,8 @@ pub struct PlannerConfig {
     /// slacks of the elastic constraints.
     pub sqp_max_iter: usize,
     /// SQP: a solve whose QPs needed their slacks this many iterations in
-    /// a row is given up as infeasible (0: never given up early).
+    /// a row without cutting them by a quarter is given up as infeasible
+    /// (0: never given up early).
     pub sqp_relaxed_streak: usize,
     pub sqp_step_tol: f64,
     pub sqp_gain_tol: f64,
@@ -169,6 +178,7 @@ impl Default for PlannerConfig {
             terminal_psi_tol_rad: 0.05,
             envelope_speed_dev_mps: 3.0,
             commit_sets: true,
+            worst_case_window_s: 5.0,
             band_margin_mps: 0.2,
             v2x_speed_sigma_mps: 0.3,
             v2x_sigma_growth_mps_per_s: 0.05,
@@ -210,6 +220,7 @@ impl PlannerConfig {
             ("sqp_gain_tol", self.sqp_gain_tol),
             ("feasibility_tol", self.feasibility_tol),
             ("slack_penalty", self.slack_penalty),
+            ("worst_case_window_s", self.worst_case_window_s),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -286,5 +297,13 @@ impl PlannerConfig {
     /// Horizon length [s].
     pub fn horizon_s(&self) -> f64 {
         self.dt_s * self.steps as f64
+    }
+
+    /// The steps of the worst-case window, m = ⌈window / T_s⌉ ≤ N.
+    pub fn window_steps(&self) -> usize {
+        ((self.worst_case_window_s / self.dt_s - 1e-9)
+            .ceil()
+            .max(1.0) as usize)
+            .min(self.steps)
     }
 }

@@ -266,6 +266,34 @@ impl ReachableSet {
     }
 }
 
+/// The set a plan is held to (`PlannerConfig::worst_case_window_s`):
+/// the worst case `worst` over the first `window` steps, and beyond them a
+/// rear where the actor could be had it followed `nominal` (its positions
+/// at a constant speed) until `window` steps before and then braked at
+/// its worst, i.e. the worst case of a window re-observed at every step.
+/// Only the rear moves (ahead of the worst case); the front stays the
+/// worst case. For actors travelling along +s.
+pub fn windowed_rear(worst: &ReachableSet, nominal: &[f64], window: usize) -> ReachableSet {
+    let n = worst.s_min.len() - 1;
+    let m = window.min(n);
+    let brake = worst.s_min[m] - worst.s_min[0];
+    let s_min = (0..=n)
+        .map(|j| {
+            if j <= m {
+                worst.s_min[j]
+            } else {
+                (nominal[j - m] + brake)
+                    .max(worst.s_min[j])
+                    .min(worst.s_max[j])
+            }
+        })
+        .collect();
+    ReachableSet {
+        s_min,
+        s_max: worst.s_max.clone(),
+    }
+}
+
 fn sorted(a: f64, b: f64) -> (f64, f64) {
     (a.min(b), a.max(b))
 }
@@ -334,6 +362,35 @@ mod tests {
         assert!((r.spread(70) - (fast - slow)).abs() < 1e-9);
         assert!((r.centre(70) - (100.0 + 6.0 * 35.0)).abs() < 1e-9);
         assert_eq!((r.s_min[0], r.s_max[0]), (100.0, 100.0));
+    }
+
+    /// A lead at 3 m/s (band [0, 6], −0.9 m/s²) stops 5 m on in its worst
+    /// case; with a 5 s window its rear at 35 s is where it stops if it
+    /// brakes at 30 s: 3·30 + 5 m ahead, not 5 m.
+    #[test]
+    fn the_windowed_rear_of_a_slow_lead() {
+        let limits = ActorLimits::default();
+        let b = SpeedBounds::envelope(3.0, 3.0, &limits, 70);
+        let worst = ReachableSet::propagate(100.0, 3.0, Direction::Same, &b, &limits, 0.5);
+        let nominal = ReachableSet::propagate(
+            100.0,
+            3.0,
+            Direction::Same,
+            &SpeedBounds::band((3.0, 3.0), 70),
+            &limits,
+            0.5,
+        );
+        let w = windowed_rear(&worst, &nominal.s_min, 10);
+        let stop = 9.0 / 1.8;
+        assert!((worst.s_min[70] - (100.0 + stop)).abs() < 1e-9);
+        assert_eq!(w.s_min[..=10], worst.s_min[..=10]);
+        assert!(
+            (w.s_min[70] - (100.0 + 90.0 + stop)).abs() < 1e-9,
+            "{}",
+            w.s_min[70]
+        );
+        assert_eq!(w.s_max, worst.s_max);
+        assert!(w.s_min.windows(2).all(|p| p[1] >= p[0]));
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! The Safe-Stop terminal set (Section 4.2, Eqs. 16–17).
 
+use serde::Serialize;
+
 use crate::config::PlannerConfig;
 
 /// Eq. (16): stopping distance from speed ν of the braking manoeuvre with
@@ -18,13 +20,29 @@ pub fn stopping_distance(v_mps: f64, config: &PlannerConfig) -> (f64, f64) {
 /// in that lane, minus the clearances: the DESIGN.md §6 reading of
 /// s_t = s_o − δs − D, with D(ν_N) left in the constraint). The
 /// constraints it makes are `ltp::constraints::terminal`.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TerminalSet {
     pub d_centre: f64,
     pub d_tol: f64,
     pub psi_tol: f64,
     pub v_max: f64,
     /// s_N + D(ν_N) ≤ s_limit [m].
+    pub s_limit: f64,
+}
+
+/// Eq. (17)'s stopping condition where the worst-case window ends
+/// (`PlannerConfig::worst_case_window_s`): the next instance comes within
+/// the window, and the fallback it may need, braking from there, must be
+/// safe against the worst case. Beyond the window the plan is held to
+/// the windowed rears (`reachable::windowed_rear`), which it may pass
+/// only because it is revised before it gets there.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WindowStop {
+    /// The window's last step m.
+    pub step: usize,
+    /// s_m + D(ν_m) ≤ s_limit [m]: the worst-case rear at m of the nearest
+    /// same-direction actor ahead whose zone's lateral band holds the ego
+    /// there (the road's drivable end when none), minus the clearances.
     pub s_limit: f64,
 }
 

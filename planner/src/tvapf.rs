@@ -24,7 +24,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::PlannerConfig;
 use crate::reachable::{
-    envelope_band, ActorLimits, Direction, ReachableSet, SpeedBounds, Straight, Stretch, V2xIntent,
+    envelope_band, windowed_rear, ActorLimits, Direction, ReachableSet, SpeedBounds, Straight,
+    Stretch, V2xIntent,
 };
 
 /// What the APF block knows about one actor at planning time.
@@ -326,8 +327,15 @@ pub struct ActorField {
     /// The speed band of its no-V2X set [m/s].
     pub band_mps: [f64; 2],
     pub shape: ZoneShape,
+    /// Its reachable set (Eqs. 8–10): the worst case, what the fallback,
+    /// the commitments and the audit hold it to.
     pub reach: ReachableSet,
-    /// Zones for j = 0..=N.
+    /// The set the plan is held to: `reach` over the worst-case window,
+    /// then, for a detected same-direction actor without V2X, the
+    /// windowed rear of [`windowed_rear`]; `reach` itself otherwise.
+    #[serde(skip)]
+    pub planned: ReachableSet,
+    /// Zones of `planned` for j = 0..=N.
     pub zones: Vec<Zone>,
 }
 
@@ -413,7 +421,23 @@ impl Tvapf {
                     margin_s_m: config.tracking_margin_s_m,
                     margin_d_m: config.tracking_margin_d_m,
                 };
-                let zones = shape.zones(&reach, a.d);
+                let planned = if v2x || a.phantom || a.direction != Direction::Same {
+                    reach.clone()
+                } else {
+                    let (lo, hi) = a.speed_band(config.envelope_speed_dev_mps);
+                    let v = a.speed_mps.clamp(lo, hi);
+                    let nominal = ReachableSet::propagate_along(
+                        a.s,
+                        v,
+                        a.direction,
+                        &SpeedBounds::band((v, v), config.steps),
+                        &a.limits,
+                        config.dt_s,
+                        &*road.stretch(a),
+                    );
+                    windowed_rear(&reach, &nominal.s_min, config.window_steps())
+                };
+                let zones = shape.zones(&planned, a.d);
                 ActorField {
                     id: a.id.clone(),
                     direction: a.direction,
@@ -423,6 +447,7 @@ impl Tvapf {
                     band_mps,
                     shape,
                     reach,
+                    planned,
                     zones,
                 }
             })
@@ -529,6 +554,26 @@ mod tests {
         );
         let a = &t.actors[0];
         assert!(!a.v2x);
-        assert!(a.zones[70].half_s > a.zones[10].half_s + 50.0);
+        assert!(a.reach.spread(70) > a.reach.spread(10) + 50.0);
+        // The zones are the worst case over the window (5 s, 10 steps);
+        // beyond it the rear follows the lead's constant-speed prediction.
+        let m = config.window_steps();
+        assert_eq!(
+            a.zones[m],
+            t.actors[0]
+                .shape
+                .zone(a.reach.s_min[m], a.reach.s_max[m], -2.0)
+        );
+        let rear = |j: usize| a.zones[j].s_c - a.zones[j].half_s;
+        assert!(rear(70) > rear(m) + 6.0 * 29.0, "{} {}", rear(70), rear(m));
+        let paper = PlannerConfig {
+            worst_case_window_s: 35.0,
+            ..config
+        };
+        let t = Tvapf::new(&[lead()], &EgoShape::default(), &paper, &StraightLanes(4.0));
+        assert_eq!(
+            t.actors[0].zones,
+            t.actors[0].shape.zones(&t.actors[0].reach, -2.0)
+        );
     }
 }

@@ -64,18 +64,25 @@ fn report(name: &str, plan: &Plan) {
     );
 }
 
-#[test]
-fn fig3_overtakes_when_b_is_far_behind() {
+/// Fig. 3's highway: the ego at 12 m/s in the right lane 60 m behind A
+/// (6 m/s), B in the left lane at `b_s` [m] (12.5 m/s).
+fn fig3(b_s: f64, config: PlannerConfig, name: &str) -> (Road, [Actor; 2], Plan) {
     let road = highway();
     let actors = [
         actor("A", 160.0, -6.0, 6.0, Direction::Same),
-        actor("B", -200.0, -2.0, 12.5, Direction::Same),
+        actor("B", b_s, -2.0, 12.5, Direction::Same),
     ];
-    let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
+    let mut ltp = Ltp::new(config).unwrap();
     let plan = ltp
         .plan(&road, &ego(100.0, -6.0, 12.0), &actors, 0.0)
         .unwrap();
-    report("fig3 far", &plan);
+    report(name, &plan);
+    (road, actors, plan)
+}
+
+#[test]
+fn fig3_overtakes_when_b_is_far_behind() {
+    let (road, actors, plan) = fig3(-200.0, PlannerConfig::default(), "fig3 far");
     assert_eq!(plan.status, PlanStatus::Converged);
     assert_eq!(plan.maneuver, Maneuver::Overtake);
     outside_every_zone(&plan, &road, &actors);
@@ -84,18 +91,15 @@ fn fig3_overtakes_when_b_is_far_behind() {
     assert!((last[1] + 6.0).abs() < 0.31, "ends at d = {}", last[1]);
 }
 
+/// Held to B's worst case over the whole horizon (the paper's reading),
+/// B could be dawdling beside A at any time, so the ego stays behind A.
 #[test]
 fn fig3_keeps_lane_when_b_is_close() {
-    let road = highway();
-    let actors = [
-        actor("A", 160.0, -6.0, 6.0, Direction::Same),
-        actor("B", 95.0, -2.0, 12.5, Direction::Same),
-    ];
-    let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
-    let plan = ltp
-        .plan(&road, &ego(100.0, -6.0, 12.0), &actors, 0.0)
-        .unwrap();
-    report("fig3 close", &plan);
+    let config = PlannerConfig {
+        worst_case_window_s: 35.0,
+        ..PlannerConfig::default()
+    };
+    let (road, actors, plan) = fig3(95.0, config, "fig3 close");
     assert!(matches!(
         plan.status,
         PlanStatus::Converged | PlanStatus::FeasibleNotConverged
@@ -105,6 +109,29 @@ fn fig3_keeps_lane_when_b_is_close() {
     for x in &plan.trajectory.xi {
         assert!((x[1] + 6.0).abs() < 1.0, "left the right lane: {x:?}");
     }
+}
+
+/// Held to B's worst case only for the first 5 s (the default window),
+/// the ego lets B pass, then pulls out behind it: while it is in the left
+/// lane it stays behind B's constant-speed position, and within the window
+/// it does not leave its lane while B could be beside it.
+#[test]
+fn fig3_with_b_close_overtakes_behind_b_after_the_window() {
+    let config = PlannerConfig::default();
+    let (road, actors, plan) = fig3(95.0, config.clone(), "fig3 close, windowed");
+    assert_eq!(plan.status, PlanStatus::Converged);
+    assert_eq!(plan.maneuver, Maneuver::Overtake);
+    outside_every_zone(&plan, &road, &actors);
+    let mut out = false;
+    for (j, x) in plan.trajectory.xi.iter().enumerate() {
+        let t = j as f64 * config.dt_s;
+        if x[1] > -4.0 {
+            out = true;
+            assert!(t > config.worst_case_window_s, "out at {t} s: {x:?}");
+            assert!(x[0] < 95.0 + 12.5 * t - 4.5, "beside B at {t} s: {x:?}");
+        }
+    }
+    assert!(out);
 }
 
 #[test]

@@ -198,6 +198,9 @@ fn parse(text: &str, base: &Path) -> Result<Scenario, FieldError> {
         .map(|(i, a)| actor(&road, i, a, &urdf, &line_of))
         .collect::<Result<_, _>>()?;
     check_ids(&f.actors)?;
+    let rates = rates(f.rates.as_ref())?;
+    let planner = overrides::<PlannerConfig>("planner", &f.planner)?;
+    check_window(&planner, &rates)?;
     Ok(Scenario {
         name: f.name,
         road: road_ref,
@@ -211,8 +214,8 @@ fn parse(text: &str, base: &Path) -> Result<Scenario, FieldError> {
         actors,
         sensor_range_m: f.sensor_range_m,
         v2x_latency_s: f.v2x_latency_s,
-        rates: rates(f.rates.as_ref())?,
-        planner: overrides::<PlannerConfig>("planner", &f.planner)?,
+        rates,
+        planner,
         nmpc: overrides::<NmpcConfig>("nmpc", &f.nmpc)?,
         faults: f.faults,
         audit: f.audit,
@@ -387,6 +390,23 @@ fn rates(r: Option<&RatesFile>) -> Result<Rates, FieldError> {
         record_period_s: r.record_period_s,
         event_replanning: r.event_replanning,
     })
+}
+
+/// The plan is held to the worst case until the next instance at least:
+/// a worst-case window shorter than the LTP period would leave the plan
+/// being executed unchecked against it (README "What is guaranteed").
+fn check_window(planner: &PlannerConfig, rates: &Rates) -> Result<(), FieldError> {
+    let window = planner.window_steps() as f64 * planner.dt_s;
+    if window + 1e-9 < rates.ltp_period_s.min(planner.horizon_s()) {
+        return Err(field_err(
+            "planner.worst_case_window_s",
+            format!(
+                "must be at least rates.ltp_period_s ({} s), got {} s",
+                rates.ltp_period_s, planner.worst_case_window_s
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// A config's defaults with the file's `[section]` overrides by name.

@@ -7,7 +7,10 @@
 //! 4. the oncoming cars moved by tens to hundreds of metres at 150 and
 //!    200 m sensor range (`sweeps/oncoming_grid.toml`), with phantoms;
 //! 5. unseen traffic: a van before a curve hides the oncoming lane
-//!    (`scenarios/van_on_curve.toml`).
+//!    (`scenarios/van_on_curve.toml`);
+//! 6. the worst case held only until the next instance (no parking):
+//!    a slow lead that brakes at its limit once the ego has closed in, or
+//!    switches between its limits (`sweeps/slow_lead.toml`).
 //!
 //! Each: no ego contact, no contact between actors, no zone entry and no
 //! soundness violation by an actor within its declared bounds.
@@ -94,14 +97,15 @@ fn the_oncoming_grid_is_safe_at_150_and_200_m() {
     }
 }
 
-/// `scenarios/van_on_curve.toml`, with `extra` TOML appended.
-fn van_on_curve(extra: &str) -> (Option<i32>, serde_json::Value) {
-    let out = tmp(&format!("van-{}", extra.len()));
+/// A shipped scenario run with `extra` TOML appended (its URDF path made
+/// absolute): the exit code and the audit.
+fn run_shipped(name: &str, urdf: &str, extra: &str) -> (Option<i32>, serde_json::Value) {
+    let out = tmp(&format!("{name}-{}", extra.len()));
     std::fs::create_dir_all(&out).unwrap();
-    let src = std::fs::read_to_string(repo().join("scenarios/van_on_curve.toml")).unwrap();
-    let urdf = repo().join("vehicles/urdf/van.urdf");
-    let src = src.replace("../vehicles/urdf/van.urdf", urdf.to_str().unwrap());
-    let file = out.join("van_on_curve.toml");
+    let src = std::fs::read_to_string(repo().join(format!("scenarios/{name}.toml"))).unwrap();
+    let abs = repo().join(format!("vehicles/urdf/{urdf}"));
+    let src = src.replace(&format!("../vehicles/urdf/{urdf}"), abs.to_str().unwrap());
+    let file = out.join(format!("{name}.toml"));
     std::fs::write(&file, format!("{src}\n{extra}\n")).unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_tvapf"))
         .arg("run")
@@ -113,6 +117,11 @@ fn van_on_curve(extra: &str) -> (Option<i32>, serde_json::Value) {
     let a = json(&out.join("run/audit.json"));
     std::fs::remove_dir_all(&out).ok();
     (o.status.code(), a)
+}
+
+/// `scenarios/van_on_curve.toml`, with `extra` TOML appended.
+fn van_on_curve(extra: &str) -> (Option<i32>, serde_json::Value) {
+    run_shipped("van_on_curve", "van.urdf", extra)
 }
 
 /// 5. Unseen traffic: a van before a curve hides the oncoming lane; O1
@@ -197,4 +206,48 @@ fn an_actor_above_its_class_speed_is_flagged_and_kept_clear_of() {
         o1["reason"].as_str().unwrap().contains("above its class"),
         "{o1}"
     );
+}
+
+/// 6. No parking: held to the lead's worst case for 5 s only, the ego
+///    closes in behind a slow lead; a lead that then brakes at its limit,
+///    or switches between its limits at every instance, inside its bounds,
+///    meets no contact and no fallback. Where the view allows it (a 3 m/s
+///    lead, 400 m) the ego overtakes.
+#[test]
+fn a_slow_lead_is_closed_in_on_safely_and_overtaken_where_the_view_allows() {
+    let (s, stdout) = sweep("slow_lead");
+    assert_eq!(s["totals"]["cases"], 24);
+    assert_safe_totals(&s["totals"], &stdout);
+    for c in s["cases"].as_array().unwrap() {
+        let id = &c["id"];
+        assert_eq!(c["fallbacks_unverified"], 0, "{id}: {stdout}");
+        assert_eq!(c["fallbacks_verified"], 0, "{id}: {stdout}");
+        assert_eq!(c["emergency_fallbacks"], 0, "{id}: {stdout}");
+        let p = &c["params"];
+        let (range, v) = (&p["sensor_range_m"], &p["actors.L1.speed_mps"]);
+        let kind = &p["actors.L1.behaviour"]["kind"];
+        // Closed in: within 50 m of the lead (parked, the ego stayed more
+        // than 100 m behind it).
+        assert!(c["min_clearance_m"].as_f64().unwrap() < 50.0, "{id}");
+        if range == 400.0 && v == 3.0 && kind == "traffic" {
+            assert_eq!(c["overtook"], true, "{id}");
+        }
+    }
+}
+
+/// 6. The same lead held to its worst case over the whole horizon (the
+///    paper's reading) parks the ego ~100 m behind it for the whole run.
+#[test]
+fn the_paper_s_reading_parks_behind_a_slow_lead() {
+    let (code, a) = run_shipped(
+        "slow_lead",
+        "sedan.urdf",
+        "[planner]\nworst_case_window_s = 35.0",
+    );
+    assert_eq!(code, Some(0));
+    assert!(a["left_lane_s"].is_null(), "{}", a["left_lane_s"]);
+    let clearance = a["audit"]["collisions"]["min_clearance_m"]
+        .as_f64()
+        .unwrap();
+    assert!(clearance > 80.0, "{clearance}");
 }

@@ -7,7 +7,7 @@
 use super::ocp_qp::Row;
 use super::problem::{Problem, RoadData, Trajectory};
 use super::stage::{Sparse, StagePoint, ACC, ACC_PREV, D, PSI, S, V, YAW};
-use crate::safe_stop::{stopping_distance, TerminalSet};
+use crate::safe_stop::{stopping_distance, TerminalSet, WindowStop};
 
 /// lo ≤ c(z) ≤ hi at a stage (a side may be infinite): c and ∇c at the
 /// iterate. A soft constraint's row in the QP is elastic.
@@ -114,11 +114,9 @@ pub(crate) fn zone_row(p: &StagePoint, i: usize) -> Row {
 }
 
 /// ξ_N ∈ A_ξ,f (Eq. 17): |d − d_centre| ≤ ε_d (soft), |ψ| ≤ ε_ψ,
-/// 0 ≤ ν ≤ ν_ter, and s + D(ν) ≤ s_limit (soft), D of Eq. (16).
+/// 0 ≤ ν ≤ ν_ter, and [`stoppable`] before s_limit.
 pub(crate) fn terminal(p: &StagePoint, set: &TerminalSet) -> [Constraint; 4] {
     let z = &p.z;
-    let (dist, slope) = stopping_distance(z[V], p.pb.config);
-    let inf = f64::INFINITY;
     [
         Constraint::new(
             z[D],
@@ -129,23 +127,44 @@ pub(crate) fn terminal(p: &StagePoint, set: &TerminalSet) -> [Constraint; 4] {
         ),
         Constraint::new(z[PSI], &[(PSI, 1.0)], -set.psi_tol, set.psi_tol, false),
         Constraint::new(z[V], &[(V, 1.0)], 0.0, set.v_max, false),
-        Constraint::new(
-            z[S] + dist,
-            &[(S, 1.0), (V, slope)],
-            -inf,
-            set.s_limit,
-            true,
-        ),
+        stoppable(p, set.s_limit),
     ]
 }
 
-/// The rows of [`terminal`]: ν ≥ 0 is stage N's speed row already, and
-/// the stopping row's bound is clipped to keep the QP's numbers in range.
+/// s + D(ν) ≤ s_limit (soft), D of Eq. (16): the terminal set's stopping
+/// condition, and the same where the worst-case window ends.
+pub(crate) fn stoppable(p: &StagePoint, s_limit: f64) -> Constraint {
+    let z = &p.z;
+    let (dist, slope) = stopping_distance(z[V], p.pb.config);
+    Constraint::new(
+        z[S] + dist,
+        &[(S, 1.0), (V, slope)],
+        f64::NEG_INFINITY,
+        s_limit,
+        true,
+    )
+}
+
+/// The row of [`stoppable`], its bound clipped to keep the QP's numbers
+/// in range.
+fn stoppable_row(p: &StagePoint, s_limit: f64) -> Row {
+    let mut row = stoppable(p, s_limit).row();
+    row.hi = row.hi.min(1e4);
+    row
+}
+
+/// The rows of [`terminal`]: ν ≥ 0 is stage N's speed row already.
 pub(crate) fn terminal_rows(p: &StagePoint, set: &TerminalSet) -> [Row; 4] {
     let mut rows = terminal(p, set).map(|c| c.row());
     rows[2].lo = f64::NEG_INFINITY;
-    rows[3].hi = rows[3].hi.min(1e4);
+    rows[3] = stoppable_row(p, set.s_limit);
     rows
+}
+
+/// The row of the window's stopping condition ([`WindowStop`]), at its
+/// step only.
+pub(crate) fn window_row(p: &StagePoint, w: &WindowStop) -> Row {
+    stoppable_row(p, w.s_limit)
 }
 
 impl Problem<'_> {
@@ -180,6 +199,13 @@ impl Problem<'_> {
                     .into_iter()
                     .for_each(&mut add);
             }
+        }
+        if let Some(w) = &rd.window {
+            let p = StagePoint::new(self, rd, t, w.step);
+            stoppable(&p, w.s_limit)
+                .excess()
+                .into_iter()
+                .for_each(&mut add);
         }
         let p = StagePoint::new(self, rd, t, n);
         let terminal = terminal(&p, &rd.terminal);

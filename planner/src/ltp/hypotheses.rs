@@ -30,6 +30,9 @@ pub enum Hypothesis {
     /// Change to the next lane on the left, pass the lead's worst-case
     /// front, come back.
     Overtake,
+    /// Close in on the lead first (its rear beyond the worst-case window
+    /// follows its prediction), then overtake as [`Hypothesis::Overtake`].
+    CloseInOvertake,
     /// A scripted guess of the exhaustive reference mode
     /// (`ltp::exhaustive`; its report names the script).
     Scripted,
@@ -64,7 +67,14 @@ pub enum Back {
 #[derive(Debug, Clone, Copy)]
 enum Lateral {
     Home,
-    PassThenHome { lead: usize, d_pass: f64 },
+    /// Pass the lead in the lane centred at `d_pass` and come back; with
+    /// `close_in`, follow it until close enough to pull out
+    /// ([`pull_out_now`]) first.
+    PassThenHome {
+        lead: usize,
+        d_pass: f64,
+        close_in: bool,
+    },
     Scripted(Script),
 }
 
@@ -136,7 +146,26 @@ fn track(pb: &Problem, x: &State, prev: &Input, u_ref: Input, x_ref: &State) -> 
     within_bounds(pb, kappa, x, prev, [accel, omega])
 }
 
-/// The worst-case rear (zone rear) and speed at step j of the nearest
+/// Time the overtake guess keeps for its lane change while it closes in
+/// on the lead [s].
+const PULL_OUT_LEAD_S: f64 = 3.0;
+
+/// Whether the overtake guess leaves its lane now: when the lead's planned
+/// rear is within the gap the guide policy would follow at, plus what it
+/// closes in `PULL_OUT_LEAD_S`, plus a car length (at once when there is
+/// no leader in the lane). Beyond the worst-case window the rear follows
+/// the lead's prediction, so the ego may close in before it pulls out,
+/// which the oracle prefers (issue 17: out at 8–12 s from far back).
+fn pull_out_now(pb: &Problem, x: &State, leader: Option<(f64, f64)>) -> bool {
+    let Some((rear, v_lead)) = leader else {
+        return true;
+    };
+    let v = x[V].max(0.0);
+    let follow = 2.0 + stopping_distance(v, pb.config).0;
+    rear - x[S] <= follow + PULL_OUT_LEAD_S * (v - v_lead).max(0.0) + 5.0
+}
+
+/// The planned rear (zone rear) and speed at step j of the nearest
 /// same-direction actor ahead of `s` in the lane around `d_lane`.
 fn leader_at(pb: &Problem, j: usize, s: f64, d_lane: f64) -> Option<(f64, f64)> {
     let dt = pb.config.dt_s;
@@ -147,9 +176,9 @@ fn leader_at(pb: &Problem, j: usize, s: f64, d_lane: f64) -> Option<(f64, f64)> 
         .map(|a| (a, &a.zones[j.min(a.zones.len() - 1)]))
         .filter(|(_, z)| (z.d_o - d_lane).abs() < z.half_d && z.s_c + z.half_s > s)
         .map(|(a, z)| {
-            let k = (j + 1).min(a.reach.s_min.len() - 1);
+            let k = (j + 1).min(a.planned.s_min.len() - 1);
             let v = if k > j {
-                (a.reach.s_min[k] - a.reach.s_min[j]) / dt
+                (a.planned.s_min[k] - a.planned.s_min[j]) / dt
             } else {
                 0.0
             };
@@ -178,7 +207,10 @@ fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: Option<Shifted<'_>>) ->
     let mut lam = Vec::with_capacity(n);
     let mut x = pb.x0;
     let mut prev = pb.u_prev;
-    let mut passed = false;
+    // An ego already out of its lane is out (mid-manoeuvre, it does not
+    // come back to pull out again).
+    let home0 = pb.step_road(0, pb.x0[S]).d_home;
+    let (mut out, mut passed) = ((pb.x0[D] - home0).abs() > 1.0, false);
     let model = vehicles::models::FrenetPointMass;
     let past = |actor: usize, j: usize, s: f64| {
         let z = &pb.tvapf.actors[actor].zones[j];
@@ -192,9 +224,18 @@ fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: Option<Shifted<'_>>) ->
         } else {
             let ((d_target, leader), v_target) = match lateral {
                 Lateral::Home => (home(), r.v_ref),
-                Lateral::PassThenHome { lead, d_pass } => {
-                    passed |= past(lead, j, x[S]);
-                    (if passed { home() } else { (d_pass, None) }, r.v_ref)
+                Lateral::PassThenHome {
+                    lead,
+                    d_pass,
+                    close_in,
+                } => {
+                    let (d_home, leader) = home();
+                    out |= !close_in || pull_out_now(pb, &x, leader);
+                    passed |= out && past(lead, j, x[S]);
+                    match (out, passed) {
+                        (true, false) => ((d_pass, None), r.v_ref),
+                        _ => ((d_home, leader), r.v_ref),
+                    }
                 }
                 Lateral::Scripted(script) => {
                     let t = j as f64 * pb.config.dt_s;
@@ -282,11 +323,23 @@ pub fn initial_guesses(
         .filter(|(_, a)| a.reach.centre(0) > pb.x0[S])
         .min_by(|a, b| a.1.reach.centre(0).total_cmp(&b.1.reach.centre(0)));
     if let (false, Some((lead, _)), Some(pass)) = (overtake_covered, lead, pass_lane) {
-        let lateral = Lateral::PassThenHome {
+        let lateral = |close_in| Lateral::PassThenHome {
             lead,
             d_pass: pass.centre(),
+            close_in,
         };
-        out.push((Hypothesis::Overtake, rollout_policy(pb, lateral, None)));
+        let now = rollout_policy(pb, lateral(false), None);
+        let later = rollout_policy(pb, lateral(true), None);
+        // Already close, both pull out at once: one guess.
+        let apart = later
+            .xi
+            .iter()
+            .zip(&now.xi)
+            .any(|(a, b)| (a[D] - b[D]).abs() > 0.5);
+        if apart {
+            out.push((Hypothesis::CloseInOvertake, later));
+        }
+        out.push((Hypothesis::Overtake, now));
     }
     out
 }

@@ -229,6 +229,9 @@ impl OcpQp {
                 let pairs = &self.pairs_by_stage[j];
                 rows.extend(pairs.iter().map(|&i| constraints::zone_row(&p, i)));
             }
+            if let Some(w) = rd.window.as_ref().filter(|w| w.step == j) {
+                rows.push(constraints::window_row(&p, w));
+            }
             if j == n {
                 rows.extend(constraints::terminal_rows(&p, &rd.terminal));
             }
@@ -612,7 +615,8 @@ mod tests {
                     let h = 1e-5 * SCALE[i];
                     // Below ν = 0 the stopping distance D(ν) of Eq. (16) is
                     // flat, and the terminal row keeps its slope at 0⁺.
-                    if (j, i) == (n, V) && t.xi[n][V] <= h {
+                    let m = pb.config.window_steps();
+                    if i == V && (j == n || j == m) && t.xi[j][V] <= h {
                         continue;
                     }
                     let (plus, minus) = (

@@ -8,10 +8,10 @@ use roads::{Direction, LaneKind, Road};
 use vehicles::models::{ContinuousModel, FrenetPointMass};
 use vehicles::KinematicLimits;
 
-use super::stage::S;
+use super::stage::{D, S};
 use crate::apf::{self, Comfort, StaticField};
 use crate::config::PlannerConfig;
-use crate::safe_stop::TerminalSet;
+use crate::safe_stop::{TerminalSet, WindowStop};
 use crate::tvapf::{EgoShape, Tvapf};
 
 /// ξ = [s, d, ψ, ν] (Eq. 11).
@@ -69,6 +69,8 @@ pub struct StepRoad {
 pub struct RoadData {
     pub steps: Vec<StepRoad>,
     pub terminal: TerminalSet,
+    /// `None` when the worst-case window spans the horizon.
+    pub window: Option<WindowStop>,
 }
 
 /// Everything one instance needs, fixed while it is solved.
@@ -197,7 +199,28 @@ impl<'a> Problem<'a> {
                 .map(|j| self.step_road(j, t.xi[j][S]))
                 .collect(),
             terminal: self.terminal_set(&t.xi[self.steps()]),
+            window: self.window_stop(t),
         }
+    }
+
+    /// The stopping condition where the worst-case window ends, seen from
+    /// the iterate's state there.
+    pub fn window_stop(&self, t: &Trajectory) -> Option<WindowStop> {
+        let m = self.config.window_steps();
+        if m >= self.steps() {
+            return None;
+        }
+        let x = &t.xi[m];
+        let s_limit = self
+            .tvapf
+            .actors
+            .iter()
+            .filter(|a| a.direction == Direction::Same)
+            .map(|a| &a.zones[m])
+            .filter(|z| (z.d_o - x[D]).abs() < z.half_d && x[S] < z.s_c)
+            .map(|z| z.s_c - z.half_s)
+            .fold(self.drivable_end_m - self.ego.front_m, f64::min);
+        Some(WindowStop { step: m, s_limit })
     }
 }
 

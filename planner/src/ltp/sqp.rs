@@ -70,6 +70,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     let (solves_before, fallbacks_before) = (qp.solves, qp.fallbacks);
     let mut converged = false;
     let mut relaxed_streak = 0;
+    let mut streak_slack = f64::INFINITY;
     let mut small_infeasible = 0;
     // The QP of the next iteration starts from this one's multipliers
     // unless this one needed its slacks (an infeasible linearisation's
@@ -90,9 +91,18 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
         qp_iterations += qp.last_iterations;
         warm = step.slack_sum <= c.feasibility_tol;
         let norm = step.norm();
-        // A hypothesis whose QPs keep needing their slacks cannot be made
-        // feasible from where it is: stop early and report it infeasible.
+        // A hypothesis whose QPs keep needing their slacks without making
+        // headway cannot be made feasible from where it is: stop early and
+        // report it infeasible. Cutting the slacks by a quarter is headway
+        // and starts a new streak: an overtake from 35 m behind a 3 m/s
+        // lead needs 8 relaxed QPs whose slacks fall from 0.72 to 0.009
+        // before its first feasible one (scenarios/slow_lead.toml at 60 s),
+        // the oracle test's lead_oncoming/96 needs 9.
         if step.slack_sum > c.feasibility_tol {
+            if relaxed_streak == 0 || step.slack_sum <= 0.75 * streak_slack {
+                relaxed_streak = 0;
+                streak_slack = step.slack_sum;
+            }
             relaxed_streak += 1;
             if relaxed_streak == c.sqp_relaxed_streak {
                 break;

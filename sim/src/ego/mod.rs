@@ -211,7 +211,9 @@ impl EgoStack {
     /// Whether the plan being executed enters the collision rectangle of
     /// a zone of the current sets (interpolated between their steps) at its
     /// own knots over its rest: with nested sets it does not unless an
-    /// actor left its set or was not known.
+    /// actor left its set or was not known, or, beyond the worst-case
+    /// window, a same-direction actor fell behind its constant-speed
+    /// prediction (then the plan is revised early).
     fn plan_fails_check(&self, road: &Road, t_s: f64, ego: &VehicleView, actors: &[Actor]) -> bool {
         let Some(plan) = self.track.active(t_s) else {
             return false;
@@ -235,9 +237,11 @@ impl EgoStack {
                 let j = (tau.floor() as usize).min(n - 1);
                 let f = tau - j as f64;
                 let lerp = |v: &[f64]| v[j] + f * (v[j + 1] - v[j]);
-                let zone = a
-                    .shape
-                    .zone(lerp(&a.reach.s_min), lerp(&a.reach.s_max), a.zones[0].d_o);
+                let zone = a.shape.zone(
+                    lerp(&a.planned.s_min),
+                    lerp(&a.planned.s_max),
+                    a.zones[0].d_o,
+                );
                 zone.contains(x[0], x[1])
             })
         })
