@@ -105,13 +105,7 @@ pub(crate) fn fallback(
         xi: vec![pb.x0],
         lam: Vec::new(),
     };
-    let rest_of = |p: &Plan| {
-        let k = ((time_s - p.t0_s) / c.dt_s).round().max(0.0) as usize;
-        (k < p.trajectory.lam.len()).then(|| Trajectory {
-            xi: p.trajectory.xi[k..].to_vec(),
-            lam: p.trajectory.lam[k..].to_vec(),
-        })
-    };
+    let rest_of = |p: &Plan| rest_from(pb, p, time_s);
     let rest = last_feasible.and_then(rest_of);
     let x0 = pb.x0;
     let lane = pb
@@ -173,6 +167,34 @@ pub(crate) fn fallback(
         candidates: checks,
     };
     (trajectory, report)
+}
+
+/// The rest of plan `p` from `time_s`, driven from where the ego is: its
+/// inputs (held over each of its steps) replayed from `pb.x0`. Slicing the
+/// plan's own states instead would check, and hand the controller, a
+/// trajectory that starts wherever the plan expected the ego to be: after
+/// a fallback has run for a while, tens of metres from the ego, and, with
+/// instances closer together than the plan's steps, never advancing.
+fn rest_from(pb: &Problem, p: &Plan, time_s: f64) -> Option<Trajectory> {
+    let dt = pb.config.dt_s;
+    let offset = time_s - p.t0_s;
+    let lam = &p.trajectory.lam;
+    if !(offset >= 0.0 && offset < lam.len() as f64 * dt) {
+        return None;
+    }
+    let mut t = Trajectory {
+        xi: vec![pb.x0],
+        lam: Vec::new(),
+    };
+    let mut j = 0;
+    while let Some(u) = lam.get(((offset + j as f64 * dt) / dt + 1e-9).floor() as usize) {
+        let x = *t.xi.last().expect("a start state");
+        let nx = ContinuousModel::step(&FrenetPointMass, &x.into(), &(*u).into(), dt);
+        t.xi.push([nx[0], nx[1], nx[2], nx[3].max(0.0)]);
+        t.lam.push(*u);
+        j += 1;
+    }
+    Some(t)
 }
 
 /// Extends `t` by a braking manoeuvre to a standstill (jerk-limited to
@@ -273,15 +295,22 @@ fn braking_profile(a: &Actor, reaction_s: f64, dt: f64, steps: usize) -> Vec<f64
     out
 }
 
-/// The check of one candidate against `sets` and the road.
+/// The check of one candidate against `sets` and the road: its lateral
+/// bounds and where it stops being drivable (the ego's front stays short
+/// of the end).
 fn check(pb: &Problem, sets: &Tvapf, name: &str, t: &Trajectory) -> CandidateCheck {
-    let n = sets.actors.first().map_or(0, |a| a.zones.len() - 1);
+    // The zones reach past the longest candidate; with no actor, the
+    // candidate itself is checked to its end.
+    let n = sets
+        .actors
+        .first()
+        .map_or(t.xi.len() - 1, |a| a.zones.len() - 1);
     let mut worst: f64 = 0.0;
     let mut clearance = f64::INFINITY;
     let last = *t.xi.last().expect("a state");
     for j in 1..=n.max(1) {
         let p = t.xi.get(j).copied().unwrap_or(last);
-        if n > 0 {
+        if !sets.actors.is_empty() {
             worst = worst.max(sets.violation(j, p[S], p[D]));
             for a in &sets.actors {
                 let z = &a.zones[j];
@@ -290,7 +319,10 @@ fn check(pb: &Problem, sets: &Tvapf, name: &str, t: &Trajectory) -> CandidateChe
             }
         }
         let r = pb.step_road(j.min(pb.steps()), p[S]);
-        worst = worst.max(p[D] - r.d_max).max(r.d_min - p[D]);
+        worst = worst
+            .max(p[D] - r.d_max)
+            .max(r.d_min - p[D])
+            .max(p[S] + pb.ego.front_m - pb.drivable_end_m);
     }
     let stop =
         t.xi.iter()

@@ -253,7 +253,7 @@ impl Ltp {
             limits: l,
             ego: ego.shape,
             x0: ego.state,
-            u_prev: ego.last_input,
+            u_prev: [admissible_prev_accel(ego, c.dt_s), ego.last_input[1]],
             emergency_decel_mps2: ego.emergency_decel_mps2,
             actors: actors.to_vec(),
             drivable_end_m: road.drivable_end_m(),
@@ -513,6 +513,23 @@ pub fn label(pb: &Problem, t: &Trajectory) -> Maneuver {
     }
 }
 
+/// The acceleration the first stage's jerk row counts from [m/s²]: the
+/// one applied before the instance, made admissible. Measured from the
+/// applied one, the jerk row would contradict the first stage's other
+/// hard rows, and every QP of the instance would be infeasible (each
+/// costing the Riccati method's iteration limit and Clarabel's): after
+/// emergency braking (beyond Table 1's deceleration), and at a standstill
+/// reached braking (a ≤ −ν/T_s would reverse the car). So it is clamped to
+/// Table 1's bounds, then to what keeps ν ≥ 0 over the first step: the
+/// plan eases the brake at once, as a car that has stopped does.
+fn admissible_prev_accel(ego: &EgoInput, dt_s: f64) -> f64 {
+    let l = &ego.limits;
+    ego.last_input[0]
+        .clamp(l.accel_min_mps2, l.accel_max_mps2)
+        .max(-ego.state[V].max(0.0) / dt_s)
+        .min(l.accel_max_mps2)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -528,14 +545,96 @@ mod tests {
         let plan = ltp.fallback(&pb, 0.5, Vec::new());
         assert_eq!(plan.status, PlanStatus::Fallback);
         assert_eq!(plan.fallback_verified, Some(true));
-        // The old plan from t = 0.5 s on, then braking to a standstill
-        // after its horizon.
-        assert_eq!(plan.trajectory.xi[0], first.trajectory.xi[1]);
+        // The old plan's inputs from t = 0.5 s on, driven from where the
+        // ego is (where the plan expected it), then braking to a
+        // standstill after its horizon.
+        assert_eq!(plan.trajectory.xi[0], pb.x0);
         assert_eq!(plan.trajectory.lam[..69], first.trajectory.lam[1..]);
+        for (x, y) in plan.trajectory.xi[..70]
+            .iter()
+            .zip(&first.trajectory.xi[1..])
+        {
+            assert!((x[S] - y[S]).abs() < 0.05 && (x[D] - y[D]).abs() < 0.05);
+        }
         let last = plan.trajectory.xi.last().unwrap();
         assert!(last[V] < 1e-9 && plan.trajectory.xi.len() > 71);
         for u in &plan.trajectory.lam[69..] {
             assert!(u[0] >= ltp.config.stop_decel_mps2 - 1e-12 && u[0] <= 0.0);
+        }
+    }
+
+    /// Found by `sweeps/oncoming_grid_ranges.toml` (phantoms off, 200 m,
+    /// case c0101): 12 s into a fallback the ego was 48 m behind where its
+    /// last feasible plan would have been; the rest of that plan, checked
+    /// where the plan was, was verified clear of the lead it was closing
+    /// on, and the controller chased it into the lead. And with instances
+    /// 0.2 s apart, the rest of a fallback from one instance to the next
+    /// was the same trajectory stamped 0.2 s later. Every candidate starts
+    /// where the ego is, and a fallback kept advances.
+    #[test]
+    fn fallback_candidates_start_where_the_ego_is() {
+        let road = Road::paper();
+        let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
+        let first = ltp
+            .plan(&road, &EgoInput::new([100.0, -2.0, 0.0, 12.0]), &[], 0.0)
+            .unwrap();
+        assert_eq!(first.status, PlanStatus::Converged);
+        // 10 s on, far behind the plan (which is at 220 m), 15 m behind a
+        // lead at 6 m/s.
+        let lead = Actor::new("L", 180.0, -2.0, 6.0, Direction::Same);
+        let ego = EgoInput::new([165.0, -2.0, 0.0, 8.0]);
+        let pb = ltp
+            .problem(&road, &ego, std::slice::from_ref(&lead))
+            .unwrap();
+        let plan = ltp.fallback(&pb, 10.0, Vec::new());
+        assert_eq!(plan.trajectory.xi[0], pb.x0);
+        let report = plan.fallback.as_ref().unwrap();
+        let cont = report
+            .candidates
+            .iter()
+            .find(|k| k.name == "continue_comfort")
+            .unwrap();
+        // The plan's 12 m/s driven from 15 m behind a 6 m/s lead.
+        assert!(!cont.verified, "{report:?}");
+        assert_ne!(report.chosen, "continue_comfort");
+        // The next instance, 0.2 s on, keeps that fallback from the state
+        // it led to, not from where it began.
+        let kept = ltp.fallback(&pb, 10.0, Vec::new());
+        ltp.last_fallback = Some(kept.clone());
+        let x1 = [165.0 + 0.2 * 8.0, -2.0, 0.0, 7.9];
+        let pb = ltp
+            .problem(&road, &EgoInput::new(x1), std::slice::from_ref(&lead))
+            .unwrap();
+        let next = ltp.fallback(&pb, 10.2, Vec::new());
+        assert_eq!(next.fallback.as_ref().unwrap().chosen, "keep");
+        assert_eq!(next.trajectory.xi[0], x1);
+        assert!(next.trajectory.xi[1][S] > kept.trajectory.xi[1][S]);
+    }
+
+    /// Found in `oncoming_grid_ranges` (phantoms off, c0101): after an
+    /// emergency stop, and once stopped, every instance fell back (each
+    /// QP infeasible, 150–250 ms an instance), so the fallback went on.
+    /// From any applied acceleration the LTP plans.
+    #[test]
+    fn the_ltp_plans_after_emergency_braking_and_from_a_standstill() {
+        let road = Road::paper();
+        let lead = Actor::new("L", 160.0, -2.0, 6.0, Direction::Same);
+        for (v, a) in [
+            (8.0, -4.0),
+            (3.0, -1.7),
+            (0.2, -0.9),
+            (0.0, -0.9),
+            (0.0, -6.0),
+        ] {
+            let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
+            let mut ego = EgoInput::new([120.0, -2.0, 0.0, v]);
+            ego.last_input = [a, 0.0];
+            let plan = ltp
+                .plan(&road, &ego, std::slice::from_ref(&lead), 0.0)
+                .unwrap();
+            assert_ne!(plan.status, PlanStatus::Fallback, "v {v}, a {a}: {plan:?}");
+            let qp_fallbacks: u32 = plan.hypotheses.iter().map(|h| h.stats.qp_fallbacks).sum();
+            assert_eq!(qp_fallbacks, 0, "v {v}, a {a}");
         }
     }
 

@@ -80,7 +80,8 @@ pub struct Problem<'a> {
     pub limits: KinematicLimits,
     pub ego: EgoShape,
     pub x0: State,
-    /// The input applied before this instance (for the rate bounds).
+    /// The input applied before this instance (for the rate bounds), its
+    /// acceleration clamped to Table 1's bounds.
     pub u_prev: Input,
     /// The ego's emergency deceleration [m/s², magnitude].
     pub emergency_decel_mps2: f64,
