@@ -32,6 +32,35 @@ pub struct SplineEval {
     pub d3y: f64,
 }
 
+/// One interval's cubic y(u) = y0 + t (c1 + t (c2 + t c3)), t = u − u0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cubic {
+    u0: f64,
+    y0: f64,
+    c1: f64,
+    c2: f64,
+    c3: f64,
+}
+
+impl Cubic {
+    /// Value and derivatives at `u`.
+    pub fn eval(&self, u: f64) -> SplineEval {
+        let t = u - self.u0;
+        SplineEval {
+            y: self.y0 + t * (self.c1 + t * (self.c2 + t * self.c3)),
+            dy: self.dy(u),
+            d2y: 2.0 * self.c2 + 6.0 * t * self.c3,
+            d3y: 6.0 * self.c3,
+        }
+    }
+
+    /// The first derivative at `u`.
+    pub fn dy(&self, u: f64) -> f64 {
+        let t = u - self.u0;
+        self.c1 + t * (2.0 * self.c2 + 3.0 * t * self.c3)
+    }
+}
+
 impl CubicSpline {
     /// Fits the spline. `u` must be strictly increasing, with `u.len() ==
     /// y.len() >= 2`; callers validate their data first (the path does).
@@ -98,17 +127,20 @@ impl CubicSpline {
 
     /// Evaluates the spline on a known interval (see [`Self::interval`]).
     pub fn eval_in(&self, i: usize, u: f64) -> SplineEval {
+        self.cubic(i).eval(u)
+    }
+
+    /// The polynomial of interval `i`: its coefficients computed once, for
+    /// the many evaluations of one arc-length integral.
+    pub fn cubic(&self, i: usize) -> Cubic {
         let h = self.u[i + 1] - self.u[i];
-        let t = u - self.u[i];
         let (m0, m1) = (self.m[i], self.m[i + 1]);
-        let c2 = 0.5 * m0;
-        let c3 = (m1 - m0) / (6.0 * h);
-        let c1 = (self.y[i + 1] - self.y[i]) / h - h * (2.0 * m0 + m1) / 6.0;
-        SplineEval {
-            y: self.y[i] + t * (c1 + t * (c2 + t * c3)),
-            dy: c1 + t * (2.0 * c2 + 3.0 * t * c3),
-            d2y: 2.0 * c2 + 6.0 * t * c3,
-            d3y: 6.0 * c3,
+        Cubic {
+            u0: self.u[i],
+            y0: self.y[i],
+            c1: (self.y[i + 1] - self.y[i]) / h - h * (2.0 * m0 + m1) / 6.0,
+            c2: 0.5 * m0,
+            c3: (m1 - m0) / (6.0 * h),
         }
     }
 

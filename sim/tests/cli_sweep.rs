@@ -204,7 +204,9 @@ fn resume_skips_finished_cases_and_a_case_rerun_has_its_recording() {
 fn cases_past_their_time_or_memory_limit_are_errors() {
     let dir = tmp("limits");
     for (extra, needle) in [
-        ("case_timeout_s = 0.05", "timed out"),
+        // 1 ms: shorter than a worker's start-up, so no case can finish
+        // within it (with 50 ms, a 12 s case of a fast build did).
+        ("case_timeout_s = 0.001", "timed out"),
         ("case_memory_mb = 1", "out of memory"),
     ] {
         let spec = spec(&dir, extra);
