@@ -160,9 +160,10 @@ pub struct Nmpc {
 /// posed (Ruiz equilibration took 7.1 interior-point iterations a step
 /// where it takes 4.6 without), and its refinement passes cost more than
 /// the factorisations. On the bench's tracking run (`cargo bench -p
-/// planner --bench nmpc`) the worst lateral error stays 0.023 m and a
-/// step takes 4.0 iterations instead of 7.1. A step these settings fail
-/// is solved again with [`robust_settings`].
+/// planner --bench nmpc`) a step takes 4.0 iterations instead of 7.1 and
+/// the worst lateral error is the same as with the accurate settings
+/// (0.0235 m, measured before the yaw-rate bound). A step these settings
+/// fail is solved again with [`robust_settings`].
 fn fast_settings() -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
         .verbose(false)
@@ -312,8 +313,24 @@ impl Nmpc {
     /// the fallback) produced: acceleration, jerk, steering rate, and the
     /// steering angle and speed it leads to at the end of the step (the
     /// speed bounds win over the jerk bound when they conflict).
+    /// The steering angle at which the kinematic yaw rate ν tan δ / L
+    /// reaches Table 1's yaw rate at `speed_mps`, capped at `steer_max`
+    /// [rad]. The LTP's plans keep to the yaw rate; without this bound the
+    /// controller's corrections did not (0.082 rad/s against 0.077
+    /// pulling out at 12 m/s, `sweeps/slow_lead.toml` case c0019). Unlike
+    /// the other bounds it is not shrunk by `bound_fraction`: the LTP's
+    /// plans use all of it, and at 95 % a plan's return to its lane could
+    /// not be followed (the ego left the road in three cases of
+    /// `oncoming_grid_ranges`).
+    fn yaw_limited_steer(&self, speed_mps: f64, steer_max: f64) -> f64 {
+        let yaw = self.limits.yaw_rate_max_rps;
+        let speed = speed_mps.abs().max(1e-3);
+        steer_max.min((yaw * self.model.wheelbase_m / speed).atan())
+    }
+
     fn clamp_input(&self, u: [f64; 2], u_prev: [f64; 2], chi: &[f64; 5]) -> [f64; 2] {
         let (lo, hi, da, steer_max) = self.bounds();
+        let steer_max = self.yaw_limited_steer(chi[3], steer_max);
         let dt = self.config.dt_s;
         let w_lo = lo[1].max((-steer_max - chi[4]) / dt).min(0.0);
         let w_hi = hi[1].min((steer_max - chi[4]) / dt).max(0.0);
@@ -362,6 +379,10 @@ impl Nmpc {
         let (lo, hi) = (lo.map(|x| x + QP_MARGIN), hi.map(|x| x - QP_MARGIN));
         let (da, steer_max) = (da - QP_MARGIN, steer_max - QP_MARGIN);
         let speed_max = self.limits.speed_max_mps - QP_MARGIN;
+        // How far the steering angle can move per step: a steering angle
+        // beyond the yaw-rate bound (after the speed rose) is brought back
+        // at that rate, not demanded back at once.
+        let w_reach = hi[1] * dt;
         // Reference headings unwrapped next to the linearisation, and the
         // along-track error capped (a reference governor): a reference that
         // runs away faster than the car can follow would otherwise make the
@@ -478,11 +499,15 @@ impl Nmpc {
                 b.push(da - u_prev[0]);
             }
             row += 2;
-            // Steering angle and speed bounds on χ_{j+1}.
+            // Steering angle (within the yaw-rate bound at the
+            // linearisation's speed) and speed bounds on χ_{j+1}.
+            let steer = self
+                .yaw_limited_steer(lin[j + 1][3], steer_max)
+                .max(chi[4].abs() - w_reach * (j + 1) as f64);
             push(row, ix(j + 1, 4), 1.0);
-            b.push(steer_max);
+            b.push(steer);
             push(row + 1, ix(j + 1, 4), -1.0);
-            b.push(steer_max);
+            b.push(steer);
             push(row + 2, ix(j + 1, 3), -1.0);
             b.push(0.0);
             push(row + 3, ix(j + 1, 3), 1.0);

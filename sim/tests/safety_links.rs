@@ -220,6 +220,9 @@ fn a_slow_lead_is_closed_in_on_safely_and_overtaken_where_the_view_allows() {
     assert_safe_totals(&s["totals"], &stdout);
     for c in s["cases"].as_array().unwrap() {
         let id = &c["id"];
+        // Comfortable too: the NMPC keeps to Table 1's yaw rate while
+        // pulling out (a random lead's case went 14 % beyond it before).
+        assert_eq!(c["verdict"], "pass", "{id}: {stdout}");
         assert_eq!(c["fallbacks_unverified"], 0, "{id}: {stdout}");
         assert_eq!(c["fallbacks_verified"], 0, "{id}: {stdout}");
         assert_eq!(c["emergency_fallbacks"], 0, "{id}: {stdout}");
