@@ -152,6 +152,9 @@ pub struct Nmpc {
     /// The solver with the fixed patterns of P and A (built at the first
     /// step; every later step only writes values).
     qp: Option<(DefaultSolver<f64>, FixedPattern, FixedPattern)>,
+    /// The same QP with [`robust_settings`], built at the first step the
+    /// fast settings fail.
+    robust: Option<DefaultSolver<f64>>,
     settings: DefaultSettings<f64>,
 }
 
@@ -210,6 +213,7 @@ impl Nmpc {
             last_feasible: None,
             emergency_decel_mps2: 0.0,
             qp: None,
+            robust: None,
             settings: fast_settings(),
             config,
         }
@@ -309,10 +313,6 @@ impl Nmpc {
         )
     }
 
-    /// The applied input always respects the bounds, whatever the QP (or
-    /// the fallback) produced: acceleration, jerk, steering rate, and the
-    /// steering angle and speed it leads to at the end of the step (the
-    /// speed bounds win over the jerk bound when they conflict).
     /// The steering angle at which the kinematic yaw rate ν tan δ / L
     /// reaches Table 1's yaw rate at `speed_mps`, capped at `steer_max`
     /// [rad]. The LTP's plans keep to the yaw rate; without this bound the
@@ -328,6 +328,10 @@ impl Nmpc {
         steer_max.min((yaw * self.model.wheelbase_m / speed).atan())
     }
 
+    /// The applied input always respects the bounds, whatever the QP (or
+    /// the fallback) produced: acceleration, jerk, steering rate, and the
+    /// steering angle and speed it leads to at the end of the step (the
+    /// speed bounds win over the jerk bound when they conflict).
     fn clamp_input(&self, u: [f64; 2], u_prev: [f64; 2], chi: &[f64; 5]) -> [f64; 2] {
         let (lo, hi, da, steer_max) = self.bounds();
         let steer_max = self.yaw_limited_steer(chi[3], steer_max);
@@ -543,10 +547,7 @@ impl Nmpc {
                 a.values.copy_from_slice(&av);
                 p.scatter();
                 a.scatter();
-                solver.update_P(&p.csc).is_ok()
-                    && solver.update_A(&a.csc).is_ok()
-                    && solver.update_q(&q).is_ok()
-                    && solver.update_b(&b).is_ok()
+                update(solver, p, a, &q, &b)
             }
             None => false,
         };
@@ -571,8 +572,15 @@ impl Nmpc {
             return Some((inputs(&solver.solution.x), solver.info.iterations));
         }
         let fast_iterations = solver.info.iterations;
-        let mut robust =
-            DefaultSolver::new(&p.csc, &q, &a.csc, &b, &cones, robust_settings()).ok()?;
+        let updated = self
+            .robust
+            .as_mut()
+            .is_some_and(|r| update(r, p, a, &q, &b));
+        if !updated {
+            self.robust =
+                Some(DefaultSolver::new(&p.csc, &q, &a.csc, &b, &cones, robust_settings()).ok()?);
+        }
+        let robust = self.robust.as_mut().expect("robust solver");
         robust.solve();
         solved(robust.solution.status).then(|| {
             (
@@ -581,6 +589,20 @@ impl Nmpc {
             )
         })
     }
+}
+
+/// Writes a step's values into `solver`, whose patterns they share.
+fn update(
+    solver: &mut DefaultSolver<f64>,
+    p: &FixedPattern,
+    a: &FixedPattern,
+    q: &Vec<f64>,
+    b: &Vec<f64>,
+) -> bool {
+    solver.update_P(&p.csc).is_ok()
+        && solver.update_A(&a.csc).is_ok()
+        && solver.update_q(q).is_ok()
+        && solver.update_b(b).is_ok()
 }
 
 fn solved(status: SolverStatus) -> bool {

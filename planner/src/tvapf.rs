@@ -560,9 +560,7 @@ mod tests {
         let m = config.window_steps();
         assert_eq!(
             a.zones[m],
-            t.actors[0]
-                .shape
-                .zone(a.reach.s_min[m], a.reach.s_max[m], -2.0)
+            a.shape.zone(a.reach.s_min[m], a.reach.s_max[m], -2.0)
         );
         let rear = |j: usize| a.zones[j].s_c - a.zones[j].half_s;
         assert!(rear(70) > rear(m) + 6.0 * 29.0, "{} {}", rear(70), rear(m));

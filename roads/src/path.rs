@@ -262,15 +262,16 @@ impl ReferencePath {
             p.u0
         };
         let tol = 1e-6 * (p.u1 - p.u0);
-        let mut s_u = p.s0 + speed_integral(&self.x, &self.y, p.knot, p.u0, u);
+        let (cx, cy) = (self.x.cubic(p.knot), self.y.cubic(p.knot));
+        let mut s_u = p.s0 + arc(&cx, &cy, p.u0, u);
         for _ in 0..8 {
-            let step = (s_u - s) / speed_at(&self.x, &self.y, p.knot, u);
+            let step = (s_u - s) / speed(&cx, &cy, u);
             let next = (u - step).clamp(p.u0, p.u1);
             if (next - u).abs() <= tol {
                 return (p.knot, next);
             }
             // Each correction adds the arc over its own step only.
-            s_u += speed_integral(&self.x, &self.y, p.knot, u, next);
+            s_u += arc(&cx, &cy, u, next);
             u = next;
         }
         (p.knot, u)
@@ -399,10 +400,15 @@ fn speed(x: &Cubic, y: &Cubic, u: f64) -> f64 {
     (dx * dx + dy * dy).sqrt()
 }
 
-/// ∫ |r'(u)| du over [a, b], with the interval's coefficients computed once.
+/// ∫ |r'(u)| du over [a, b] on interval `knot`.
 fn speed_integral(x: &CubicSpline, y: &CubicSpline, knot: usize, a: f64, b: f64) -> f64 {
-    let (cx, cy) = (x.cubic(knot), y.cubic(knot));
-    crate::quadrature::integrate(a, b, |u| speed(&cx, &cy, u))
+    arc(&x.cubic(knot), &y.cubic(knot), a, b)
+}
+
+/// ∫ |r'(u)| du over [a, b] on one interval, its coefficients computed
+/// once by the caller.
+fn arc(x: &Cubic, y: &Cubic, a: f64, b: f64) -> f64 {
+    crate::quadrature::integrate(a, b, |u| speed(x, y, u))
 }
 
 #[cfg(test)]

@@ -85,16 +85,25 @@ fn committed_sets_hold_a_lead_that_speeds_up_mid_overtake() {
 
 #[test]
 fn the_oncoming_grid_is_safe_at_150_and_200_m() {
-    let (s, stdout) = sweep("oncoming_grid");
-    assert_eq!(s["totals"]["cases"], 40);
-    assert_safe_totals(&s["totals"], &stdout);
     // With phantoms nothing surprises the ego: no fallback at all, and
     // a metre or more to every actor.
-    for c in s["cases"].as_array().unwrap() {
-        assert_eq!(c["fallbacks_verified"], 0, "{}: {stdout}", c["id"]);
-        assert_eq!(c["fallbacks_unverified"], 0, "{}: {stdout}", c["id"]);
+    for c in safe_sweep_without_fallbacks("oncoming_grid", 40) {
         assert!(c["min_clearance_m"].as_f64().unwrap() >= 1.0, "{}", c["id"]);
     }
+}
+
+/// The cases of sweep `name`: `cases` of them, safe in total, and not one
+/// fallback, verified or not.
+fn safe_sweep_without_fallbacks(name: &str, cases: u64) -> Vec<serde_json::Value> {
+    let (s, stdout) = sweep(name);
+    assert_eq!(s["totals"]["cases"], cases);
+    assert_safe_totals(&s["totals"], &stdout);
+    let cases = s["cases"].as_array().unwrap().clone();
+    for c in &cases {
+        assert_eq!(c["fallbacks_verified"], 0, "{}: {stdout}", c["id"]);
+        assert_eq!(c["fallbacks_unverified"], 0, "{}: {stdout}", c["id"]);
+    }
+    cases
 }
 
 /// A shipped scenario run with `extra` TOML appended (its URDF path made
@@ -215,17 +224,12 @@ fn an_actor_above_its_class_speed_is_flagged_and_kept_clear_of() {
 ///    lead, 400 m) the ego overtakes.
 #[test]
 fn a_slow_lead_is_closed_in_on_safely_and_overtaken_where_the_view_allows() {
-    let (s, stdout) = sweep("slow_lead");
-    assert_eq!(s["totals"]["cases"], 24);
-    assert_safe_totals(&s["totals"], &stdout);
-    for c in s["cases"].as_array().unwrap() {
+    for c in safe_sweep_without_fallbacks("slow_lead", 24) {
         let id = &c["id"];
         // Comfortable too: the NMPC keeps to Table 1's yaw rate while
         // pulling out (a random lead's case went 14 % beyond it before).
-        assert_eq!(c["verdict"], "pass", "{id}: {stdout}");
-        assert_eq!(c["fallbacks_unverified"], 0, "{id}: {stdout}");
-        assert_eq!(c["fallbacks_verified"], 0, "{id}: {stdout}");
-        assert_eq!(c["emergency_fallbacks"], 0, "{id}: {stdout}");
+        assert_eq!(c["verdict"], "pass", "{id}: {c}");
+        assert_eq!(c["emergency_fallbacks"], 0, "{id}");
         let p = &c["params"];
         let (range, v) = (&p["sensor_range_m"], &p["actors.L1.speed_mps"]);
         let kind = &p["actors.L1.behaviour"]["kind"];

@@ -7,7 +7,7 @@
 use super::ocp_qp::Row;
 use super::problem::{Problem, RoadData, Trajectory};
 use super::stage::{Sparse, StagePoint, ACC, ACC_PREV, D, PSI, S, V, YAW};
-use crate::safe_stop::{stopping_distance, TerminalSet, WindowStop};
+use crate::safe_stop::{stopping_distance, TerminalSet};
 
 /// lo ≤ c(z) ≤ hi at a stage (a side may be infinite): c and ∇c at the
 /// iterate. A soft constraint's row in the QP is elastic.
@@ -146,8 +146,9 @@ pub(crate) fn stoppable(p: &StagePoint, s_limit: f64) -> Constraint {
 }
 
 /// The row of [`stoppable`], its bound clipped to keep the QP's numbers
-/// in range.
-fn stoppable_row(p: &StagePoint, s_limit: f64) -> Row {
+/// in range: the terminal set's, and the window's
+/// (`safe_stop::WindowStop`) at its step.
+pub(crate) fn stoppable_row(p: &StagePoint, s_limit: f64) -> Row {
     let mut row = stoppable(p, s_limit).row();
     row.hi = row.hi.min(1e4);
     row
@@ -159,12 +160,6 @@ pub(crate) fn terminal_rows(p: &StagePoint, set: &TerminalSet) -> [Row; 4] {
     rows[2].lo = f64::NEG_INFINITY;
     rows[3] = stoppable_row(p, set.s_limit);
     rows
-}
-
-/// The row of the window's stopping condition ([`WindowStop`]), at its
-/// step only.
-pub(crate) fn window_row(p: &StagePoint, w: &WindowStop) -> Row {
-    stoppable_row(p, w.s_limit)
 }
 
 impl Problem<'_> {

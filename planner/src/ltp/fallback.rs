@@ -174,7 +174,9 @@ pub(crate) fn fallback(
 /// plan's own states instead would check, and hand the controller, a
 /// trajectory that starts wherever the plan expected the ego to be: after
 /// a fallback has run for a while, tens of metres from the ego, and, with
-/// instances closer together than the plan's steps, never advancing.
+/// instances closer together than the plan's steps, never advancing. Not
+/// `Trajectory::rollout`: replayed from a slower state, the plan's braking
+/// would pass a standstill, so the speed stops at zero.
 fn rest_from(pb: &Problem, p: &Plan, time_s: f64) -> Option<Trajectory> {
     let dt = pb.config.dt_s;
     let offset = time_s - p.t0_s;

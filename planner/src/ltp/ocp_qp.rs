@@ -230,7 +230,7 @@ impl OcpQp {
                 rows.extend(pairs.iter().map(|&i| constraints::zone_row(&p, i)));
             }
             if let Some(w) = rd.window.as_ref().filter(|w| w.step == j) {
-                rows.push(constraints::window_row(&p, w));
+                rows.push(constraints::stoppable_row(&p, w.s_limit));
             }
             if j == n {
                 rows.extend(constraints::terminal_rows(&p, &rd.terminal));
