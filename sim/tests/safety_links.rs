@@ -106,6 +106,33 @@ fn safe_sweep_without_fallbacks(name: &str, cases: u64) -> Vec<serde_json::Value
     cases
 }
 
+/// 7. Without phantoms (the paper's reading), O2 first seen mid-overtake:
+///    the fallbacks may not be verifiable, but they start where the ego
+///    is (c0101 rear-ended L1 chasing a plan 48 m ahead of it), and the
+///    controller follows a return to the lane within the yaw rate (c0108
+///    left the road with the bound at 95 %).
+#[test]
+fn fallbacks_without_phantoms_neither_rear_end_the_lead_nor_leave_the_road() {
+    let spec = repo().join("sweeps/oncoming_grid_ranges.toml");
+    for case in ["c0101", "c0108"] {
+        let out = tmp(&format!("grid-{case}"));
+        let o = Command::new(env!("CARGO_BIN_EXE_tvapf"))
+            .arg("sweep")
+            .arg(&spec)
+            .args(["--case", case, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&o.stdout).to_string();
+        let a = json(&out.join("audit.json"));
+        std::fs::remove_dir_all(&out).ok();
+        let audit = &a["audit"];
+        assert_eq!(audit["collisions"]["contacts"], 0, "{case}: {stdout}");
+        assert_eq!(audit["road"]["departure_steps"], 0, "{case}: {stdout}");
+        assert_eq!(audit["safe"], true, "{case}: {stdout}");
+    }
+}
+
 /// A shipped scenario run with `extra` TOML appended (its URDF path made
 /// absolute): the exit code and the audit.
 fn run_shipped(name: &str, urdf: &str, extra: &str) -> (Option<i32>, serde_json::Value) {
