@@ -128,6 +128,11 @@ pub struct PlannerConfig {
     /// a row without cutting them by a quarter is given up as infeasible
     /// (0: never given up early).
     pub sqp_relaxed_streak: usize,
+    /// Leave out the overtake hypotheses when no plan can get past the
+    /// lead: a gate across the road that the zones close at every step
+    /// (`ltp/pass_gate.rs`, a proof, not a heuristic). False solves them
+    /// anyway (the exhaustive mode always does).
+    pub skip_closed_passes: bool,
     pub sqp_step_tol: f64,
     pub sqp_gain_tol: f64,
     pub feasibility_tol: f64,
@@ -184,6 +189,7 @@ impl Default for PlannerConfig {
             v2x_sigma_growth_mps_per_s: 0.05,
             sqp_max_iter: 25,
             sqp_relaxed_streak: 4,
+            skip_closed_passes: true,
             sqp_step_tol: 5e-3,
             sqp_gain_tol: 1e-3,
             feasibility_tol: 1e-3,

@@ -182,6 +182,7 @@ mod tests {
             fallback: None,
             actors: Vec::new(),
             commit_events: Vec::new(),
+            pass_closed: false,
         }
     }
 

@@ -202,9 +202,10 @@ impl RunSummary {
         );
         let _ = writeln!(
             out,
-            "solvers       LTP {} instances ({} fallbacks), median {:.1} ms, max {:.1} ms, {} QPs ({} IP iterations, {} to Clarabel); NMPC {} steps ({} fallbacks), median {:.2} ms, max {:.2} ms",
+            "solvers       LTP {} instances ({} fallbacks, {} with the pass closed), median {:.1} ms, max {:.1} ms, {} QPs ({} IP iterations, {} to Clarabel); NMPC {} steps ({} fallbacks), median {:.2} ms, max {:.2} ms",
             a.solvers.ltp_instances,
             a.solvers.ltp_fallbacks,
+            a.solvers.ltp_passes_closed,
             a.solvers.ltp_median_s * 1e3,
             a.solvers.ltp_max_s * 1e3,
             a.solvers.ltp_qp_solves,

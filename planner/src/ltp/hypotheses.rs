@@ -283,6 +283,19 @@ pub fn initial_guesses(
     pb: &Problem,
     previous: Option<(Shifted<'_>, super::Maneuver)>,
 ) -> Vec<(Hypothesis, Trajectory)> {
+    let (mut out, overtake_covered) = stay_guesses(pb, previous);
+    if let (false, Some(target)) = (overtake_covered, pass_target(pb)) {
+        out.extend(pass_guesses(pb, target));
+    }
+    out
+}
+
+/// The previous plan's and the keep-lane guesses of [`initial_guesses`],
+/// and whether the previous plan stands in for the overtake hypotheses.
+pub(crate) fn stay_guesses(
+    pb: &Problem,
+    previous: Option<(Shifted<'_>, super::Maneuver)>,
+) -> (Vec<(Hypothesis, Trajectory)>, bool) {
     use super::Maneuver;
     let mut out = Vec::new();
     let (mut keep_covered, mut overtake_covered) = (false, false);
@@ -304,16 +317,53 @@ pub fn initial_guesses(
             rollout_policy(pb, Lateral::Home, None),
         ));
     }
-    // Overtake the nearest same-direction actor ahead in the ego's lane,
-    // through the next lane to its left.
+    (out, overtake_covered)
+}
+
+/// The overtake guesses of [`initial_guesses`]: pull out at once, and,
+/// when it differs, close in on the lead first.
+pub(crate) fn pass_guesses(pb: &Problem, target: PassTarget) -> Vec<(Hypothesis, Trajectory)> {
+    let lateral = |close_in| Lateral::PassThenHome {
+        lead: target.lead,
+        d_pass: target.d_pass_m,
+        close_in,
+    };
+    let now = rollout_policy(pb, lateral(false), None);
+    let later = rollout_policy(pb, lateral(true), None);
+    // Already close, both pull out at once: one guess.
+    let apart = later
+        .xi
+        .iter()
+        .zip(&now.xi)
+        .any(|(a, b)| (a[D] - b[D]).abs() > 0.5);
+    let mut out = Vec::new();
+    if apart {
+        out.push((Hypothesis::CloseInOvertake, later));
+    }
+    out.push((Hypothesis::Overtake, now));
+    out
+}
+
+/// What the overtake hypotheses pass: the nearest same-direction actor
+/// ahead in the ego's lane (index into the problem's actors), through the
+/// next lane to its left (centred at `d_pass_m`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PassTarget {
+    pub(crate) lead: usize,
+    pub(crate) d_pass_m: f64,
+}
+
+/// The [`PassTarget`] of this instance, if there is a lead and a lane to
+/// pass it in.
+pub(crate) fn pass_target(pb: &Problem) -> Option<PassTarget> {
     let r0 = pb.step_road(0, pb.x0[S]);
     let cs = pb.road.cross_section(pb.x0[S]);
     let home = cs.lane_at(r0.d_home);
     let pass_lane = home.and_then(|h| {
         cs.driving_lanes()
             .find(|l| (l.d_right - h.d_left).abs() < 1e-6)
-    });
-    let lead = pb
+    })?;
+    let (lead, _) = pb
         .tvapf
         .actors
         .iter()
@@ -321,25 +371,9 @@ pub fn initial_guesses(
         .filter(|(_, a)| a.direction == Direction::Same)
         .filter(|(_, a)| (a.zones[0].d_o - r0.d_home).abs() < 0.5 * home.map_or(4.0, |h| h.width()))
         .filter(|(_, a)| a.reach.centre(0) > pb.x0[S])
-        .min_by(|a, b| a.1.reach.centre(0).total_cmp(&b.1.reach.centre(0)));
-    if let (false, Some((lead, _)), Some(pass)) = (overtake_covered, lead, pass_lane) {
-        let lateral = |close_in| Lateral::PassThenHome {
-            lead,
-            d_pass: pass.centre(),
-            close_in,
-        };
-        let now = rollout_policy(pb, lateral(false), None);
-        let later = rollout_policy(pb, lateral(true), None);
-        // Already close, both pull out at once: one guess.
-        let apart = later
-            .xi
-            .iter()
-            .zip(&now.xi)
-            .any(|(a, b)| (a[D] - b[D]).abs() > 0.5);
-        if apart {
-            out.push((Hypothesis::CloseInOvertake, later));
-        }
-        out.push((Hypothesis::Overtake, now));
-    }
-    out
+        .min_by(|a, b| a.1.reach.centre(0).total_cmp(&b.1.reach.centre(0)))?;
+    Some(PassTarget {
+        lead,
+        d_pass_m: pass_lane.centre(),
+    })
 }

@@ -15,6 +15,7 @@ mod fallback;
 pub mod hypotheses;
 pub(crate) mod ipm;
 pub(crate) mod ocp_qp;
+mod pass_gate;
 pub mod problem;
 pub mod qp;
 pub(crate) mod qp_clarabel;
@@ -130,6 +131,9 @@ pub struct Plan {
     /// What the instance found of the actors' commitments (new actors,
     /// actors outside their committed sets).
     pub commit_events: Vec<crate::committed::CommitEvent>,
+    /// Whether no plan could get past the lead (`pass_gate.rs`), so the
+    /// overtake hypotheses were left out.
+    pub pass_closed: bool,
 }
 
 impl Plan {
@@ -291,11 +295,45 @@ impl Ltp {
         let start = Instant::now();
         let (actors, commit_events) = self.posed(time_s, actors);
         let pb = self.problem(road, ego, &actors)?;
-        let guesses = hypotheses::initial_guesses(&pb, self.previous_plan(time_s));
-        let results = solve_all(&pb, guesses, self.config.threads, |h| {
-            *h == Hypothesis::Overtake
-        });
+        let (guesses, overtake_covered) = hypotheses::stay_guesses(&pb, self.previous_plan(time_s));
+        let target = hypotheses::pass_target(&pb).filter(|_| !overtake_covered);
+        // Overtakes that no plan can complete (pass_gate.rs) are solved
+        // only if nothing else is feasible: from their guesses the SQP
+        // may still find a plan that stays behind the lead.
+        let pass_closed = self.config.skip_closed_passes
+            && target.is_some_and(|t| pass_gate::closed_gate(&pb, t.lead).is_some());
+        let passes = || target.map_or(Vec::new(), |t| hypotheses::pass_guesses(&pb, t));
+        let heavy = |h: &Hypothesis| *h == Hypothesis::Overtake;
+        let threads = self.config.threads;
+        let mut results = if pass_closed {
+            solve_all(&pb, guesses, threads, heavy)
+        } else {
+            solve_all(&pb, [guesses, passes()].concat(), threads, heavy)
+        };
+        if pass_closed
+            && results
+                .iter()
+                .all(|(_, r)| r.stats.status == SolveStatus::Infeasible)
+        {
+            results.extend(solve_all(&pb, passes(), threads, heavy));
+        }
         let mut plan = self.best_of(&pb, time_s, results);
+        plan.pass_closed = pass_closed;
+        if std::env::var_os("TVAPF_GATE").is_some() {
+            eprintln!(
+                "PLAN t={time_s:.1} winner={:?} maneuver={:?} hyps={:?}",
+                plan.winner,
+                plan.maneuver,
+                plan.hypotheses
+                    .iter()
+                    .map(|h| (
+                        h.hypothesis,
+                        h.stats.status,
+                        (h.stats.cost * 10.0).round() / 10.0
+                    ))
+                    .collect::<Vec<_>>()
+            );
+        }
         if self.config.commit_sets {
             self.commitments.commit(time_s, self.config.dt_s, &pb.tvapf);
         }
@@ -378,6 +416,7 @@ impl Ltp {
             fallback: None,
             actors: Vec::new(),
             commit_events: Vec::new(),
+            pass_closed: false,
         }
     }
 
@@ -417,6 +456,7 @@ impl Ltp {
             fallback: Some(report),
             actors: Vec::new(),
             commit_events: Vec::new(),
+            pass_closed: false,
         }
     }
 }

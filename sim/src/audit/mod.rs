@@ -270,6 +270,9 @@ pub struct Solvers {
     pub ltp_qp_solves: usize,
     pub ltp_qp_iterations: usize,
     pub ltp_qp_fallbacks: usize,
+    /// Instances where no plan could get past the lead, so its overtake
+    /// hypotheses were not solved (planner/src/ltp/pass_gate.rs).
+    pub ltp_passes_closed: usize,
     /// Instances by what made them run (the period or an event).
     pub ltp_triggers: crate::ego::TriggerCounts,
     pub nmpc_steps: usize,
@@ -458,6 +461,7 @@ impl Auditor {
         let s = &mut self.audit.solvers;
         s.ltp_instances += 1;
         s.ltp_times.push(plan.time_s);
+        s.ltp_passes_closed += usize::from(plan.pass_closed);
         for h in &plan.hypotheses {
             s.ltp_qp_solves += h.stats.qp_solves as usize;
             s.ltp_qp_iterations += h.stats.qp_iterations as usize;

@@ -159,6 +159,9 @@ pub struct Instance {
     pub ego_d_m: f64,
     pub ego_speed_mps: f64,
     pub hypotheses: Vec<HypothesisSolve>,
+    /// No plan could get past the lead: the overtake hypotheses were left
+    /// out (planner/src/ltp/pass_gate.rs).
+    pub pass_closed: bool,
     pub plan: Vec<PlanStep>,
     pub zones: Vec<ZoneStep>,
     /// The road at the ego's s: every lane border, right to left, and the

@@ -656,6 +656,7 @@ fn instance_message(i: &InstanceFrame<'_>) -> Instance {
                 time_s: h.stats.time_s,
             })
             .collect(),
+        pass_closed: plan.pass_closed,
         plan: steps,
         zones,
     }
