@@ -87,20 +87,43 @@ fn bench(c: &mut Criterion) {
         ratio(r[2], c[2]),
         ratio(r[3], c[3])
     );
-    cold_instances();
+    let cases = planner::oracle_cases::generate(COLD_SEED, COLD_CASES);
+    let config = PlannerConfig::default();
+    cold_instances("the first 60 cases of the oracle test", &cases, &config);
+    // Behind a lead with a phantom where a 100–300 m view ends: the
+    // adversarial sweep's situation, with the closed-gate skip (the
+    // default) and, in the same run, without it.
+    let phantom: Vec<_> = cases
+        .iter()
+        .enumerate()
+        .filter_map(|(k, c)| planner::oracle_cases::with_phantom(c, 100.0 + 25.0 * (k % 9) as f64))
+        .collect();
+    cold_instances(
+        "the same with a phantom (those with a lead)",
+        &phantom,
+        &config,
+    );
+    let solve_all = PlannerConfig {
+        skip_closed_passes: false,
+        ..config
+    };
+    cold_instances("the same, skip_closed_passes = false", &phantom, &solve_all);
 }
 
 /// Cases of the oracle test (`planner::oracle_cases`, its seed) timed cold.
 const COLD_CASES: usize = 60;
 const COLD_SEED: u64 = 17;
 
-/// The fast planner on the oracle test's first cases, each from a fresh
-/// planner (no previous plan to warm it): the median of 5 runs per case,
-/// then the median and max over the cases, per family and overall.
-fn cold_instances() {
+/// The fast planner on `cases`, each from a fresh planner (no previous
+/// plan to warm it): the median of 5 runs per case, then the median and
+/// max over the cases, per family and overall.
+fn cold_instances(
+    title: &str,
+    cases: &[planner::oracle_cases::OracleCase],
+    config: &PlannerConfig,
+) {
     let road = roads::Road::paper();
-    let config = PlannerConfig::default();
-    let mut rows: Vec<(String, f64)> = planner::oracle_cases::generate(COLD_SEED, COLD_CASES)
+    let mut rows: Vec<(String, f64)> = cases
         .iter()
         .map(|case| {
             let ego = case.ego_input();
@@ -117,11 +140,11 @@ fn cold_instances() {
         })
         .collect();
     rows.sort_by(|a, b| a.1.total_cmp(&b.1));
-    println!("\ncold instances: the first {COLD_CASES} cases of the oracle test (seed {COLD_SEED}), riccati");
+    println!("\ncold instances: {title} (seed {COLD_SEED})");
     println!("{:<32} {:>12} {:>10}", "family", "inst median", "inst max");
     let mut families: Vec<&str> = rows
         .iter()
-        .map(|(n, _)| n.split('/').next().unwrap())
+        .map(|(n, _)| n.split('/').next().unwrap_or(n))
         .collect();
     families.sort();
     families.dedup();

@@ -13,6 +13,7 @@ use serde::Serialize;
 
 use crate::instance::{EgoSpec, Instance, RoadRef};
 use crate::ltp::EgoInput;
+use crate::phantoms::{self, PhantomConfig, SightLimit, VisibleLane};
 use crate::tvapf::Actor;
 
 /// One generated instance.
@@ -147,6 +148,37 @@ fn free_road(rng: &mut Rng) -> (&'static str, [f64; 4], Vec<Actor>) {
     let n = (rng.next() % 3) as usize;
     let actors = oncoming(rng, s, n);
     ("free_road", [s, HOME_D_M, 0.0, v], actors)
+}
+
+/// The case's lead (if it has one) with, instead of its oncoming cars,
+/// the oncoming phantom of a view `range_m` long (`phantoms.rs`): the
+/// adversarial sweep's situation behind a slow lead, where a car may come
+/// from where the view ends at the speed limit.
+pub fn with_phantom(case: &OracleCase, range_m: f64) -> Option<OracleCase> {
+    let lead = case.actors.iter().find(|a| a.id == "L")?;
+    let lane = VisibleLane {
+        lane_id: 1,
+        direction: Direction::Opposite,
+        d_m: ONCOMING_D_M,
+        width_m: 4.0,
+        speed_limit_mps: 12.5,
+        s_from_m: 0.0,
+        s_to_m: case.ego[0] + range_m,
+        limit_ahead: SightLimit::Range,
+        limit_behind: SightLimit::Range,
+    };
+    let reach = phantoms::EgoReach::new(case.ego[0], 35.0, 12.5);
+    let mut actors = vec![lead.clone()];
+    actors.extend(phantoms::phantoms(
+        &[lane],
+        reach,
+        &PhantomConfig::default(),
+    ));
+    Some(OracleCase {
+        name: format!("{}+phantom{range_m:.0}", case.name),
+        ego: case.ego,
+        actors,
+    })
 }
 
 #[cfg(test)]

@@ -1,10 +1,11 @@
 //! Whether any trajectory of the FHOCP can get past the lead at all: a
 //! gate across the road, moving with the lead's zone, that the TVAPF
-//! zones (Eqs. 7, 14–15) close at every step of the horizon. When one
+//! zones (Eqs. 7, 14–15) close from some step to the horizon's end. When one
 //! exists the overtake hypotheses cannot reach what they aim at, and the
-//! LTP does not solve them. In the adversarial sweep 85 % of them ended
-//! infeasible, squeezed between the lead's zone and an oncoming phantom's,
-//! and took three quarters of the planner's time (issue 17).
+//! LTP does not solve them. In twelve cases of the adversarial sweep (373
+//! instances) 87 % of their solves ended infeasible, squeezed between the
+//! lead's zone and an oncoming phantom's, and took three quarters of the
+//! planner's time (issue 17).
 //!
 //! The argument. A gate is the interval G_j = [c_j − g, c_j + g] of arc
 //! lengths around c_j = s_c,L(j) + f·half_s,L(j), a fixed fraction f of the
@@ -19,7 +20,8 @@
 //! have been behind G_{j−1} at the step before and advanced more than
 //! 2g + c_j − c_{j−1} in one step; with that above the most a step can
 //! advance, this is impossible. So the ego ends the horizon behind
-//! c_N + g, inside the lead's zone's length: no plan has passed the lead.
+//! c_N + g, which a gate is only taken for when it lies within the lead's
+//! zone (c_N + g ≤ s_c,L(N) + half_s,L(N)): no plan has passed the lead.
 //!
 //! Each zone closes only the lateral interval it closes over the whole
 //! gate (at the gate's end farthest from its centre); the road's hard
@@ -88,7 +90,8 @@ pub(crate) fn closed_gate(pb: &Problem, lead: usize) -> Option<Gate> {
         }
         let behind_at_first = reach.hi[first] <= centre(first) + g
             || (first == 1 && pb.x0[S] < centre(0) - g && unjumpable(1));
-        (behind_at_first && (first + 1..=n).all(unjumpable)).then_some(Gate {
+        let within_zone = centre(n) + g <= a.zones[n].s_c + a.zones[n].half_s;
+        (behind_at_first && within_zone && (first + 1..=n).all(unjumpable)).then_some(Gate {
             from_step: first,
             ..gate
         })
@@ -196,26 +199,7 @@ mod tests {
     use crate::ltp::qp::QpModel;
     use crate::ltp::{sqp, EgoInput, Ltp, SolveStatus};
     use crate::oracle_cases;
-    use crate::phantoms::{self, PhantomConfig, SightLimit, VisibleLane};
     use crate::tvapf::Actor;
-
-    /// The phantom of the oncoming lane for a view `range_m` ahead of an
-    /// ego at `s_m` on the paper's road.
-    fn phantom(s_m: f64, range_m: f64) -> Actor {
-        let lane = VisibleLane {
-            lane_id: 1,
-            direction: Direction::Opposite,
-            d_m: 2.0,
-            width_m: 4.0,
-            speed_limit_mps: 12.5,
-            s_from_m: 0.0,
-            s_to_m: s_m + range_m,
-            limit_ahead: SightLimit::Range,
-            limit_behind: SightLimit::Range,
-        };
-        let reach = phantoms::EgoReach::new(s_m, 35.0, 12.5);
-        phantoms::phantoms(&[lane], reach, &PhantomConfig::default()).remove(0)
-    }
 
     /// The oracle test's instances, and each with the oncoming phantom of
     /// a view 100–300 m long instead of its oncoming cars, on the paper's
@@ -224,14 +208,11 @@ mod tests {
         let mut out = Vec::new();
         for road in [Road::paper(), Road::paper_curved()] {
             for (k, case) in oracle_cases::generate(31, 96).into_iter().enumerate() {
-                let ego = case.ego_input();
-                out.push((road.clone(), ego, case.actors.clone()));
-                let Some(lead) = case.actors.iter().find(|a| a.id == "L") else {
-                    continue;
-                };
-                let range = 100.0 + 25.0 * (k % 9) as f64;
-                let actors = vec![lead.clone(), phantom(ego.state[S], range)];
-                out.push((road.clone(), ego, actors));
+                let range_m = 100.0 + 25.0 * (k % 9) as f64;
+                let phantom = oracle_cases::with_phantom(&case, range_m);
+                for c in std::iter::once(case).chain(phantom) {
+                    out.push((road.clone(), c.ego_input(), c.actors));
+                }
             }
         }
         out
@@ -322,10 +303,12 @@ mod tests {
     fn closed_passes_are_solved_when_nothing_else_is_feasible() {
         let road = Road::paper();
         let ego = EgoInput::new([200.0, -2.0, 0.0, 12.5]);
-        let actors = [
-            Actor::new("L", 245.0, -2.0, 2.0, Direction::Same),
-            phantom(200.0, 150.0),
-        ];
+        let case = oracle_cases::OracleCase {
+            name: "close".into(),
+            ego: [200.0, -2.0, 0.0, 12.5],
+            actors: vec![Actor::new("L", 245.0, -2.0, 2.0, Direction::Same)],
+        };
+        let actors = oracle_cases::with_phantom(&case, 150.0).unwrap().actors;
         let plan = Ltp::new(PlannerConfig::default())
             .unwrap()
             .plan(&road, &ego, &actors, 0.0)
