@@ -295,45 +295,9 @@ impl Ltp {
         let start = Instant::now();
         let (actors, commit_events) = self.posed(time_s, actors);
         let pb = self.problem(road, ego, &actors)?;
-        let (guesses, overtake_covered) = hypotheses::stay_guesses(&pb, self.previous_plan(time_s));
-        let target = hypotheses::pass_target(&pb).filter(|_| !overtake_covered);
-        // Overtakes that no plan can complete (pass_gate.rs) are solved
-        // only if nothing else is feasible: from their guesses the SQP
-        // may still find a plan that stays behind the lead.
-        let pass_closed = self.config.skip_closed_passes
-            && target.is_some_and(|t| pass_gate::closed_gate(&pb, t.lead).is_some());
-        let passes = || target.map_or(Vec::new(), |t| hypotheses::pass_guesses(&pb, t));
-        let heavy = |h: &Hypothesis| *h == Hypothesis::Overtake;
-        let threads = self.config.threads;
-        let mut results = if pass_closed {
-            solve_all(&pb, guesses, threads, heavy)
-        } else {
-            solve_all(&pb, [guesses, passes()].concat(), threads, heavy)
-        };
-        if pass_closed
-            && results
-                .iter()
-                .all(|(_, r)| r.stats.status == SolveStatus::Infeasible)
-        {
-            results.extend(solve_all(&pb, passes(), threads, heavy));
-        }
+        let (results, pass_closed) = self.solve_hypotheses(&pb, time_s);
         let mut plan = self.best_of(&pb, time_s, results);
         plan.pass_closed = pass_closed;
-        if std::env::var_os("TVAPF_GATE").is_some() {
-            eprintln!(
-                "PLAN t={time_s:.1} winner={:?} maneuver={:?} hyps={:?}",
-                plan.winner,
-                plan.maneuver,
-                plan.hypotheses
-                    .iter()
-                    .map(|h| (
-                        h.hypothesis,
-                        h.stats.status,
-                        (h.stats.cost * 10.0).round() / 10.0
-                    ))
-                    .collect::<Vec<_>>()
-            );
-        }
         if self.config.commit_sets {
             self.commitments.commit(time_s, self.config.dt_s, &pb.tvapf);
         }
@@ -347,6 +311,38 @@ impl Ltp {
             self.last_fallback = Some(plan.clone());
         }
         Ok(plan)
+    }
+
+    /// Every hypothesis of the instance solved, and whether the pass was
+    /// closed. Overtakes that no plan can complete (`pass_gate.rs`) are
+    /// solved only if nothing else is feasible: from their guesses the SQP
+    /// may still find a plan that stays behind the lead.
+    fn solve_hypotheses(
+        &self,
+        pb: &Problem,
+        time_s: f64,
+    ) -> (Vec<(Hypothesis, sqp::SolveResult)>, bool) {
+        let (guesses, overtake_covered) = hypotheses::stay_guesses(pb, self.previous_plan(time_s));
+        let target = hypotheses::pass_target(pb).filter(|_| !overtake_covered);
+        let pass_closed = self.config.skip_closed_passes
+            && target.is_some_and(|t| pass_gate::closed_gate(pb, t.lead).is_some());
+        let passes = || target.map_or(Vec::new(), |t| hypotheses::pass_guesses(pb, t));
+        let heavy = |h: &Hypothesis| *h == Hypothesis::Overtake;
+        let threads = self.config.threads;
+        if !pass_closed {
+            return (
+                solve_all(pb, [guesses, passes()].concat(), threads, heavy),
+                false,
+            );
+        }
+        let mut results = solve_all(pb, guesses, threads, heavy);
+        if results
+            .iter()
+            .all(|(_, r)| r.stats.status == SolveStatus::Infeasible)
+        {
+            results.extend(solve_all(pb, passes(), threads, heavy));
+        }
+        (results, true)
     }
 
     /// The actors as this instance poses them: within their committed
