@@ -80,11 +80,37 @@ struct Span {
     sides: usize,
 }
 
-/// One one-sided inequality's constant and whether it is soft.
-#[derive(Debug, Clone, Copy)]
+/// One one-sided inequality: its constant and whether it is soft, its
+/// slacks and multipliers, residuals and step, in one record, so that a
+/// row's passes read their sides together and index nothing else.
+#[derive(Debug, Clone, Copy, Default)]
 struct Side {
     f: f64,
     soft: bool,
+    /// Slack t and multiplier λ; a soft side's elastic slack σ and its
+    /// multiplier ν.
+    t: f64,
+    lam: f64,
+    sig: f64,
+    nu: f64,
+    /// Residuals of the row (r + σ − t) and of the slack (ρ − λ − ν).
+    rp: f64,
+    rs: f64,
+    /// Newton step.
+    dt: f64,
+    dlam: f64,
+    dsig: f64,
+    dnu: f64,
+    /// The row weight 1/W, and 1/λ, 1/ν at the factorisation (shared by
+    /// its two directions); the right-hand side β.
+    winv: f64,
+    lam_inv: f64,
+    nu_inv: f64,
+    beta: f64,
+    /// Complementarity residuals r_t = tλ − τ, r_s = σν − τ of the
+    /// direction being computed (plus the corrector's second-order terms).
+    rt: f64,
+    rsn: f64,
 }
 
 /// x̃⁺ − c = A x̃ + B u: the model's block, and the carried inputs.
@@ -112,39 +138,18 @@ pub(crate) struct Ipm {
     z: Vec<VecZ>,
     /// Multiplier of the dynamics from stage k to k + 1.
     pi: Vec<VecX>,
-    t: Vec<f64>,
-    lam: Vec<f64>,
-    sig: Vec<f64>,
-    nu: Vec<f64>,
-    // Residuals: stationarity, dynamics, rows (r + σ − t), slacks
-    // (ρ − λ − ν).
+    // Residuals: stationarity, dynamics (the rows' are in `sides`).
     rd: Vec<VecZ>,
     rb: Vec<VecX>,
-    rp: Vec<f64>,
-    rs: Vec<f64>,
     // Newton step.
     dz: Vec<VecZ>,
     dpi: Vec<VecX>,
-    dt: Vec<f64>,
-    dlam: Vec<f64>,
-    dsig: Vec<f64>,
-    dnu: Vec<f64>,
     // Riccati factorisation: value Hessians P_k, gains K_k, R̄_k⁻¹, and
-    // the reduced Hessians H̃_k; the row weights 1/W_i and right-hand
-    // sides β_i.
+    // the reduced Hessians H̃_k.
     p: Vec<MatX>,
     k: Vec<MatUX>,
     rinv: Vec<Matrix2<f64>>,
     hred: Vec<MatZ>,
-    winv: Vec<f64>,
-    /// 1/λ and 1/ν at the factorisation, shared by its two directions.
-    lam_inv: Vec<f64>,
-    nu_inv: Vec<f64>,
-    beta: Vec<f64>,
-    /// Complementarity residuals r_t = tλ − τ, r_s = σν − τ of the
-    /// direction being computed (plus the corrector's second-order terms).
-    rt: Vec<f64>,
-    rsn: Vec<f64>,
     // Vector pass.
     pvec: Vec<VecX>,
     kff: Vec<Vector2<f64>>,
@@ -212,8 +217,9 @@ impl Ipm {
                 return Err(IpmError::Numerical);
             }
             if res_p <= tol_p && res_d <= tol_d && mu <= tol_mu {
-                self.warm_lam.clone_from(&self.lam);
-                self.warm_nu.clone_from(&self.nu);
+                self.warm_lam.extend(self.sides.iter().map(|q| q.lam));
+                self.warm_nu.clear();
+                self.warm_nu.extend(self.sides.iter().map(|q| q.nu));
                 return Ok(self.step(n));
             }
             // Near the solution the reduced Hessian's condition grows
@@ -236,11 +242,14 @@ impl Ipm {
             // Predictor: the affine direction (τ = 0).
             let (ap, ad) = self.direction(qp, None);
             let (ap, ad) = (ap.min(1.0), ad.min(1.0));
-            let mut mu_aff = 0.0;
-            for i in 0..m {
-                mu_aff += (self.t[i] + ap * self.dt[i]) * (self.lam[i] + ad * self.dlam[i])
-                    + (self.sig[i] + ap * self.dsig[i]) * (self.nu[i] + ad * self.dnu[i]);
-            }
+            let mu_aff: f64 = self
+                .sides
+                .iter()
+                .map(|q| {
+                    (q.t + ap * q.dt) * (q.lam + ad * q.dlam)
+                        + (q.sig + ap * q.dsig) * (q.nu + ad * q.dnu)
+                })
+                .sum();
             let centring = (mu_aff / n_comp / mu).clamp(0.0, 1.0).powi(3);
             // Corrector: second-order term and centring, same factorisation.
             let (ap, ad) = self.direction(qp, Some(centring * mu));
@@ -256,11 +265,11 @@ impl Ipm {
             for k in 0..n {
                 self.pi[k] += alpha_d * self.dpi[k];
             }
-            for i in 0..m {
-                self.t[i] += alpha * self.dt[i];
-                self.lam[i] += alpha_d * self.dlam[i];
-                self.sig[i] += alpha * self.dsig[i];
-                self.nu[i] += alpha_d * self.dnu[i];
+            for q in &mut self.sides {
+                q.t += alpha * q.dt;
+                q.lam += alpha_d * q.dlam;
+                q.sig += alpha * q.dsig;
+                q.nu += alpha_d * q.dnu;
             }
         }
     }
@@ -282,27 +291,28 @@ impl Ipm {
             self.pi[k] += self.dpi[k];
         }
         let floor = 1.0;
-        for (i, q) in self.sides.iter().enumerate() {
-            self.t[i] = (self.t[i] + self.dt[i]).abs().max(floor);
-            self.lam[i] = (self.lam[i] + self.dlam[i]).abs().max(floor);
+        for q in &mut self.sides {
+            q.t = (q.t + q.dt).abs().max(floor);
+            q.lam = (q.lam + q.dlam).abs().max(floor);
             if q.soft {
-                self.sig[i] = (self.sig[i] + self.dsig[i]).abs().max(floor);
-                self.nu[i] = (self.nu[i] + self.dnu[i]).abs().max(floor);
+                q.sig = (q.sig + q.dsig).abs().max(floor);
+                q.nu = (q.nu + q.dnu).abs().max(floor);
             }
         }
     }
 
     /// The warm starting point of [`Ipm::solve_warm`].
     fn warm_point(&mut self) {
-        for (i, q) in self.sides.iter().enumerate() {
+        let warm = self.warm_lam.iter().zip(&self.warm_nu);
+        for (q, (&lam, &nu)) in self.sides.iter_mut().zip(warm) {
             let r = -q.f;
-            self.lam[i] = self.warm_lam[i].max(WARM_FLOOR);
+            q.lam = lam.max(WARM_FLOOR);
             if q.soft {
-                self.nu[i] = self.warm_nu[i].max(WARM_FLOOR);
-                self.sig[i] = (-r).max(WARM_FLOOR);
-                self.t[i] = (r + self.sig[i]).max(WARM_FLOOR);
+                q.nu = nu.max(WARM_FLOOR);
+                q.sig = (-r).max(WARM_FLOOR);
+                q.t = (r + q.sig).max(WARM_FLOOR);
             } else {
-                self.t[i] = r.max(WARM_FLOOR);
+                q.t = r.max(WARM_FLOOR);
             }
         }
     }
@@ -312,7 +322,7 @@ impl Ipm {
         QpStep {
             dx: self.z.iter().map(|z| [z[S], z[D], z[PSI], z[V]]).collect(),
             du: self.z[..n].iter().map(|z| [z[ACC], z[YAW]]).collect(),
-            slack_sum: self.sig.iter().sum(),
+            slack_sum: self.sides.iter().map(|q| q.sig).sum(),
         }
     }
 
@@ -333,7 +343,11 @@ impl Ipm {
                     row.e = row.e.scaled(-1.0);
                 }
                 for f in [r.lo, -r.hi].into_iter().filter(|f| f.is_finite()) {
-                    self.sides.push(Side { f, soft: r.soft });
+                    self.sides.push(Side {
+                        f,
+                        soft: r.soft,
+                        ..Side::default()
+                    });
                 }
                 let sides = self.sides.len() - first;
                 if sides > 0 {
@@ -346,36 +360,14 @@ impl Ipm {
                 }
             }
         }
-        let m = self.sides.len();
-        for v in [
-            &mut self.t,
-            &mut self.lam,
-            &mut self.sig,
-            &mut self.nu,
-            &mut self.rp,
-            &mut self.rs,
-            &mut self.dt,
-            &mut self.dlam,
-            &mut self.dsig,
-            &mut self.dnu,
-            &mut self.winv,
-            &mut self.lam_inv,
-            &mut self.nu_inv,
-            &mut self.beta,
-            &mut self.rt,
-            &mut self.rsn,
-        ] {
-            v.clear();
-            v.resize(m, 0.0);
-        }
         let rho = qp.slack_penalty;
-        for (i, q) in self.sides.iter().enumerate() {
+        for q in &mut self.sides {
             let r = -q.f;
-            self.t[i] = r.max(1.0);
-            self.lam[i] = 1.0 / self.t[i];
+            q.t = r.max(1.0);
+            q.lam = 1.0 / q.t;
             if q.soft {
-                self.nu[i] = (rho - self.lam[i]).max(self.lam[i]);
-                self.sig[i] = if r < 0.0 { 1.0 - r } else { 1.0 / self.nu[i] };
+                q.nu = (rho - q.lam).max(q.lam);
+                q.sig = if r < 0.0 { 1.0 - r } else { 1.0 / q.nu };
             }
         }
         for (v, len) in [
@@ -438,15 +430,18 @@ impl Ipm {
         for q in &self.rows {
             let v = q.row.dot(&self.z[q.stage]);
             let mut lam = 0.0;
-            for (i, sign) in (q.first..q.first + q.sides).zip([1.0, -1.0]) {
-                self.rp[i] = sign * v - self.sides[i].f + self.sig[i] - self.t[i];
-                res_p = res_p.max(self.rp[i].abs());
-                lam += sign * self.lam[i];
-                comp += self.t[i] * self.lam[i];
+            for (s, sign) in self.sides[q.first..q.first + q.sides]
+                .iter_mut()
+                .zip([1.0, -1.0])
+            {
+                s.rp = sign * v - s.f + s.sig - s.t;
+                res_p = res_p.max(s.rp.abs());
+                lam += sign * s.lam;
+                comp += s.t * s.lam;
                 if q.row.soft {
-                    self.rs[i] = rho - self.lam[i] - self.nu[i];
-                    res_d = res_d.max(self.rs[i].abs());
-                    comp += self.sig[i] * self.nu[i];
+                    s.rs = rho - s.lam - s.nu;
+                    res_d = res_d.max(s.rs.abs());
+                    comp += s.sig * s.nu;
                 }
             }
             q.row.axpy(-lam, &mut self.rd[q.stage]);
@@ -469,15 +464,15 @@ impl Ipm {
         }
         for q in &self.rows {
             let mut wi = 0.0;
-            for i in q.first..q.first + q.sides {
-                self.lam_inv[i] = 1.0 / self.lam[i];
-                let mut w = self.t[i] * self.lam_inv[i];
+            for s in &mut self.sides[q.first..q.first + q.sides] {
+                s.lam_inv = 1.0 / s.lam;
+                let mut w = s.t * s.lam_inv;
                 if q.row.soft {
-                    self.nu_inv[i] = 1.0 / self.nu[i];
-                    w += self.sig[i] * self.nu_inv[i];
+                    s.nu_inv = 1.0 / s.nu;
+                    w += s.sig * s.nu_inv;
                 }
-                self.winv[i] = 1.0 / (w + REG);
-                wi += self.winv[i];
+                s.winv = 1.0 / (w + REG);
+                wi += s.winv;
             }
             let h = &mut self.hred[q.stage];
             for (ia, ca) in q.row.entries() {
@@ -538,25 +533,28 @@ impl Ipm {
         for q in &self.rows {
             let soft = q.row.soft;
             let mut a = 0.0;
-            for (i, sign) in (q.first..q.first + q.sides).zip([1.0, -1.0]) {
-                let (mut rt, mut rsn) = (self.t[i] * self.lam[i], 0.0);
+            for (s, sign) in self.sides[q.first..q.first + q.sides]
+                .iter_mut()
+                .zip([1.0, -1.0])
+            {
+                let (mut rt, mut rsn) = (s.t * s.lam, 0.0);
                 if soft {
-                    rsn = self.sig[i] * self.nu[i];
+                    rsn = s.sig * s.nu;
                 }
                 if let Some(tau) = corrector {
-                    rt += self.dt[i] * self.dlam[i] - tau;
+                    rt += s.dt * s.dlam - tau;
                     if soft {
-                        rsn += self.dsig[i] * self.dnu[i] - tau;
+                        rsn += s.dsig * s.dnu - tau;
                     }
                 }
-                self.rt[i] = rt;
-                self.rsn[i] = rsn;
-                let mut beta = -self.rp[i] - rt * self.lam_inv[i];
+                s.rt = rt;
+                s.rsn = rsn;
+                let mut beta = -s.rp - rt * s.lam_inv;
                 if soft {
-                    beta += (rsn + self.sig[i] * self.rs[i]) * self.nu_inv[i];
+                    beta += (rsn + s.sig * s.rs) * s.nu_inv;
                 }
-                self.beta[i] = beta;
-                a += sign * beta * self.winv[i];
+                s.beta = beta;
+                a += sign * beta * s.winv;
             }
             q.row.axpy(-a, &mut self.gred[q.stage]);
         }
@@ -617,18 +615,21 @@ impl Ipm {
         };
         for q in &self.rows {
             let d = q.row.dot(&self.dz[q.stage]);
-            for (i, sign) in (q.first..q.first + q.sides).zip([1.0, -1.0]) {
-                let dl = (self.beta[i] - sign * d) * self.winv[i];
-                self.dlam[i] = dl;
-                self.dt[i] = -(self.rt[i] + self.t[i] * dl) * self.lam_inv[i];
-                limit(&mut ap, self.t[i], self.dt[i]);
-                limit(&mut ad, self.lam[i], dl);
+            for (s, sign) in self.sides[q.first..q.first + q.sides]
+                .iter_mut()
+                .zip([1.0, -1.0])
+            {
+                let dl = (s.beta - sign * d) * s.winv;
+                s.dlam = dl;
+                s.dt = -(s.rt + s.t * dl) * s.lam_inv;
+                limit(&mut ap, s.t, s.dt);
+                limit(&mut ad, s.lam, dl);
                 if q.row.soft {
-                    let dn = self.rs[i] - dl;
-                    self.dnu[i] = dn;
-                    self.dsig[i] = -(self.rsn[i] + self.sig[i] * dn) * self.nu_inv[i];
-                    limit(&mut ap, self.sig[i], self.dsig[i]);
-                    limit(&mut ad, self.nu[i], dn);
+                    let dn = s.rs - dl;
+                    s.dnu = dn;
+                    s.dsig = -(s.rsn + s.sig * dn) * s.nu_inv;
+                    limit(&mut ap, s.sig, s.dsig);
+                    limit(&mut ad, s.nu, dn);
                 }
             }
         }
