@@ -10,7 +10,9 @@
 //!    (`scenarios/van_on_curve.toml`);
 //! 6. the worst case held only until the next instance (no parking):
 //!    a slow lead that brakes at its limit once the ego has closed in, or
-//!    switches between its limits (`sweeps/slow_lead.toml`).
+//!    switches between its limits (`sweeps/slow_lead.toml`);
+//! 8. overtakes against phantoms with such a lead and a car coming from
+//!    beyond the view (`sweeps/overtake_against_phantoms.toml`).
 //!
 //! Each: no ego contact, no contact between actors, no zone entry and no
 //! soundness violation by an actor within its declared bounds.
@@ -130,6 +132,40 @@ fn fallbacks_without_phantoms_neither_rear_end_the_lead_nor_leave_the_road() {
         assert_eq!(audit["collisions"]["contacts"], 0, "{case}: {stdout}");
         assert_eq!(audit["road"]["departure_steps"], 0, "{case}: {stdout}");
         assert_eq!(audit["safe"], true, "{case}: {stdout}");
+    }
+}
+
+/// 8. Overtakes against phantoms: cases of `overtake_against_phantoms`
+///    in which the ego overtakes a lead that switches between its limits
+///    (c0091, c0112: with a car coming from 700–1500 m, first unseen) or
+///    brakes at its limit once the ego is close (c0170). Each overtake
+///    completes, safe, with no zone entry and every fallback verified.
+#[test]
+fn overtakes_against_phantoms_hold_an_adversarial_lead() {
+    let spec = repo().join("sweeps/overtake_against_phantoms.toml");
+    for case in ["c0091", "c0112", "c0170"] {
+        let out = tmp(&format!("phantoms-{case}"));
+        let o = Command::new(env!("CARGO_BIN_EXE_tvapf"))
+            .arg("sweep")
+            .arg(&spec)
+            .args(["--case", case, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&o.stdout).to_string();
+        let a = json(&out.join("audit.json"));
+        std::fs::remove_dir_all(&out).ok();
+        let audit = &a["audit"];
+        assert_eq!(a["passed"], serde_json::json!(["L1"]), "{case}: {stdout}");
+        assert_eq!(audit["safe"], true, "{case}: {stdout}");
+        assert_eq!(audit["collisions"]["contacts"], 0, "{case}: {stdout}");
+        let ps = &audit["plan_safety"];
+        assert_eq!(
+            ps["zone_entries"].as_array().unwrap().len(),
+            0,
+            "{case}: {ps}"
+        );
+        assert_eq!(ps["fallbacks"], ps["fallbacks_verified"], "{case}: {ps}");
     }
 }
 
