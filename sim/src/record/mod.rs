@@ -493,15 +493,12 @@ impl Recorder {
         let mut guess = (s0 - FIELD_BEHIND_M).max(0.0);
         for c in 0..cols {
             let lx = -FIELD_BEHIND_M + (c as f64 + 0.5) * cx;
-            let mut cells = Vec::with_capacity(rows);
-            for r in 0..rows {
+            let at = |r: usize| {
                 let ly = y_lo + (r as f64 + 0.5) * cy;
                 let w = frame * nalgebra::Point3::new(lx, ly, 0.0);
-                if let Ok(f) = road.to_frenet_near(w.x, w.y, guess) {
-                    guess = f.s;
-                    cells.push((r, f.s, f.d));
-                }
-            }
+                (w.x, w.y)
+            };
+            let cells = column_frenet(road, rows, at, &mut guess);
             let Some(&(_, s_mid, _)) = cells.get(cells.len() / 2) else {
                 continue;
             };
@@ -660,6 +657,56 @@ fn instance_message(i: &InstanceFrame<'_>) -> Instance {
         plan: steps,
         zones,
     }
+}
+
+/// Rows of the potential grid projected onto Π; the rows between are
+/// interpolated. Along a 1 m stretch of a column the Frenet map bends by
+/// at most h²/(8R), 2.5 mm on a 50 m radius, far below the field's scale
+/// (σ_d, half a lane), and projecting a quarter of the cells takes the
+/// recording's share of a run down by three quarters.
+const FIELD_PROJECTED_EVERY: usize = 4;
+
+/// The Frenet coordinates (row, s, d) of a grid column's cells, `at(r)`
+/// the world position of row r: every [`FIELD_PROJECTED_EVERY`]-th row and
+/// the last projected, those between interpolated where both ends were
+/// projected and projected themselves where not; cells off Π are left out.
+fn column_frenet(
+    road: &Road,
+    rows: usize,
+    at: impl Fn(usize) -> (f64, f64),
+    guess: &mut f64,
+) -> Vec<(usize, f64, f64)> {
+    let mut project = |r: usize| {
+        let (x, y) = at(r);
+        let f = road.to_frenet_near(x, y, *guess).ok()?;
+        *guess = f.s;
+        Some((f.s, f.d))
+    };
+    let mut cells = Vec::with_capacity(rows);
+    let knots: Vec<usize> = (0..rows)
+        .step_by(FIELD_PROJECTED_EVERY)
+        .chain((rows > 1 && !(rows - 1).is_multiple_of(FIELD_PROJECTED_EVERY)).then_some(rows - 1))
+        .collect();
+    let mut previous: Option<(usize, Option<(f64, f64)>)> = None;
+    for &k in &knots {
+        let here = project(k);
+        if let Some((k0, there)) = previous {
+            match (there, here) {
+                (Some((s0, d0)), Some((s1, d1))) => {
+                    for r in k0 + 1..k {
+                        let w = (r - k0) as f64 / (k - k0) as f64;
+                        cells.push((r, s0 + w * (s1 - s0), d0 + w * (d1 - d0)));
+                    }
+                }
+                _ => cells.extend((k0 + 1..k).filter_map(|r| project(r).map(|(s, d)| (r, s, d)))),
+            }
+        }
+        if let Some((s, d)) = here {
+            cells.push((k, s, d));
+        }
+        previous = Some((k, here));
+    }
+    cells
 }
 
 impl Observer for Recorder {
@@ -893,6 +940,60 @@ impl Drop for Recorder {
     fn drop(&mut self) {
         if let Err(e) = self.close(false) {
             eprintln!("tvapf: closing the recording: {e}");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A column of the potential grid across the curved paper road, from
+    /// 3 m beyond one paved edge to 3 m beyond the other and past Π's end:
+    /// every interpolated cell within 5 mm of its own projection, and
+    /// exactly the cells a projection of each finds.
+    #[test]
+    fn a_grid_column_interpolates_within_millimetres_of_projecting_each_cell() {
+        let road = Road::paper_curved();
+        // The last column slants across Π's end: its cells on one side
+        // are off Π.
+        for (s0, ahead, slant) in [
+            (150.0, 0.8, 0.0),
+            (400.0, 0.8, 0.0),
+            (road.length() - 0.5, 0.0, 0.15),
+        ] {
+            let p = road.path.to_cartesian(s0, 0.0).unwrap();
+            let (tx, ty) = (p.heading.cos(), p.heading.sin());
+            let rows = 47;
+            let at = |r: usize| {
+                let t = -7.0 + 0.3 * r as f64;
+                let a = ahead + slant * t;
+                (p.x - t * ty + a * tx, p.y + t * tx + a * ty)
+            };
+            let mut guess = s0;
+            let cells = column_frenet(&road, rows, at, &mut guess);
+            let each: Vec<(usize, f64, f64)> = (0..rows)
+                .filter_map(|r| {
+                    let (x, y) = at(r);
+                    road.to_frenet_near(x, y, s0).ok().map(|f| (r, f.s, f.d))
+                })
+                .collect();
+            assert!(
+                !each.is_empty() && (slant == 0.0 || each.len() < rows),
+                "{}",
+                each.len()
+            );
+            assert_eq!(
+                cells.iter().map(|c| c.0).collect::<Vec<_>>(),
+                each.iter().map(|c| c.0).collect::<Vec<_>>(),
+                "at s = {s0}"
+            );
+            for (a, b) in cells.iter().zip(&each) {
+                assert!(
+                    (a.1 - b.1).abs() < 5e-3 && (a.2 - b.2).abs() < 5e-3,
+                    "{a:?} {b:?}"
+                );
+            }
         }
     }
 }
