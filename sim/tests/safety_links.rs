@@ -108,6 +108,22 @@ fn safe_sweep_without_fallbacks(name: &str, cases: u64) -> Vec<serde_json::Value
     cases
 }
 
+/// One case of a shipped sweep, re-run: its audit.json and stdout.
+fn sweep_case(name: &str, case: &str) -> (serde_json::Value, String) {
+    let out = tmp(&format!("{name}-{case}"));
+    let o = Command::new(env!("CARGO_BIN_EXE_tvapf"))
+        .arg("sweep")
+        .arg(repo().join("sweeps").join(format!("{name}.toml")))
+        .args(["--case", case, "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).to_string();
+    let a = json(&out.join("audit.json"));
+    std::fs::remove_dir_all(&out).ok();
+    (a, stdout)
+}
+
 /// 7. Without phantoms (the paper's reading), O2 first seen mid-overtake:
 ///    the fallbacks may not be verifiable, but they start where the ego
 ///    is (c0101 rear-ended L1 chasing a plan 48 m ahead of it), and the
@@ -115,19 +131,8 @@ fn safe_sweep_without_fallbacks(name: &str, cases: u64) -> Vec<serde_json::Value
 ///    left the road with the bound at 95 %).
 #[test]
 fn fallbacks_without_phantoms_neither_rear_end_the_lead_nor_leave_the_road() {
-    let spec = repo().join("sweeps/oncoming_grid_ranges.toml");
     for case in ["c0101", "c0108"] {
-        let out = tmp(&format!("grid-{case}"));
-        let o = Command::new(env!("CARGO_BIN_EXE_tvapf"))
-            .arg("sweep")
-            .arg(&spec)
-            .args(["--case", case, "--out"])
-            .arg(&out)
-            .output()
-            .unwrap();
-        let stdout = String::from_utf8_lossy(&o.stdout).to_string();
-        let a = json(&out.join("audit.json"));
-        std::fs::remove_dir_all(&out).ok();
+        let (a, stdout) = sweep_case("oncoming_grid_ranges", case);
         let audit = &a["audit"];
         assert_eq!(audit["collisions"]["contacts"], 0, "{case}: {stdout}");
         assert_eq!(audit["road"]["departure_steps"], 0, "{case}: {stdout}");
@@ -142,19 +147,8 @@ fn fallbacks_without_phantoms_neither_rear_end_the_lead_nor_leave_the_road() {
 ///    completes, safe, with no zone entry and every fallback verified.
 #[test]
 fn overtakes_against_phantoms_hold_an_adversarial_lead() {
-    let spec = repo().join("sweeps/overtake_against_phantoms.toml");
     for case in ["c0091", "c0112", "c0170"] {
-        let out = tmp(&format!("phantoms-{case}"));
-        let o = Command::new(env!("CARGO_BIN_EXE_tvapf"))
-            .arg("sweep")
-            .arg(&spec)
-            .args(["--case", case, "--out"])
-            .arg(&out)
-            .output()
-            .unwrap();
-        let stdout = String::from_utf8_lossy(&o.stdout).to_string();
-        let a = json(&out.join("audit.json"));
-        std::fs::remove_dir_all(&out).ok();
+        let (a, stdout) = sweep_case("overtake_against_phantoms", case);
         let audit = &a["audit"];
         assert_eq!(a["passed"], serde_json::json!(["L1"]), "{case}: {stdout}");
         assert_eq!(audit["safe"], true, "{case}: {stdout}");

@@ -9,7 +9,6 @@
 
 use std::time::Instant;
 
-use roads::Direction;
 use serde::Serialize;
 
 use super::hypotheses::{self, Back, Hypothesis, Script};
@@ -174,20 +173,11 @@ pub fn scripts(pb: &Problem, options: &ExhaustiveOptions) -> Vec<Script> {
         })
         .map(|l| l.centre())
         .collect();
-    let mut ahead: Vec<(usize, f64)> = pb
-        .tvapf
-        .actors
-        .iter()
-        .enumerate()
-        .filter(|(_, a)| a.direction == Direction::Same && a.reach.centre(0) > pb.x0[S])
-        .filter(|(_, a)| (a.zones[0].d_o - home.centre()).abs() < 0.5 * home.width())
-        .map(|(k, a)| (k, a.reach.centre(0)))
-        .collect();
-    ahead.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let ahead = hypotheses::ahead_in_lane(pb, &home);
     let mut backs: Vec<Back> = ahead
         .iter()
         .take(options.max_passed)
-        .map(|&(actor, _)| Back::AfterPassing { actor })
+        .map(|&actor| Back::AfterPassing { actor })
         .collect();
     if backs.is_empty() {
         backs = options
@@ -236,7 +226,7 @@ pub fn scripts(pb: &Problem, options: &ExhaustiveOptions) -> Vec<Script> {
 mod tests {
     use super::*;
     use crate::PlannerConfig;
-    use roads::Road;
+    use roads::{Direction, Road};
 
     #[test]
     fn the_oracle_is_never_worse_than_the_fast_planner() {

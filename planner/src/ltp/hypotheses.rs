@@ -358,22 +358,28 @@ pub(crate) struct PassTarget {
 pub(crate) fn pass_target(pb: &Problem) -> Option<PassTarget> {
     let r0 = pb.step_road(0, pb.x0[S]);
     let cs = pb.road.cross_section(pb.x0[S]);
-    let home = cs.lane_at(r0.d_home);
-    let pass_lane = home.and_then(|h| {
-        cs.driving_lanes()
-            .find(|l| (l.d_right - h.d_left).abs() < 1e-6)
-    })?;
-    let (lead, _) = pb
+    let home = *cs.lane_at(r0.d_home)?;
+    let pass_lane = cs
+        .driving_lanes()
+        .find(|l| (l.d_right - home.d_left).abs() < 1e-6)?;
+    Some(PassTarget {
+        lead: *ahead_in_lane(pb, &home).first()?,
+        d_pass_m: pass_lane.centre(),
+    })
+}
+
+/// The same-direction actors ahead of the ego in lane `home` (indices
+/// into the problem's actors), nearest first.
+pub(crate) fn ahead_in_lane(pb: &Problem, home: &roads::LaneSpan) -> Vec<usize> {
+    let mut ahead: Vec<(usize, f64)> = pb
         .tvapf
         .actors
         .iter()
         .enumerate()
-        .filter(|(_, a)| a.direction == Direction::Same)
-        .filter(|(_, a)| (a.zones[0].d_o - r0.d_home).abs() < 0.5 * home.map_or(4.0, |h| h.width()))
-        .filter(|(_, a)| a.reach.centre(0) > pb.x0[S])
-        .min_by(|a, b| a.1.reach.centre(0).total_cmp(&b.1.reach.centre(0)))?;
-    Some(PassTarget {
-        lead,
-        d_pass_m: pass_lane.centre(),
-    })
+        .filter(|(_, a)| a.direction == Direction::Same && a.reach.centre(0) > pb.x0[S])
+        .filter(|(_, a)| (a.zones[0].d_o - home.centre()).abs() < 0.5 * home.width())
+        .map(|(k, a)| (k, a.reach.centre(0)))
+        .collect();
+    ahead.sort_by(|a, b| a.1.total_cmp(&b.1));
+    ahead.into_iter().map(|(k, _)| k).collect()
 }

@@ -205,6 +205,7 @@ impl Ipm {
         }
         // Only a converged solve is a warm start.
         self.warm_lam.clear();
+        self.warm_nu.clear();
         if !warm {
             self.residuals(qp);
             self.factor(qp)?;
@@ -218,7 +219,6 @@ impl Ipm {
             }
             if res_p <= tol_p && res_d <= tol_d && mu <= tol_mu {
                 self.warm_lam.extend(self.sides.iter().map(|q| q.lam));
-                self.warm_nu.clear();
                 self.warm_nu.extend(self.sides.iter().map(|q| q.nu));
                 return Ok(self.step(n));
             }
