@@ -38,6 +38,27 @@ pub enum RoadRef {
         opendrive: PathBuf,
         road_id: Option<String>,
     },
+    /// A CommonRoad scenario: the lanelets along its first planning
+    /// problem's route (`roads::commonroad::network`).
+    #[serde(untagged)]
+    CommonRoad { commonroad: PathBuf },
+}
+
+impl RoadRef {
+    /// The road, with relative file names resolved against `base`.
+    pub fn load(&self, base: &Path) -> Result<Road, roads::RoadError> {
+        match self {
+            RoadRef::Builtin(n) => Road::builtin(n),
+            RoadRef::OpenDrive { opendrive, road_id } => roads::load_road(
+                &base.join(opendrive),
+                road_id.as_deref(),
+                roads::ImportOptions::default(),
+            ),
+            RoadRef::CommonRoad { commonroad } => {
+                roads::commonroad::load_road(&base.join(commonroad))
+            }
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -97,15 +118,7 @@ impl Instance {
 
     /// Resolves files relative to `base` and validates every field.
     pub fn resolve(&self, base: &Path) -> Result<Loaded, String> {
-        let road = match &self.road {
-            RoadRef::Builtin(n) => Road::builtin(n).map_err(|e| format!("road: {e}"))?,
-            RoadRef::OpenDrive { opendrive, road_id } => roads::load_road(
-                &base.join(opendrive),
-                road_id.as_deref(),
-                roads::ImportOptions::default(),
-            )
-            .map_err(|e| format!("road: {e}"))?,
-        };
+        let road = self.road.load(base).map_err(|e| format!("road: {e}"))?;
         let mut merged = serde_json::to_value(PlannerConfig::default()).expect("config serialises");
         for (k, v) in &self.config {
             merged[k] = v.clone();

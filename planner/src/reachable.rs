@@ -28,7 +28,8 @@ use serde::{Deserialize, Serialize};
 /// Which way an actor drives along Π.
 pub use roads::Direction;
 
-/// An actor's dynamic limits (its class: Table 1 for every vehicle here).
+/// An actor's dynamic limits (its class: Table 1 for the shipped
+/// vehicles).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ActorLimits {
@@ -40,6 +41,18 @@ pub struct ActorLimits {
     pub accel_min_mps2: f64,
     /// [m/s²]
     pub accel_max_mps2: f64,
+}
+
+impl From<&vehicles::KinematicLimits> for ActorLimits {
+    /// A vehicle's class: its speed and acceleration bounds.
+    fn from(l: &vehicles::KinematicLimits) -> Self {
+        Self {
+            speed_min_mps: l.speed_min_mps,
+            speed_max_mps: l.speed_max_mps,
+            accel_min_mps2: l.accel_min_mps2,
+            accel_max_mps2: l.accel_max_mps2,
+        }
+    }
 }
 
 impl Default for ActorLimits {

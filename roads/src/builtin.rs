@@ -8,8 +8,7 @@
 use crate::lanes::{Direction, LaneLayout, LaneSpec};
 use crate::path::ReferencePath;
 use crate::plan_view::{chain, fit_plan_view, GeometryKind, PlanGeometry};
-use crate::profile::Profile;
-use crate::road::{path_error, Road, RoadError, TrafficRule};
+use crate::road::{path_error, Road, RoadError};
 
 /// Lane width of the paper's road [m].
 pub const PAPER_LANE_WIDTH_M: f64 = 4.0;
@@ -122,17 +121,9 @@ impl Road {
     ) -> Road {
         let lanes = two_way_layout(path.length(), PAPER_LANE_WIDTH_M, PAPER_SPEED_LIMIT_MPS);
         Road {
-            id: name.to_string(),
-            name: name.to_string(),
-            source: format!("builtin:{name}"),
-            path,
-            lanes,
-            elevation: Profile::default(),
-            superelevation: Profile::default(),
             plan_view,
             fit,
-            traffic_rule: TrafficRule::RightHand,
-            warnings: Vec::new(),
+            ..Road::flat(name, format!("builtin:{name}"), path, lanes)
         }
     }
 
@@ -146,20 +137,7 @@ impl Road {
         let source = format!("points:{id}");
         let path = ReferencePath::from_points(points).map_err(|e| path_error(&source, id, e))?;
         let lanes = layout(path.length());
-        Road {
-            id: id.to_string(),
-            name: id.to_string(),
-            source,
-            path,
-            lanes,
-            elevation: Profile::default(),
-            superelevation: Profile::default(),
-            plan_view: Vec::new(),
-            fit: None,
-            traffic_rule: TrafficRule::RightHand,
-            warnings: Vec::new(),
-        }
-        .validated()
+        Road::flat(id, source, path, lanes).validated()
     }
 }
 

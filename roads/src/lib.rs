@@ -2,6 +2,7 @@
 //! limits and OpenDRIVE import (paper Section 2.1).
 
 pub mod builtin;
+pub mod commonroad;
 pub mod frenet;
 pub mod lanes;
 pub mod mesh;

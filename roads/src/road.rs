@@ -84,6 +84,24 @@ pub struct RoundTripReport {
 }
 
 impl Road {
+    /// A flat right-hand-traffic road along `path` with `lanes` and no
+    /// analytic plan view (not yet validated).
+    pub(crate) fn flat(id: &str, source: String, path: ReferencePath, lanes: LaneLayout) -> Road {
+        Road {
+            id: id.to_string(),
+            name: id.to_string(),
+            source,
+            path,
+            lanes,
+            elevation: Profile::default(),
+            superelevation: Profile::default(),
+            plan_view: Vec::new(),
+            fit: None,
+            traffic_rule: TrafficRule::RightHand,
+            warnings: Vec::new(),
+        }
+    }
+
     /// Assembles a road and checks that it can carry traffic: no lane of
     /// negative width, and a driving lane of positive width somewhere. A
     /// lane section without one is a warning (the planner treats it as off

@@ -143,12 +143,7 @@ impl BoundsMonitor {
             speed_mps: v_mps,
             t_s,
         });
-        let class = planner::reachable::ActorLimits {
-            speed_min_mps: a.class.speed_min_mps,
-            speed_max_mps: a.class.speed_max_mps,
-            accel_min_mps2: a.class.accel_min_mps2,
-            accel_max_mps2: a.class.accel_max_mps2,
-        };
+        let class = planner::reachable::ActorLimits::from(&a.class);
         let (lo, hi) = planner::reachable::envelope_band(v_mps, self.band_mps, &class);
         let (min_mps, max_mps) = match a.band_mps {
             Some(b) if lo.max(b.min_mps) <= hi.min(b.max_mps) => {

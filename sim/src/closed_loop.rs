@@ -72,7 +72,7 @@ impl<'s> Loaded<'s> {
             actor_specs: scenario
                 .actors
                 .iter()
-                .map(|a| vehicles::load_urdf(&a.urdf))
+                .map(actor_spec)
                 .collect::<Result<_, _>>()?,
             scenario,
         };
@@ -114,6 +114,39 @@ impl<'s> Loaded<'s> {
     }
 }
 
+/// An actor's vehicle: its URDF's, resized and held still as its setup
+/// says.
+fn actor_spec(a: &crate::scenario::ActorSetup) -> Result<VehicleSpec> {
+    let mut spec = vehicles::load_urdf(&a.urdf)?;
+    if let Some([length, width]) = a.footprint_m {
+        spec.footprint.size_m[0] = length;
+        spec.footprint.size_m[1] = width;
+    }
+    if a.parked {
+        spec.limits.speed_min_mps = 0.0;
+        spec.limits.speed_max_mps = 0.0;
+    }
+    if let crate::behaviour::BehaviourSetup::Replay { states } = &a.behaviour {
+        widen_to_recording(&mut spec.limits, states);
+    }
+    Ok(spec)
+}
+
+/// A replayed actor's class covers its recording: its speeds (with 1 m/s
+/// to spare, for the tracking law's error) and its accelerations (with
+/// 0.5 m/s²), so the reachable sets the planner draws from the class hold
+/// for it.
+fn widen_to_recording(l: &mut vehicles::KinematicLimits, states: &[[f64; 4]]) {
+    for k in states {
+        l.speed_max_mps = l.speed_max_mps.max(k[3] + 1.0);
+    }
+    for w in states.windows(2) {
+        let a = (w[1][3] - w[0][3]) / (w[1][0] - w[0][0]).max(1e-9);
+        l.accel_max_mps2 = l.accel_max_mps2.max(a + 0.5);
+        l.accel_min_mps2 = l.accel_min_mps2.min(a - 0.5);
+    }
+}
+
 /// The parts of a running loop.
 struct Parts<'r> {
     world: World<'r>,
@@ -124,6 +157,8 @@ struct Parts<'r> {
     ego: EgoStack,
     monitors: Monitors,
     faults: Faults,
+    /// The ego at every recorded frame (for a CommonRoad solution).
+    ego_trace: Vec<crate::commonroad::solution::TraceSample>,
 }
 
 impl<'r> Parts<'r> {
@@ -192,7 +227,20 @@ impl<'r> Parts<'r> {
             ego,
             monitors: Monitors::new(auditor, sc.actors.len(), l.ego_spec.footprint.size_m[1]),
             faults: Faults::new(sc.faults.clone(), sc.seed),
+            ego_trace: Vec::new(),
         })
+    }
+
+    fn trace(&mut self, view: &WorldView) {
+        let s = &view.ego.state;
+        self.ego_trace
+            .push(crate::commonroad::solution::TraceSample {
+                t_s: view.t_s,
+                x: s.x,
+                y: s.y,
+                yaw_rad: s.yaw_rad,
+                speed_mps: s.speed_mps,
+            });
     }
 
     /// Every present actor's behaviour commands its driver.
@@ -265,7 +313,12 @@ impl<'r> Parts<'r> {
             }
         }
         let broadcasts = self.broadcasts(l.scenario, view, true);
-        let percept = self.perception.perceive(&l.road, view, &broadcasts);
+        let mut percept = self.perception.perceive(&l.road, view, &broadcasts);
+        // The planner knows each actor's class (Table 1 for the shipped
+        // vehicles; a parked or replayed CommonRoad obstacle's own).
+        for (i, a) in percept.actors.iter_mut() {
+            a.limits = (&l.actor_specs[*i].limits).into();
+        }
         for (i, a) in &percept.actors {
             let bounds = &mut self.monitors.auditor.bounds;
             bounds.on_measured(*i, view.t_s, a.speed_mps);
@@ -377,6 +430,7 @@ fn run_loaded(l: &Loaded<'_>, progress: bool, observer: &mut dyn Observer) -> Re
     // The start itself is a frame: transforms, the road and the vehicles
     // exist from t = 0, before the first instance's plan.
     observer.on_frame(&parts.frame(l, &view));
+    parts.trace(&view);
     for k in 0..steps {
         if observer.stop_requested() {
             return Err(Error::Interrupted { t_s: view.t_s });
@@ -405,6 +459,7 @@ fn run_loaded(l: &Loaded<'_>, progress: bool, observer: &mut dyn Observer) -> Re
         }
         if (k + 1) % record_every == 0 || k + 1 == steps {
             observer.on_frame(&parts.frame(l, &view));
+            parts.trace(&view);
         }
         for i in parts.world.remove_departed(&view) {
             let id = &sc.actors[i].id;
@@ -440,6 +495,13 @@ fn finish(
         .auditor
         .finish(sim_s, wall.elapsed().as_secs_f64());
     let t = parts.monitors.timeline;
+    let (commonroad, solution_xml) = match &l.scenario.commonroad {
+        Some(task) => {
+            let (outcome, xml) = crate::commonroad::solve(task, &l.road, &parts.ego_trace, sim_s);
+            (Some(outcome), Some(xml))
+        }
+        None => (None, None),
+    };
     RunSummary {
         tool: "tvapf".into(),
         version: env!("CARGO_PKG_VERSION").into(),
@@ -454,6 +516,9 @@ fn finish(
         left_world: t.left_world,
         final_ego: EgoStack::frenet(&view.ego).into(),
         audit,
+        commonroad,
+        ego_trace: parts.ego_trace,
+        solution_xml,
     }
 }
 

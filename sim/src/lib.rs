@@ -18,6 +18,7 @@ pub mod audit;
 pub mod behaviour;
 pub mod bounds;
 pub mod closed_loop;
+pub mod commonroad;
 pub mod ego;
 pub mod error;
 pub mod faults;

@@ -79,6 +79,7 @@ pub fn run(
             }
         };
         let recording = mcap?;
+        write_solution(dir, &summary)?;
         let audit = write_audit(dir, &summary)?;
         let report = crate::report::write(dir)?;
         recorder.hold_until_stopped();
@@ -100,6 +101,7 @@ pub fn run(
         }
         run_dir.clear_previous()?;
         let summary = crate::closed_loop::run_observed(&loaded, true, &mut StopFlag(stop))?;
+        write_solution(dir, &summary)?;
         let audit = write_audit(dir, &summary)?;
         Ok(RunOutputs {
             summary,
@@ -117,6 +119,15 @@ impl Observer for StopFlag {
     fn stop_requested(&self) -> bool {
         self.0.load(Ordering::Relaxed)
     }
+}
+
+/// A CommonRoad run's `dir/solution.xml` (`crate::commonroad`).
+pub fn write_solution(dir: &Path, summary: &RunSummary) -> Result<()> {
+    if let Some(xml) = &summary.solution_xml {
+        let target = dir.join(crate::commonroad::SOLUTION_FILE);
+        crate::run_dir::write_atomic(&target, xml.as_bytes())?;
+    }
+    Ok(())
 }
 
 /// Writes `dir/audit.json` (through a temporary name: never half-written).

@@ -23,18 +23,20 @@ use crate::error::{Error, Result};
 pub const LOCK_FILE: &str = ".tvapf.lock";
 
 /// The outputs of a run (`outputs::AUDIT_FILE`, `record::MCAP_FILE`,
-/// `report::REPORT_FILE`): a new run removes the previous run's, so the
-/// folder never mixes two runs.
-pub const OUTPUT_FILES: [&str; 3] = ["audit.json", "run.mcap", "report.html"];
+/// `report::REPORT_FILE`, and a CommonRoad run's
+/// `commonroad::SOLUTION_FILE`): a new run removes the previous run's, so
+/// the folder never mixes two runs.
+pub const OUTPUT_FILES: [&str; 4] = ["audit.json", "run.mcap", "report.html", "solution.xml"];
 
 /// The temporary names a run writes: the outputs and a sweep case's
 /// `scenario.toml`, with `.part`. Only these are ever removed as leftovers,
 /// never other files of a folder the user chose with `--out`.
-const PART_FILES: [&str; 4] = [
+const PART_FILES: [&str; 5] = [
     "audit.json.part",
     "run.mcap.part",
     "report.html.part",
     "scenario.toml.part",
+    "solution.xml.part",
 ];
 
 /// A run's folder, locked for as long as this lives.

@@ -54,6 +54,12 @@ pub struct ActorSetup {
     pub behaviour: BehaviourSetup,
     /// Broadcasts its intent (its current speed plan) over V2X.
     pub broadcasts_intent: bool,
+    /// Its footprint's length and width instead of its URDF's [m] (a
+    /// CommonRoad obstacle's shape).
+    pub footprint_m: Option<[f64; 2]>,
+    /// Never moves, and its class says so: its speed bound is 0, so the
+    /// planner's reachable set is its footprint (a static obstacle).
+    pub parked: bool,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -112,18 +118,13 @@ pub struct Scenario {
     pub seed: u64,
     /// The file it was read from (`None` for one built in code).
     pub source: Option<PathBuf>,
+    /// The CommonRoad planning problem it solves, when read from one.
+    pub commonroad: Option<crate::commonroad::Task>,
 }
 
 /// The road a scenario or instance names.
 pub fn load_road(r: &RoadRef) -> Result<Road, roads::RoadError> {
-    match r {
-        RoadRef::Builtin(n) => Road::builtin(n),
-        RoadRef::OpenDrive { opendrive, road_id } => roads::load_road(
-            opendrive,
-            road_id.as_deref(),
-            roads::ImportOptions::default(),
-        ),
-    }
+    r.load(std::path::Path::new(""))
 }
 
 impl Scenario {

@@ -142,8 +142,15 @@ pub fn default_urdf() -> PathBuf {
 }
 
 impl Scenario {
-    /// Reads a scenario file.
+    /// Reads a scenario file: TOML, or a CommonRoad scenario (`.xml`,
+    /// [`crate::commonroad`]).
     pub fn load(path: &Path) -> Result<Scenario, Error> {
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("xml"))
+        {
+            return crate::commonroad::load_scenario(path);
+        }
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         Self::parse(&text, path)
     }
@@ -221,6 +228,7 @@ fn parse(text: &str, base: &Path) -> Result<Scenario, FieldError> {
         audit: f.audit,
         seed: f.seed,
         source: None,
+        commonroad: None,
     })
 }
 
@@ -360,6 +368,8 @@ fn actor(
         idm: a.idm,
         behaviour: a.behaviour.clone(),
         broadcasts_intent: a.broadcasts_intent,
+        footprint_m: None,
+        parked: false,
     })
 }
 

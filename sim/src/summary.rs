@@ -109,6 +109,18 @@ pub struct RunSummary {
     /// The ego's state at the end.
     pub final_ego: FrenetState,
     pub audit: Audit,
+    /// A CommonRoad run's solution, goal and costs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub commonroad: Option<crate::commonroad::Outcome>,
+    /// The ego's rear axle at every recorded frame (not in the audit
+    /// file: the recording has it).
+    #[serde(skip)]
+    #[schemars(skip)]
+    pub ego_trace: Vec<crate::commonroad::solution::TraceSample>,
+    /// A CommonRoad run's `solution.xml`, to be written beside the audit.
+    #[serde(skip)]
+    #[schemars(skip)]
+    pub solution_xml: Option<String>,
 }
 
 impl RunSummary {
@@ -245,6 +257,24 @@ impl RunSummary {
             "time          {:.1} s simulated in {:.2} s wall: {:.0}x real time",
             a.sim_time_s, a.wall_time_s, a.real_time_factor
         );
+        if let Some(c) = &self.commonroad {
+            let goal = c.goal_reached.map_or("goal not reached".to_string(), |g| {
+                format!("goal at {:.1} s", g.t_s)
+            });
+            let costs: Vec<String> = c
+                .costs
+                .iter()
+                .map(|k| format!("{} {:.1}", k.name, k.total))
+                .collect();
+            let _ = writeln!(
+                out,
+                "commonroad    {}: {goal}, {}; {} (KS within {:.3} m of the driven path)",
+                c.benchmark_id,
+                costs.join(", "),
+                c.solution_file,
+                c.max_position_dev_m
+            );
+        }
         out
     }
 }

@@ -11,10 +11,13 @@
 //!   IDM's interaction term so a scripted actor never rear-ends either;
 //! - [`bounded::Bounded`]: random admissible speed profiles and
 //!   adversaries that steer towards the ego's worst case, inside the
-//!   actor's declared bounds; with wider limits, the out-of-bounds class.
+//!   actor's declared bounds; with wider limits, the out-of-bounds class;
+//! - [`replay::Replay`]: a recorded trajectory (a CommonRoad dynamic
+//!   obstacle).
 
 pub mod bounded;
 pub mod idm;
+pub mod replay;
 pub mod scripted;
 
 use planner::PlannerConfig;
@@ -72,6 +75,9 @@ pub enum BehaviourSetup {
         accel_max_mps2: Option<f64>,
         accel_min_mps2: Option<f64>,
     },
+    /// A recorded trajectory: [t s, s m, d m, v m/s] knots of the rear
+    /// axle along Π, replayed whatever the traffic does.
+    Replay { states: Vec<[f64; 4]> },
 }
 
 fn default_hold_s() -> [f64; 2] {
@@ -87,6 +93,13 @@ impl BehaviourSetup {
     /// Checks ranges; the error names the field.
     pub fn validate(&self) -> Result<(), String> {
         match self {
+            BehaviourSetup::Replay { states }
+                if states.is_empty()
+                    || states.iter().any(|k| k.iter().any(|v| !v.is_finite()))
+                    || states.windows(2).any(|w| w[1][0] <= w[0][0]) =>
+            {
+                return Err("states: need finite knots in increasing time".into());
+            }
             BehaviourSetup::Random { hold_s }
                 if !(hold_s[0].is_finite() && hold_s[0] > 0.0 && hold_s[1] >= hold_s[0]) =>
             {
@@ -155,6 +168,11 @@ pub fn for_actor(
             setup.speed_mps,
         )),
         BehaviourSetup::Random { hold_s } => bounded(bounded::Kind::Random(*hold_s), limits),
+        BehaviourSetup::Replay { states } => Box::new(replay::Replay::new(
+            states.clone(),
+            travel_sign(setup.direction),
+            limits,
+        )),
         BehaviourSetup::Adversarial { strategy } => {
             bounded(bounded::Kind::Adversary(*strategy), limits)
         }

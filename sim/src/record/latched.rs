@@ -18,7 +18,8 @@ use super::{scene, topics};
 #[derive(Clone)]
 pub(super) struct LatchedRoad {
     scene: Arc<Channel<SceneUpdate>>,
-    road: Arc<Mutex<Option<SceneEntity>>>,
+    /// The road's entity, and a CommonRoad run's goal region's.
+    road: Arc<Mutex<Vec<SceneEntity>>>,
     /// The last simulated time logged [ns].
     t_ns: Arc<AtomicU64>,
 }
@@ -32,16 +33,21 @@ impl LatchedRoad {
         }
     }
 
-    pub(super) fn set_road(&self, road: SceneEntity) {
+    pub(super) fn set_road(&self, road: Vec<SceneEntity>) {
         if let Ok(mut r) = self.road.lock() {
-            *r = Some(road);
+            *r = road;
         }
     }
 
-    /// The road stamped with `t_s`, once the run has started.
-    pub(super) fn road_at(&self, t_s: f64) -> Option<SceneEntity> {
-        let mut road = self.road.lock().ok()?.clone()?;
-        road.timestamp = Some(scene::timestamp(t_s));
+    /// The road (and goal) stamped with `t_s`, once the run has started.
+    pub(super) fn road_at(&self, t_s: f64) -> Option<Vec<SceneEntity>> {
+        let mut road = self.road.lock().ok()?.clone();
+        if road.is_empty() {
+            return None;
+        }
+        for e in &mut road {
+            e.timestamp = Some(scene::timestamp(t_s));
+        }
         Some(road)
     }
 
@@ -53,7 +59,7 @@ impl LatchedRoad {
     fn update(&self) -> Option<(SceneUpdate, u64)> {
         let t_ns = self.t_ns.load(Ordering::Relaxed);
         let update = SceneUpdate {
-            entities: vec![self.road_at(t_ns as f64 * 1e-9)?],
+            entities: self.road_at(t_ns as f64 * 1e-9)?,
             ..SceneUpdate::default()
         };
         Some((update, t_ns))

@@ -710,8 +710,15 @@ fn column_frenet(
 }
 
 impl Observer for Recorder {
-    fn on_start(&mut self, road: &Road, _scenario: &Scenario) {
-        self.latched.set_road(scene::road_entity(road, 2.0));
+    fn on_start(&mut self, road: &Road, scenario: &Scenario) {
+        let mut statics = vec![scene::road_entity(road, 2.0)];
+        statics.extend(
+            scenario
+                .commonroad
+                .as_ref()
+                .map(|t| scene::goal_entity(road, t)),
+        );
+        self.latched.set_road(statics);
         self.wall0 = Instant::now();
     }
 
@@ -726,7 +733,7 @@ impl Observer for Recorder {
         let mut update = SceneUpdate::default();
         if t - self.last_road_s >= ROAD_EVERY_S - 1e-9 {
             if let Some(road) = self.latched.road_at(t) {
-                update.entities.push(road);
+                update.entities.extend(road);
                 self.last_road_s = t;
             }
         }

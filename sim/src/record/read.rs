@@ -419,9 +419,19 @@ impl Recording {
     /// The road's lane borders from the first `/scene` road entity, as
     /// polylines of [x, y].
     pub fn road_lines(&self) -> Vec<Vec<[f64; 2]>> {
+        self.entity_lines(super::scene::ROAD_ENTITY)
+    }
+
+    /// A CommonRoad run's goal region outlines (none otherwise).
+    pub fn goal_lines(&self) -> Vec<Vec<[f64; 2]>> {
+        self.entity_lines(super::scene::GOAL_ENTITY)
+    }
+
+    /// The lines of the first `/scene` entity `id`, as polylines of [x, y].
+    fn entity_lines(&self, id: &str) -> Vec<Vec<[f64; 2]>> {
         for s in self.topic(super::topics::SCENE) {
             for e in s.msg.msgs("entities") {
-                if e.text("id") != super::scene::ROAD_ENTITY {
+                if e.text("id") != id {
                     continue;
                 }
                 return e

@@ -18,6 +18,8 @@ pub const WORLD: &str = "world";
 
 /// Entity ids the report and tests look for.
 pub const ROAD_ENTITY: &str = "road";
+/// A CommonRoad planning problem's goal region, beside the road.
+pub const GOAL_ENTITY: &str = "goal";
 pub const PLAN_ENTITY: &str = "plan";
 pub const NMPC_ENTITY: &str = "nmpc";
 /// Prefix of one entity per actor's zones; the actor's id follows.
@@ -143,6 +145,42 @@ pub fn road_entity(road: &Road, step_m: f64) -> SceneEntity {
             }
             flush(&mut strip, &mut e);
         }
+    }
+    e
+}
+
+/// A CommonRoad planning problem's goal region: each goal shape's and
+/// goal lanelet's outline, closed, in green, with a label.
+pub fn goal_entity(road: &Road, task: &crate::commonroad::Task) -> SceneEntity {
+    let mut e = entity(GOAL_ENTITY.into(), 0.0);
+    let outlines = task.goals.iter().flat_map(|g| {
+        g.shapes.iter().map(|s| s.outline()).chain(
+            g.lanelets
+                .iter()
+                .filter_map(|id| task.lanelets.iter().find(|(l, _)| l == id))
+                .map(|(_, poly)| poly.clone()),
+        )
+    });
+    for outline in outlines {
+        let z = |p: [f64; 2]| {
+            road.path
+                .to_frenet(p[0], p[1])
+                .map_or(0.0, |f| road.height(f.s, f.d))
+                + 0.04
+        };
+        let mut points: Vec<Point3> = outline
+            .iter()
+            .map(|&p| Point3 {
+                x: p[0],
+                y: p[1],
+                z: z(p),
+            })
+            .collect();
+        if let Some(first) = points.first().cloned() {
+            points.push(first);
+        }
+        e.lines
+            .push(line_strip(points, 0.2, color(0.1, 0.75, 0.2, 1.0)));
     }
     e
 }

@@ -451,11 +451,45 @@ fn audit_table(h: &mut String, s: &Json) {
         ("overtake", format!("left the lane at {}, back at {}; passed {}", s["left_lane_s"].as_f64().map_or("-".into(), |t| format!("{t:.1} s")), s["returned_s"].as_f64().map_or("-".into(), |t| format!("{t:.1} s")), s["passed"].as_array().map_or(String::new(), |p| p.iter().filter_map(Json::as_str).collect::<Vec<_>>().join(", ")))),
         ("time", format!("{:.1} s simulated in {:.2} s wall ({:.0}× real time)", f("/sim_time_s"), f("/wall_time_s"), f("/real_time_factor"))),
     ];
+    let commonroad = commonroad_row(s);
     let _ = write!(h, "<h2>Audit</h2><table>");
-    for (k, v) in rows {
+    for (k, v) in rows.into_iter().chain(commonroad) {
         let _ = write!(h, "<tr><th>{}</th><td>{}</td></tr>", esc(k), esc(&v));
     }
     let _ = write!(h, "</table>");
+}
+
+/// A CommonRoad run's solution: its id, the goal, the costs, and how far
+/// the exported trajectory lies from the driven one.
+fn commonroad_row(s: &Json) -> Option<(&'static str, String)> {
+    let c = s.get("commonroad")?;
+    let goal = c["goal_reached"]["t_s"]
+        .as_f64()
+        .map_or("goal not reached".to_string(), |t| {
+            format!("goal reached at {t:.1} s")
+        });
+    let costs: Vec<String> = c["costs"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|k| {
+            format!(
+                "{} {:.1}",
+                k["name"].as_str().unwrap_or("?"),
+                k["total"].as_f64().unwrap_or(f64::NAN)
+            )
+        })
+        .collect();
+    Some((
+        "CommonRoad",
+        format!(
+            "{}: {goal}; {}; {} (KS trajectory within {:.3} m of the driven one)",
+            c["benchmark_id"].as_str().unwrap_or("?"),
+            costs.join(", "),
+            c["solution_file"].as_str().unwrap_or("?"),
+            c["max_position_dev_m"].as_f64().unwrap_or(f64::NAN)
+        ),
+    ))
 }
 
 fn timeline(h: &mut String, instances: &[Stamped]) {
@@ -569,6 +603,7 @@ fn top_view(rec: &Recording, instances: &[Stamped]) -> Result<String, String> {
         let c = 0.5 * (yr.0 + yr.1);
         yr = (c - 5.0, c + 5.0);
     }
+    series_v.extend(goal_series(rec));
     let p = MapPlot {
         title: "The road from above, the driven paths and the plans (Fig. 4)",
         x_desc: "x [m]",
@@ -586,6 +621,19 @@ fn top_view(rec: &Recording, instances: &[Stamped]) -> Result<String, String> {
         labels,
     };
     plots::map(&p, (900, 380))
+}
+
+/// A CommonRoad run's goal region, one green outline per shape (the first
+/// labelled).
+fn goal_series(rec: &Recording) -> Vec<Series> {
+    rec.goal_lines()
+        .into_iter()
+        .enumerate()
+        .map(|(k, l)| {
+            let label = if k == 0 { "goal region" } else { "" };
+            Series::new(label, l.into_iter().map(|p| (p[0], p[1])).collect(), GREEN_)
+        })
+        .collect()
 }
 
 /// The footprint rectangle of a `/ego/state` or `/actors/<id>/state`
@@ -640,6 +688,7 @@ fn true_scale_view(rec: &Recording, t_s: f64) -> Result<String, String> {
             }
         }
     }
+    series.extend(goal_series(rec));
     let p = MapPlot {
         title: &format!("At true scale, t = {:.1} s", e.t_s),
         x_desc: "x [m]",
