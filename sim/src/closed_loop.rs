@@ -225,7 +225,7 @@ impl<'r> Parts<'r> {
             )),
             last_percept: None,
             ego,
-            monitors: Monitors::new(auditor, sc.actors.len(), l.ego_spec.footprint.size_m[1]),
+            monitors: Monitors::new(auditor, sc.actors.len()),
             faults: Faults::new(sc.faults.clone(), sc.seed),
             ego_trace: Vec::new(),
         })

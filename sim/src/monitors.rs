@@ -24,15 +24,13 @@ const ACTOR_CHECK_MARGIN_M: f64 = 1.0;
 pub struct Monitors {
     pub auditor: Auditor,
     pub timeline: Timeline,
-    ego_half_width_m: f64,
 }
 
 impl Monitors {
-    pub fn new(auditor: Auditor, actors: usize, ego_width_m: f64) -> Self {
+    pub fn new(auditor: Auditor, actors: usize) -> Self {
         Self {
             auditor,
             timeline: Timeline::new(actors),
-            ego_half_width_m: 0.5 * ego_width_m,
         }
     }
 
@@ -108,10 +106,7 @@ impl Monitors {
                 .metrics
                 .on_step(t, dt, &ego_body, &actors, own_lane);
         }
-        let half_w = self.ego_half_width_m;
-        let margin = cs.edges_near(ego.d).map_or(f64::NEG_INFINITY, |e| {
-            (e.d_left - ego.d - half_w).min(ego.d - half_w - e.d_right)
-        });
+        let margin = footprint_edge_margin(road, &view.ego, ego.s);
         self.auditor.on_step(
             t,
             dt,
@@ -152,4 +147,25 @@ pub fn speed_limit_at(road: &Road, s: f64, d: f64, fallback_mps: f64) -> f64 {
     cs.rightmost_lane(Direction::Same, |_| true)
         .or(cs.lane_at(d))
         .map_or(fallback_mps, |l| l.speed_limit_mps)
+}
+
+/// The least distance from a corner of the vehicle's footprint to the
+/// nearer edge of the carriageway under that corner, negative beyond it
+/// [m]: a vehicle turned across its lane swings its corners out, which
+/// the rear axle's offset alone does not show (CommonRoad's road-boundary
+/// check found a 5 cm departure an axle-based margin had put at +0.2 m).
+pub fn footprint_edge_margin(road: &Road, v: &VehicleView, s_guess: f64) -> f64 {
+    let [hx, hy, _] = v.half_extents_m;
+    [(hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy)]
+        .into_iter()
+        .map(|(u, w)| {
+            let c = v.footprint * nalgebra::Point3::new(u, w, 0.0);
+            let Ok(f) = road.to_frenet_near(c.x, c.y, s_guess) else {
+                return f64::NEG_INFINITY;
+            };
+            road.cross_section(f.s)
+                .edges_near(f.d)
+                .map_or(f64::NEG_INFINITY, |e| (e.d_left - f.d).min(f.d - e.d_right))
+        })
+        .fold(f64::INFINITY, f64::min)
 }

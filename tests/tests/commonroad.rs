@@ -139,3 +139,47 @@ fn a_malformed_commonroad_file_names_itself_and_the_element() {
     assert!(e.contains("forks") && e.contains("not supported"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// ZAM_Over-1_1 with its obstacle moved along the road and the ego's
+/// speed changed: the overtake stays safe, with no contact and no zone
+/// entry. Outside this grid (README, "CommonRoad scenarios"): the
+/// obstacle 10 m nearer at 17 m/s and more is a collision no plan within
+/// the planner's bounds avoids, and 5 m nearer at 20–23 m/s (or the
+/// file's position at 23 m/s) the NMPC's lateral error in the sharper
+/// swerve (0.5–0.65 m) takes the ego into the obstacle's zone, though not
+/// into the obstacle.
+#[test]
+fn the_blocking_obstacle_moved_and_the_ego_faster_or_slower_stays_safe() {
+    let path = scenario("ZAM_Over-1_1");
+    let doc = roads::commonroad::document::load(&path).unwrap();
+    let road = roads::commonroad::road_from_document(&doc).unwrap().road;
+    let o = &doc.obstacles[0];
+    let f = road
+        .path
+        .to_frenet(o.initial.position[0], o.initial.position[1])
+        .unwrap();
+    let mut failures = Vec::new();
+    for (dx, speeds) in [
+        (0.0, &[14.0, 17.0, 20.0][..]),
+        (5.0, &[14.0, 17.0, 20.0, 23.0]),
+        (10.0, &[14.0, 17.0, 20.0, 23.0]),
+        (20.0, &[14.0, 17.0, 20.0, 23.0]),
+        (-5.0, &[14.0, 17.0]),
+    ] {
+        for &v in speeds {
+            let mut variant = doc.clone();
+            let pose = road.path.to_cartesian(f.s + dx, f.d).unwrap();
+            let st = &mut variant.obstacles[0].initial;
+            st.position = [pose.x, pose.y];
+            st.orientation_rad = pose.heading;
+            variant.planning_problems[0].initial.velocity_mps = v;
+            let sc = sim::commonroad::scenario::scenario_from_document(&variant, &path).unwrap();
+            let s = sim::closed_loop::run(&sc, false).unwrap();
+            let a = &s.audit;
+            if !a.safe || a.collisions.contacts > 0 {
+                failures.push(format!("dx {dx} m, {v} m/s: {:?}", a.failures));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}

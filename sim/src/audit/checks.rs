@@ -5,7 +5,7 @@
 use schemars::JsonSchema;
 use serde::Serialize;
 
-use super::{Audit, CONTACT_TOLERANCE_M};
+use super::{Audit, CONTACT_TOLERANCE_M, DEPARTURE_TOLERANCE_M};
 
 /// Which half of the verdict a check belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, JsonSchema)]
@@ -143,8 +143,8 @@ fn safety(a: &Audit) -> Vec<Check> {
         Check::new(
             "road edge margin",
             Safety,
-            (margin.is_finite().then_some(margin), Relation::AtLeast, 0.0, "m"),
-            "the smallest distance from the ego footprint's side to the nearer carriageway edge, every physics step".into(),
+            (margin.is_finite().then_some(margin), Relation::AtLeast, -DEPARTURE_TOLERANCE_M, "m"),
+            format!("the smallest distance from a corner of the ego's footprint to the carriageway edge under it, every physics step; a corner more than {} m beyond it departs the road", DEPARTURE_TOLERANCE_M),
             || format!("road departure at {:.2} s", a.road.first_departure_s.unwrap_or(0.0)),
         ),
     ]

@@ -210,7 +210,8 @@ pub struct RoadAudit {
     /// Physics steps with the footprint beyond a carriageway edge.
     pub departure_steps: usize,
     pub first_departure_s: Option<f64>,
-    /// Smallest distance from the footprint's side to the nearer edge [m].
+    /// Smallest distance from a footprint corner to the carriageway edge
+    /// under it, negative beyond it [m].
     pub min_edge_margin_m: f64,
     /// Once a second.
     pub lane_occupancy: Vec<LaneSample>,
@@ -352,6 +353,13 @@ const ACCEL_FILTER_TAU_S: f64 = 0.2;
 /// solver keeps touching bodies a hair apart (a crash reads as a clearance
 /// of a few µm, never as an overlap).
 pub const CONTACT_TOLERANCE_M: f64 = 0.01;
+
+/// A footprint corner this far beyond a carriageway edge departs the road
+/// [m]: the planner bounds the ego's side, not its corners, so a return
+/// to the lane at the edge grazes it by a fraction of a millimetre
+/// (oncoming_grid_ranges c0108: 0.6 mm), well inside the precision of the
+/// lane profiles of an imported road.
+pub const DEPARTURE_TOLERANCE_M: f64 = 0.005;
 
 /// A prediction to check once its time comes.
 struct Pending {
@@ -731,7 +739,7 @@ impl Auditor {
                 speed_mps: state.speed_mps,
             });
         }
-        if edge_margin_m < 0.0 {
+        if edge_margin_m < -DEPARTURE_TOLERANCE_M {
             let r = &mut self.audit.road;
             r.departure_steps += 1;
             r.first_departure_s.get_or_insert(t);

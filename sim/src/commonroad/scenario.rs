@@ -68,8 +68,15 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, Error> {
         field: e.element.clone(),
         message: e.message.clone(),
     })?;
-    let lanelet_road = network::road_from_document(&doc)?;
-    from_document(&doc, path, &lanelet_road.road)
+    scenario_from_document(&doc, path)
+}
+
+/// A parsed CommonRoad file as a scenario (`path` is the file its road
+/// is read from; the obstacles and planning problem are `doc`'s, so a
+/// variant of a file can be run without writing it).
+pub fn scenario_from_document(doc: &Document, path: &Path) -> Result<Scenario, Error> {
+    let lanelet_road = network::road_from_document(doc)?;
+    from_document(doc, path, &lanelet_road.road)
 }
 
 fn bad(path: &Path, field: &str, message: String) -> Error {
