@@ -49,6 +49,13 @@ pub struct PlannerConfig {
     /// Comfort lateral acceleration a_l,max [m/s²]: bounds v·|ω| in W_v and
     /// v²|κ| of the road in the reference speed.
     pub lateral_accel_max_mps2: f64,
+    /// A hard bound on the plan's lateral acceleration |ν·ω| [m/s²]
+    /// (`None`: none, the paper's, where Table 1's yaw rate keeps it below
+    /// a_l,max at its speeds). With a vehicle whose yaw-rate bound allows
+    /// sharp swerves at speed, the soft W_v alone lets the plan ask more
+    /// than the tyres give (10 m/s² at 23 m/s, CommonRoad's ZAM_Over-1_1
+    /// moved), and the motion controller falls behind.
+    pub lateral_accel_bound_mps2: Option<f64>,
     /// Weights inside W_c: on (lateral acceleration / a_l,max)², on
     /// (ω / ω_max)², on (α / a_max)² and on the rates (Δα / (j_max T_s))², (Δω / (ω̇_max
     /// T_s))².
@@ -162,6 +169,7 @@ impl Default for PlannerConfig {
             eta: 1.2,
             keep_right_steepness_per_m: 1.0,
             lateral_accel_max_mps2: 1.0,
+            lateral_accel_bound_mps2: None,
             comfort_lateral: 1.0,
             comfort_yaw_rate: 0.05,
             comfort_accel: 0.2,
@@ -207,6 +215,13 @@ pub const MAX_DT_S: f64 = 2.0;
 impl PlannerConfig {
     /// Checks ranges; the error names the field.
     pub fn validate(&self) -> Result<(), String> {
+        if let Some(a) = self.lateral_accel_bound_mps2 {
+            if !(a.is_finite() && a > 0.0) {
+                return Err(format!(
+                    "lateral_accel_bound_mps2: must be positive, got {a}"
+                ));
+            }
+        }
         let positive = [
             ("dt_s", self.dt_s),
             ("desired_speed_mps", self.desired_speed_mps),

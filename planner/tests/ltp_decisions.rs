@@ -243,3 +243,45 @@ fn the_road_ends_where_its_last_driving_lane_ends() {
         );
     }
 }
+
+/// With `lateral_accel_bound_mps2`, the plan's lateral acceleration
+/// ν·(ω + κν) stays within it at every stage: a vehicle whose yaw-rate
+/// bound allows sharp swerves (CommonRoad's BMW 320i, 0.5 rad/s) pulling
+/// out at 12 m/s round a van stopped 30 m ahead asks 2.4 m/s² without
+/// it, and keeps to 1.5 m/s² with it.
+#[test]
+fn the_lateral_acceleration_bound_holds_at_every_stage() {
+    let urdf =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../vehicles/urdf/bmw_320i.urdf");
+    let plan_with = |bound: Option<f64>| {
+        let inst: planner::instance::Instance = serde_json::from_value(serde_json::json!({
+            "road": {"builtin": "paper"},
+            "ego": {"s": 100.0, "d": -2.0, "v": 12.0, "urdf": urdf},
+            "actors": [{"id": "V", "s": 130.0, "d": -2.0, "speed_mps": 0.0,
+                        "direction": "same", "length_m": 5.3, "width_m": 2.0}],
+            "config": {"phantoms": {"enabled": false}, "lateral_accel_bound_mps2": bound}
+        }))
+        .unwrap();
+        let l = inst.resolve(std::path::Path::new(".")).unwrap();
+        let mut ltp = Ltp::new(l.config.clone()).unwrap();
+        let plan = ltp.plan(&l.road, &l.ego, &l.actors, 0.0).unwrap();
+        report(&format!("lateral bound {bound:?}"), &plan);
+        let lateral: Vec<f64> = plan
+            .trajectory
+            .lam
+            .iter()
+            .zip(&plan.trajectory.xi)
+            .map(|(u, x)| (x[3] * (u[1] + l.road.path.curvature(x[0]) * x[3])).abs())
+            .collect();
+        (plan, lateral.into_iter().fold(0.0, f64::max))
+    };
+    let (free, free_max) = plan_with(None);
+    assert_eq!(free.maneuver, Maneuver::Overtake);
+    assert!(
+        free_max > 2.0,
+        "without the bound the plan asks {free_max:.2} m/s²"
+    );
+    let (bounded, bounded_max) = plan_with(Some(1.5));
+    assert_eq!(bounded.maneuver, Maneuver::Overtake);
+    assert!(bounded_max <= 1.5 + 1e-3, "{bounded_max:.4} m/s²");
+}

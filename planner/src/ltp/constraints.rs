@@ -80,6 +80,21 @@ pub(crate) fn input_bounds(p: &StagePoint) -> [Constraint; 3] {
     ]
 }
 
+/// The vehicle's lateral acceleration ν·(ω + κ(s)·ν) within
+/// `lateral_accel_bound_mps2`, when the configuration sets one
+/// (linearised at the iterate, as the zone rows are).
+pub(crate) fn lateral_accel_bound(p: &StagePoint) -> Option<Constraint> {
+    let a = p.pb.config.lateral_accel_bound_mps2?;
+    let (z, kappa) = (&p.z, p.road.curvature);
+    Some(Constraint::new(
+        z[V] * (z[YAW] + kappa * z[V]),
+        &[(V, z[YAW] + 2.0 * kappa * z[V]), (YAW, z[V])],
+        -a,
+        a,
+        false,
+    ))
+}
+
 /// ξ_j ∈ A_ξ at j ≥ 1: 0 ≤ ν ≤ ν_max, and the reference point within the
 /// road's hard lateral bounds.
 pub(crate) fn state_bounds(p: &StagePoint) -> [Constraint; 2] {
@@ -179,6 +194,7 @@ impl Problem<'_> {
             let p = StagePoint::new(self, rd, t, j);
             input_bounds(&p)
                 .iter()
+                .chain(lateral_accel_bound(&p).iter())
                 .flat_map(|c| c.excess())
                 .for_each(&mut add);
         }
@@ -225,6 +241,7 @@ mod tests {
         let mut cs = Vec::new();
         if p.has_input() {
             cs.extend(input_bounds(p));
+            cs.extend(lateral_accel_bound(p));
         }
         if p.state_free() {
             cs.extend(state_bounds(p));

@@ -223,6 +223,7 @@ impl OcpQp {
             let rows = &mut st.rows;
             if p.has_input() {
                 rows.extend(constraints::input_bounds(&p).map(|c| c.row()));
+                rows.extend(constraints::lateral_accel_bound(&p).map(|c| c.row()));
             }
             if p.state_free() {
                 rows.extend(constraints::state_bounds(&p).map(|c| c.row()));
