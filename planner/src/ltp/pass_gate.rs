@@ -116,12 +116,16 @@ impl EgoReach {
         // reference point's arc length runs ahead of its speed.
         let span = v_top * c.dt_s * n as f64;
         let (mut kappa, mut d_abs) = (0.0f64, 0.0f64);
-        let mut s = pb.x0[S];
-        while s <= pb.x0[S] + span + 5.0 {
-            let r = pb.step_road(0, s);
+        // Sampled on the road only (step_road clamps to it): a hostile
+        // speed made the span astronomically long, and the loop endless
+        // (found by scenario_fuzz's what_is_accepted_runs).
+        let from = pb.x0[S].clamp(0.0, pb.road.length());
+        let to = (pb.x0[S] + span + 5.0).clamp(from, pb.road.length());
+        let samples = ((to - from) / 5.0).floor() as usize;
+        for k in 0..=samples {
+            let r = pb.step_road(0, from + 5.0 * k as f64);
             kappa = kappa.max(r.curvature.abs());
             d_abs = d_abs.max(r.d_min.abs()).max(r.d_max.abs());
-            s += 5.0;
         }
         let stretch = 1.0 / (1.0 - kappa * d_abs).max(0.5);
         let mut hi = vec![pb.x0[S]; n + 1];
