@@ -350,27 +350,12 @@ fn offset_profile(
     if sd.is_empty() {
         return None;
     }
-    let at = |s: f64| -> f64 {
-        let i = sd.partition_point(|(x, _)| *x < s);
-        if i == 0 {
-            return sd[0].1;
-        }
-        if i == sd.len() {
-            return sd[sd.len() - 1].1;
-        }
-        let ((s0, d0), (s1, d1)) = (sd[i - 1], sd[i]);
-        if s1 - s0 < 1e-9 {
-            d1
-        } else {
-            d0 + (d1 - d0) * (s - s0) / (s1 - s0)
-        }
-    };
     let n = ((s_b - s_a) / KNOT_SPACING_M).ceil().max(1.0) as usize;
     Some(
         (0..=n)
             .map(|k| {
                 let s = s_a + (s_b - s_a) * k as f64 / n as f64;
-                (s, at(s))
+                (s, interp(&sd, s))
             })
             .collect(),
     )
@@ -518,6 +503,8 @@ pub fn road_from_document(doc: &Document) -> Result<LaneletRoad, RoadError> {
     })
 }
 
+/// Linear interpolation in (s, value) knots sorted by s, held beyond the
+/// ends.
 fn interp(knots: &[(f64, f64)], s: f64) -> f64 {
     let i = knots.partition_point(|(x, _)| *x < s);
     if i == 0 {
