@@ -18,11 +18,12 @@ pub mod driver;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::control::{DynamicRayCastVehicleController, WheelTuning};
 use rapier3d::glamx::{Mat3, Vec3};
+use rapier3d::parry::partitioning::{Bvh, BvhBuildStrategy};
 use rapier3d::parry::query;
 use rapier3d::parry::shape::Cuboid;
 use rapier3d::prelude::{
-    ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, QueryFilter, Ray,
-    RigidBodyBuilder, RigidBodyHandle,
+    ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, QueryFilter, QueryPipelineMut,
+    Ray, RigidBodyBuilder, RigidBodyHandle,
 };
 
 pub use actuators::{Command, LongitudinalActuator, SpeedLoopGains, SteeringActuator};
@@ -147,6 +148,10 @@ fn road_grade(controller: &DynamicRayCastVehicleController, steer_side: &[i8]) -
 pub struct Plant {
     physics: PhysicsWorld,
     road: ColliderHandle,
+    /// A tree over the road collider alone, for the wheels' rays: they look
+    /// for the ground only, and the broad phase's tree of every vehicle
+    /// cost them a third of their time.
+    road_tree: Bvh,
     vehicles: Vec<PlantVehicle>,
     config: PlantConfig,
     /// Physics steps taken (time is counted in steps, so it does not
@@ -167,11 +172,17 @@ impl Plant {
         physics.gravity = Vec3::new(0.0, 0.0, -GRAVITY_MPS2 as f32);
         physics.integration_parameters.dt = config.dt_s as f32;
         let road = physics.colliders.insert(collider);
-        // One empty step builds the broad phase, so wheel rays see the road.
+        // One empty step builds the broad phase, for every other query.
         physics.step();
+        let road_aabb = physics.colliders[road].compute_aabb();
+        let road_tree = Bvh::from_iter(
+            BvhBuildStrategy::default(),
+            [(road.into_raw_parts().0 as usize, road_aabb)],
+        );
         Ok(Self {
             physics,
             road,
+            road_tree,
             vehicles: Vec::new(),
             config,
             steps: 0,
@@ -462,13 +473,13 @@ impl Plant {
             let forward = convert::from_vec3(body.position().rotation * Vec3::X);
             let resist = v.spec.resistance.force_n(v.spec.mass_kg, state.speed_mps);
             body.add_force(convert::vec3(forward.map(|f| -f * resist)), false);
-            let filter = QueryFilter::only_fixed();
-            let queries = self.physics.broad_phase.as_query_pipeline_mut(
-                self.physics.narrow_phase.query_dispatcher(),
-                &mut self.physics.bodies,
-                &mut self.physics.colliders,
-                filter,
-            );
+            let queries = QueryPipelineMut {
+                dispatcher: self.physics.narrow_phase.query_dispatcher(),
+                bvh: &self.road_tree,
+                bodies: &mut self.physics.bodies,
+                colliders: &mut self.physics.colliders,
+                filter: QueryFilter::only_fixed(),
+            };
             v.controller.update_vehicle(dt as f32, queries);
         }
         self.physics.step();

@@ -92,32 +92,19 @@ impl ReferencePath {
 
     fn project_local(&self, x: f64, y: f64, s_guess: f64) -> Option<FrenetPoint> {
         let s_guess = s_guess.clamp(0.0, self.length());
-        let (lo, hi) = (
+        let window = (
             (s_guess - GUESS_WINDOW_M).max(0.0),
             (s_guess + GUESS_WINDOW_M).min(self.length()),
         );
-        let mut s = s_guess;
-        for _ in 0..12 {
-            let q = self.sample(s);
-            let (g, d) = foot_residual(&q, x, y);
-            let slope = 1.0 - q.curvature * d;
-            if slope < 0.05 {
-                return None;
-            }
-            let next = (s - g / slope).clamp(lo, hi);
-            if (next - s).abs() < FOOT_TOL_M {
-                let q = self.sample(next);
-                let (g, d) = foot_residual(&q, x, y);
-                // A clamped iterate that is not a foot point means the true
-                // foot lies outside the window (or outside Π).
-                if g.abs() > 1e-6 || check_tube(&q, d).is_err() {
-                    return None;
-                }
-                return Some(FrenetPoint { s: next, d });
-            }
-            s = next;
+        let q = self.foot_near([x, y], s_guess, window, FOOT_TOL_M)?;
+        let (g, d) = foot_residual(&q, x, y);
+        // A foot clamped at an end of Π that is not a foot point means the
+        // point lies beyond that end; one outside the window, that the
+        // nearest foot is elsewhere.
+        if g.abs() > 1e-6 || !(window.0..=window.1).contains(&q.s) || check_tube(&q, d).is_err() {
+            return None;
         }
-        None
+        Some(FrenetPoint { s: q.s, d })
     }
 
     /// The nearest foot point: the tree of [`crate::path_index`] hands out
@@ -332,6 +319,33 @@ mod tests {
         assert!((near.s - 30.0).abs() < 1e-8 && (near.d - 3.0).abs() < 1e-8);
         let far = p.to_frenet_near(q.x, q.y, 1e6).unwrap();
         assert!((far.s - 30.0).abs() < 1e-8);
+    }
+
+    #[test]
+    fn the_local_newton_in_u_settles_on_the_global_foot_point() {
+        // Across pieces and knots of a tight arc and of the curved paper
+        // road, from guesses up to 20 m off.
+        for p in [arc(20.0), crate::Road::paper_curved().path] {
+            let mut local = 0;
+            for i in 0..500 {
+                let s = 0.5 + (p.length() - 1.0) * (i as f64 + 0.5) / 500.0;
+                let d = -6.0 + 12.0 * ((i * 7) % 11) as f64 / 10.0;
+                let Ok(c) = p.to_cartesian(s, d) else {
+                    continue;
+                };
+                let guess = (s + 20.0 * (((i * 3) % 9) as f64 / 4.0 - 1.0)).clamp(0.0, p.length());
+                let global = p.project_global(c.x, c.y).unwrap();
+                if let Some(f) = p.project_local(c.x, c.y, guess) {
+                    local += 1;
+                    assert!(
+                        (f.s - global.s).abs() < 1e-8,
+                        "s {s} guess {guess}: {f:?} vs {global:?}"
+                    );
+                    assert!((f.d - global.d).abs() < 1e-8);
+                }
+            }
+            assert!(local > 400, "{local} of 500 settled locally");
+        }
     }
 
     #[test]

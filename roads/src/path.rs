@@ -243,24 +243,8 @@ impl ReferencePath {
     /// 20 m radius), where the chord guess took three of each
     /// (`param_at_inverts_the_arc_length`).
     fn param_at(&self, s: f64) -> (usize, f64) {
-        let k = match self.pieces.partition_point(|p| p.s0 <= s) {
-            0 => 0,
-            p => p - 1,
-        };
+        let (k, mut u) = self.piece_guess(s);
         let p = self.pieces[k];
-        let s1 = self.pieces.get(k + 1).map_or(self.length, |n| n.s0);
-        let h = s1 - p.s0;
-        let mut u = if h > 0.0 {
-            let t = ((s - p.s0) / h).clamp(0.0, 1.0);
-            let (t2, t3) = (t * t, t * t * t);
-            let guess = (2.0 * t3 - 3.0 * t2 + 1.0) * p.u0
-                + (t3 - 2.0 * t2 + t) * h / p.v0
-                + (3.0 * t2 - 2.0 * t3) * p.u1
-                + (t3 - t2) * h / p.v1;
-            guess.clamp(p.u0, p.u1)
-        } else {
-            p.u0
-        };
         let tol = 1e-6 * (p.u1 - p.u0);
         let (cx, cy) = (self.x.cubic(p.knot), self.y.cubic(p.knot));
         let mut s_u = p.s0 + arc(&cx, &cy, p.u0, u);
@@ -275,6 +259,73 @@ impl ReferencePath {
             u = next;
         }
         (p.knot, u)
+    }
+
+    /// The table piece holding arc length `s` and the cubic Hermite guess of
+    /// its spline parameter u(s) (`param_at` refines it).
+    fn piece_guess(&self, s: f64) -> (usize, f64) {
+        let k = match self.pieces.partition_point(|p| p.s0 <= s) {
+            0 => 0,
+            p => p - 1,
+        };
+        let p = self.pieces[k];
+        let s1 = self.pieces.get(k + 1).map_or(self.length, |n| n.s0);
+        let h = s1 - p.s0;
+        if h <= 0.0 {
+            return (k, p.u0);
+        }
+        let t = ((s - p.s0) / h).clamp(0.0, 1.0);
+        let (t2, t3) = (t * t, t * t * t);
+        let guess = (2.0 * t3 - 3.0 * t2 + 1.0) * p.u0
+            + (t3 - 2.0 * t2 + t) * h / p.v0
+            + (3.0 * t2 - 2.0 * t3) * p.u1
+            + (t3 - t2) * h / p.v1;
+        (k, guess.clamp(p.u0, p.u1))
+    }
+
+    /// The foot point of (x, y) by Newton on the foot-point condition
+    /// (r − p)·r' = 0 in the spline parameter u, from the parameter of
+    /// `s_guess`, the iterate moving across table pieces as it goes: no
+    /// arc-length inversion per step, one integral at the end. `None` when
+    /// an iterate's piece lies wholly outside `window` (arc lengths [m]),
+    /// the point is near the centre of curvature (1 − κd < 0.05), or it
+    /// does not settle within `tol_m` in 12 steps.
+    pub(crate) fn foot_near(
+        &self,
+        [x, y]: [f64; 2],
+        s_guess: f64,
+        window: (f64, f64),
+        tol_m: f64,
+    ) -> Option<PathSample> {
+        let (mut k, mut u) = self.piece_guess(s_guess.clamp(0.0, self.length));
+        let (u_first, u_last) = (self.pieces[0].u0, self.pieces[self.pieces.len() - 1].u1);
+        for _ in 0..12 {
+            let p = self.pieces[k];
+            let s1 = self.pieces.get(k + 1).map_or(self.length, |n| n.s0);
+            if s1 < window.0 || p.s0 > window.1 {
+                return None;
+            }
+            let (ex, ey) = (self.x.eval_in(p.knot, u), self.y.eval_in(p.knot, u));
+            let (rx, ry) = (ex.y - x, ey.y - y);
+            let speed2 = ex.dy * ex.dy + ey.dy * ey.dy;
+            let slope = speed2 + rx * ex.d2y + ry * ey.d2y;
+            if slope < 0.05 * speed2 {
+                return None;
+            }
+            let next = (u - (rx * ex.dy + ry * ey.dy) / slope).clamp(u_first, u_last);
+            if (next - u).abs() * speed2.sqrt() < tol_m {
+                let s = p.s0 + speed_integral(&self.x, &self.y, p.knot, p.u0, next);
+                return Some(self.sample_at_param(p.knot, next, s.clamp(0.0, self.length)));
+            }
+            if next < p.u0 || next > p.u1 {
+                k = match self.pieces.partition_point(|q| q.u0 <= next) {
+                    0 => 0,
+                    q => q - 1,
+                };
+            }
+            u = next;
+        }
+        None
     }
 
     /// The foot point of (x, y) on the table piece from `nodes[k]` to

@@ -151,14 +151,24 @@ fn a_viewer_that_joins_late_gets_the_road_at_once() {
     // Between two of the road's periodic sends (every 5 s simulated).
     std::thread::sleep(Duration::from_millis(400));
     let (mut ws, _) = connect(&url, "foxglove.sdk.v1");
-    let (_, first_scene) = first_message_on(&mut ws, "/scene", |_| true);
+    // The SDK subscribes the viewer before it calls the latch, so a frame
+    // logged in between may come first; the road must come within a few
+    // frames (25 ms of wall time apart here), long before its next
+    // periodic send (2.5 s of wall time away at most).
+    let seen = std::cell::Cell::new(0);
+    let has_road = |p: &[u8]| p.windows(4).any(|w| w == b"road");
+    let (_, scene) = first_message_on(&mut ws, "/scene", |p| {
+        seen.set(seen.get() + 1);
+        has_road(p) || seen.get() >= 5
+    });
     drop(ws);
     interrupt(child);
     std::fs::remove_dir_all(&out).ok();
-    let payload = first_scene.expect("a /scene message");
+    let payload = scene.expect("a /scene message");
     assert!(
-        payload.windows(4).any(|w| w == b"road"),
-        "the first /scene message a late viewer gets has no road"
+        has_road(&payload),
+        "none of the first {} /scene messages a late viewer gets has the road",
+        seen.get()
     );
 }
 

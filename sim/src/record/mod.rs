@@ -11,6 +11,7 @@ mod held;
 pub mod integrity;
 mod latched;
 pub mod messages;
+mod queue;
 pub mod read;
 pub mod scene;
 pub mod ws_compat;
@@ -38,6 +39,7 @@ use crate::summary::RunSummary;
 use messages::{
     ActorState, EgoState, HypothesisSolve, Instance, PlanStep, VisibleRegion, ZoneStep,
 };
+use queue::{Channels, LogQueue, Queued};
 
 /// Topic names, shared with the reader, the report and the layout.
 pub mod topics {
@@ -69,24 +71,17 @@ const FIELD_CELL_M: (f64, f64) = (1.0, 0.25);
 
 pub use crate::outputs::LiveOptions;
 
-struct Channels {
-    tf: Channel<FrameTransform>,
-    /// Shared with the live server's [`latched::LatchedRoad`].
-    scene: Arc<Channel<SceneUpdate>>,
-    field: Channel<Grid>,
-    instance: Channel<Instance>,
-    ego: Channel<EgoState>,
-    events: Channel<Log>,
-    actors: HashMap<String, Channel<ActorState>>,
-}
-
 /// Records a run; an [`Observer`] of the closed loop.
 pub struct Recorder {
     ctx: Arc<Context>,
     mcap: Option<McapWriterHandle<BufWriter<std::fs::File>>>,
     part: PathBuf,
     target: PathBuf,
-    ch: Channels,
+    ch: Arc<Channels>,
+    actors: HashMap<String, Arc<Channel<ActorState>>>,
+    /// The writer thread, until the run's outcome (after it, and without
+    /// one, messages are logged in place).
+    queue: Option<LogQueue>,
     /// The road entity, built once, sent every [`ROAD_EVERY_S`] (and to a
     /// live viewer that subscribes in between).
     latched: latched::LatchedRoad,
@@ -262,19 +257,28 @@ impl Recorder {
         let target = dir.join(MCAP_FILE);
         let part = dir.join(format!("{MCAP_FILE}.part"));
         let ctx = Context::new();
-        let ch = Channels {
+        let ch = Arc::new(Channels {
             tf: ctx.channel_builder(topics::TF).build(),
             scene: Arc::new(ctx.channel_builder(topics::SCENE).build()),
             field: ctx.channel_builder(topics::FIELD).build(),
             instance: ctx.channel_builder(topics::INSTANCE).build(),
             ego: ctx.channel_builder(topics::EGO).build(),
             events: ctx.channel_builder(topics::EVENTS).build(),
-            actors: HashMap::new(),
-        };
+        });
         let latched = latched::LatchedRoad::new(ch.scene.clone());
         let hold = live.as_ref().is_some_and(|o| o.hold);
         let live = live.map(|o| start_live(&ctx, &o, &latched)).transpose()?;
-        let mcap = match open_mcap(&ctx, &part, scenario, scenario_file) {
+        let opened = open_mcap(&ctx, &part, scenario, scenario_file).and_then(|m| {
+            match LogQueue::start(ch.clone()) {
+                Ok(q) => Ok((m, q)),
+                Err(e) => {
+                    let _ = m.close();
+                    let _ = std::fs::remove_file(&part);
+                    Err(Error::io(&part, e))
+                }
+            }
+        });
+        let (mcap, queue) = match opened {
             Ok(m) => m,
             Err(e) => {
                 if let Some(live) = live {
@@ -289,6 +293,8 @@ impl Recorder {
             part,
             target,
             ch,
+            actors: HashMap::new(),
+            queue: Some(queue),
             latched,
             last_road_s: f64::NEG_INFINITY,
             zone_ids: Vec::new(),
@@ -318,6 +324,7 @@ impl Recorder {
                 live.stop();
             }
         }
+        self.drain_queue();
         self.write_missing_outcome();
         let Some(mcap) = self.mcap.take() else {
             return Ok(self.target.clone());
@@ -389,9 +396,27 @@ impl Recorder {
     }
 
     fn scene(&mut self, t_s: f64, update: SceneUpdate) {
-        self.ch.scene.log_with_time(&update, ns(t_s));
         if let Some(h) = &mut self.held {
             h.on_scene(&update);
+        }
+        self.log(Queued::Scene(update), t_s);
+    }
+
+    /// Logs `m` at `t_s` [s], through the writer thread while it runs.
+    fn log(&self, m: Queued, t_s: f64) {
+        match &self.queue {
+            Some(q) => q.send(m, ns(t_s), &self.ch),
+            None => m.log(&self.ch, ns(t_s)),
+        }
+    }
+
+    /// Waits until the writer thread has logged everything handed to it,
+    /// and logs in place from then on.
+    fn drain_queue(&mut self) {
+        if let Some(q) = self.queue.take() {
+            if let Err(e) = q.finish() {
+                self.error.get_or_insert(e);
+            }
         }
     }
 
@@ -436,12 +461,12 @@ impl Recorder {
         live.stop();
     }
 
-    fn actor_channel(&mut self, id: &str) -> &Channel<ActorState> {
+    fn actor_channel(&mut self, id: &str) -> Arc<Channel<ActorState>> {
         let ctx = self.ctx.clone();
-        self.ch
-            .actors
+        self.actors
             .entry(id.to_string())
-            .or_insert_with(|| ctx.channel_builder(topics::actor(id)).build())
+            .or_insert_with(|| Arc::new(ctx.channel_builder(topics::actor(id)).build()))
+            .clone()
     }
 
     /// Sleeps until the wall clock catches up with simulated time, then
@@ -465,10 +490,10 @@ impl Recorder {
             translation: pose.position,
             rotation: pose.orientation,
         };
-        self.ch.tf.log_with_time(&msg, ns(t_s));
         if let Some(h) = &mut self.held {
-            h.tf.insert(v.id.clone(), msg);
+            h.tf.insert(v.id.clone(), msg.clone());
         }
+        self.log(Queued::Tf(msg), t_s);
     }
 
     /// The potential the planner sees (`Problem::potential`)
@@ -785,10 +810,10 @@ impl Observer for Recorder {
             length_m: e.length_m(),
             width_m: 2.0 * e.half_extents_m[1],
         };
-        self.ch.ego.log_with_time(&ego, ns(t));
         if let Some(h) = &mut self.held {
             h.ego = Some(ego.clone());
         }
+        self.log(Queued::Ego(ego), t);
         for a in &f.actors {
             let msg = ActorState {
                 t_s: t,
@@ -813,10 +838,11 @@ impl Observer for Recorder {
                 length_m: a.length_m(),
                 width_m: 2.0 * a.half_extents_m[1],
             };
-            self.actor_channel(&a.id).log_with_time(&msg, ns(t));
             if let Some(h) = &mut self.held {
-                h.actors.insert(a.id.clone(), msg);
+                h.actors.insert(a.id.clone(), msg.clone());
             }
+            let channel = self.actor_channel(&a.id);
+            self.log(Queued::Actor(channel, msg), t);
         }
     }
 
@@ -825,14 +851,14 @@ impl Observer for Recorder {
         let msg = instance_message(i);
         let update = self.instance_scene(i, &msg);
         self.scene(t, update);
-        self.ch.instance.log_with_time(&msg, ns(t));
         let grid = self.potential_grid(i);
-        if let Some(grid) = &grid {
-            self.ch.field.log_with_time(grid, ns(t));
-        }
         if let Some(h) = &mut self.held {
-            h.instance = Some(msg);
-            h.field = grid;
+            h.instance = Some(msg.clone());
+            h.field.clone_from(&grid);
+        }
+        self.log(Queued::Instance(msg), t);
+        if let Some(grid) = grid {
+            self.log(Queued::Field(grid), t);
         }
     }
 
@@ -867,10 +893,12 @@ impl Observer for Recorder {
             file: e.actor.clone().unwrap_or_default(),
             line: 0,
         };
-        self.ch.events.log_with_time(&msg, ns(t));
+        self.log(Queued::Event(msg), t);
     }
 
     fn on_finish(&mut self, outcome: Result<&RunSummary, &Error>) {
+        // The outcome's records follow every message of the run.
+        self.drain_queue();
         self.finished = true;
         let Some(mcap) = &self.mcap else { return };
         let mut meta = BTreeMap::new();
