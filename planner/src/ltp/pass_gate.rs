@@ -328,4 +328,28 @@ mod tests {
             .iter()
             .all(|h| h.stats.status == SolveStatus::Infeasible));
     }
+
+    /// The case scenario_fuzz found at random (a hostile speed bound in a
+    /// scenario's vehicle limits): the ego's reach samples the road, not
+    /// the astronomically long span the speed gives, so it ends at once,
+    /// and the reach stays finite and ahead of the ego.
+    #[test]
+    fn a_hostile_speed_bound_ends_the_reach_at_the_road() {
+        let ltp = Ltp::new(PlannerConfig::default()).unwrap();
+        let road = Road::paper();
+        let mut posed = 0;
+        for speed_max_mps in [1e300, 1e16, f64::MAX] {
+            let mut ego = EgoInput::new([100.0, -2.0, 0.0, 8.0]);
+            ego.limits.speed_max_mps = speed_max_mps;
+            let actors = [Actor::new("L", 140.0, -2.0, 3.0, Direction::Same)];
+            let Ok(pb) = ltp.problem(&road, &ego, &actors) else {
+                continue;
+            };
+            posed += 1;
+            let reach = EgoReach::new(&pb);
+            assert!(reach.hi.windows(2).all(|w| w[1] >= w[0]));
+            assert_eq!(reach.hi[0], 100.0);
+        }
+        assert!(posed > 0, "no hostile bound was posed");
+    }
 }
