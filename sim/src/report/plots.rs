@@ -62,7 +62,13 @@ pub fn range(values: impl Iterator<Item = f64>, pad_frac: f64) -> (f64, f64) {
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
-    let pad = ((hi - lo) * pad_frac).max(1e-3);
+    // A single value (one instance, a constant signal) gets a unit either
+    // side, so the ticks do not repeat one rounded number.
+    let pad = if hi - lo > 1e-9 {
+        ((hi - lo) * pad_frac).max(1e-3)
+    } else {
+        lo.abs().max(1.0) * 0.5
+    };
     (lo - pad, hi + pad)
 }
 
@@ -146,6 +152,13 @@ fn draw_lines<'a, DB: DrawingBackend + 'a>(
             .iter()
             .copied()
             .filter(|(x, y)| x.is_finite() && y.is_finite());
+        // A line through one point draws nothing: a run with a single LTP
+        // instance would leave its per-instance plots empty.
+        if let [p] = pts.clone().collect::<Vec<_>>()[..] {
+            chart
+                .draw_series(std::iter::once(Circle::new(p, 3, s.color.filled())))
+                .map_err(err)?;
+        }
         let anno = if s.dashed {
             chart
                 .draw_series(DashedLineSeries::new(pts, 6, 4, style))
@@ -520,6 +533,22 @@ mod tests {
     }
 
     #[test]
+    fn a_series_of_one_point_is_drawn_as_a_dot() {
+        let one = |pts| {
+            lines(
+                "view",
+                "t",
+                "m",
+                &[Series::new("lane -1", pts, RED_)],
+                (300, 200),
+            )
+            .unwrap()
+        };
+        assert!(one(vec![(0.0, 150.0)]).contains("<circle"));
+        assert!(!one(vec![(0.0, 150.0), (5.0, 160.0)]).contains("<circle"));
+    }
+
+    #[test]
     fn ticks_never_read_minus_zero() {
         assert_eq!(tick(-0.0, 10.0), "0");
         assert_eq!(tick(-0.004, 1.0), "0");
@@ -540,5 +569,6 @@ mod tests {
         );
         assert!(svg.is_ok());
         assert_eq!(range(std::iter::empty(), 0.1), (0.0, 1.0));
+        assert_eq!(range([0.0, 0.0].into_iter(), 0.0), (-0.5, 0.5));
     }
 }
