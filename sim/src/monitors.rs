@@ -169,3 +169,63 @@ pub fn footprint_edge_margin(road: &Road, v: &VehicleView, s_guess: f64) -> f64 
         })
         .fold(f64::INFINITY, f64::min)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Isometry3, Vector3};
+    use plant::VehicleState;
+
+    /// A 4.8 m × 1.8 m car on the paper's road (Π along x, the
+    /// carriageway d ∈ [−4, 4] m) with its centre at d and heading `yaw`.
+    fn car(d: f64, yaw: f64) -> VehicleView {
+        let (x, y) = (300.0, d);
+        VehicleView {
+            id: "ego".into(),
+            state: VehicleState {
+                x,
+                y,
+                z: 0.0,
+                yaw_rad: yaw,
+                pitch_rad: 0.0,
+                roll_rad: 0.0,
+                speed_mps: 10.0,
+                steer_rad: 0.0,
+                yaw_rate_rps: 0.0,
+                accel_long_mps2: 0.0,
+                accel_lat_mps2: 0.0,
+                wheels_in_contact: 4,
+            },
+            footprint: Isometry3::new(Vector3::new(x, y, 0.0), Vector3::new(0.0, 0.0, yaw)),
+            half_extents_m: [2.4, 0.9, 0.7],
+            rear: None,
+            centre: None,
+            psi_rad: yaw,
+            direction: roads::Direction::Same,
+        }
+    }
+
+    #[test]
+    fn a_corner_swung_out_of_the_road_is_a_departure_the_centre_does_not_show() {
+        let road = Road::paper();
+        let c = road.path.to_cartesian(300.0, -2.6).unwrap();
+        assert!((c.x - 300.0).abs() < 1e-9 && (c.y + 2.6).abs() < 1e-9);
+        // Straight in its lane: the margin is the gap beside it.
+        let m = footprint_edge_margin(&road, &car(-2.0, 0.0), 300.0);
+        assert!((m - 1.1).abs() < 1e-6, "{m}");
+        // Turned 0.35 rad to the left near the right edge: the centre's
+        // side is 0.5 m inside, the rear right corner 0.269 m beyond.
+        let yaw: f64 = 0.35;
+        let turned = car(-2.6, yaw);
+        let centre_side = turned.footprint.translation.y - turned.half_extents_m[1] + 4.0;
+        assert!(centre_side > 0.49, "{centre_side}");
+        let corner_d = -2.6 - 2.4 * yaw.sin() - 0.9 * yaw.cos();
+        let m = footprint_edge_margin(&road, &turned, 300.0);
+        assert!(
+            (m - (corner_d + 4.0)).abs() < 1e-6,
+            "{m} vs {}",
+            corner_d + 4.0
+        );
+        assert!(m < -0.26);
+    }
+}
