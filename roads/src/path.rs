@@ -264,10 +264,7 @@ impl ReferencePath {
     /// The table piece holding arc length `s` and the cubic Hermite guess of
     /// its spline parameter u(s) (`param_at` refines it).
     fn piece_guess(&self, s: f64) -> (usize, f64) {
-        let k = match self.pieces.partition_point(|p| p.s0 <= s) {
-            0 => 0,
-            p => p - 1,
-        };
+        let k = self.pieces.partition_point(|p| p.s0 <= s).saturating_sub(1);
         let p = self.pieces[k];
         let s1 = self.pieces.get(k + 1).map_or(self.length, |n| n.s0);
         let h = s1 - p.s0;
@@ -305,23 +302,19 @@ impl ReferencePath {
             if s1 < window.0 || p.s0 > window.1 {
                 return None;
             }
-            let (ex, ey) = (self.x.eval_in(p.knot, u), self.y.eval_in(p.knot, u));
-            let (rx, ry) = (ex.y - x, ey.y - y);
-            let speed2 = ex.dy * ex.dy + ey.dy * ey.dy;
-            let slope = speed2 + rx * ex.d2y + ry * ey.d2y;
-            if slope < 0.05 * speed2 {
+            let f = self.foot_condition(p.knot, u, [x, y]);
+            if f.slope < 0.05 * f.speed2 {
                 return None;
             }
-            let next = (u - (rx * ex.dy + ry * ey.dy) / slope).clamp(u_first, u_last);
-            if (next - u).abs() * speed2.sqrt() < tol_m {
-                let s = p.s0 + speed_integral(&self.x, &self.y, p.knot, p.u0, next);
-                return Some(self.sample_at_param(p.knot, next, s.clamp(0.0, self.length)));
+            let next = (u - f.g / f.slope).clamp(u_first, u_last);
+            if (next - u).abs() * f.speed2.sqrt() < tol_m {
+                return Some(self.sample_on_piece(k, next));
             }
             if next < p.u0 || next > p.u1 {
-                k = match self.pieces.partition_point(|q| q.u0 <= next) {
-                    0 => 0,
-                    q => q - 1,
-                };
+                k = self
+                    .pieces
+                    .partition_point(|q| q.u0 <= next)
+                    .saturating_sub(1);
             }
             u = next;
         }
@@ -345,15 +338,12 @@ impl ReferencePath {
         let (mut a, mut b) = (p.u0, p.u1);
         let mut u = a + (b - a) * (g0 / (g0 - g1)).clamp(0.0, 1.0);
         for _ in 0..100 {
-            let (ex, ey) = (self.x.eval_in(p.knot, u), self.y.eval_in(p.knot, u));
-            let (rx, ry) = (ex.y - x, ey.y - y);
-            let g = rx * ex.dy + ry * ey.dy;
+            let FootCondition { g, slope, .. } = self.foot_condition(p.knot, u, [x, y]);
             if g <= 0.0 {
                 a = u;
             } else {
                 b = u;
             }
-            let slope = ex.dy * ex.dy + ey.dy * ey.dy + rx * ex.d2y + ry * ey.d2y;
             let newton = u - g / slope;
             let next = if slope > 0.0 && newton > a && newton < b {
                 newton
@@ -366,8 +356,28 @@ impl ReferencePath {
                 break;
             }
         }
+        self.sample_on_piece(k, u)
+    }
+
+    /// The foot-point condition g = (r(u) − p)·r'(u) of the point p on
+    /// interval `knot`, its derivative in u and |r'(u)|².
+    fn foot_condition(&self, knot: usize, u: f64, [x, y]: [f64; 2]) -> FootCondition {
+        let (ex, ey) = (self.x.eval_in(knot, u), self.y.eval_in(knot, u));
+        let (rx, ry) = (ex.y - x, ey.y - y);
+        let speed2 = ex.dy * ex.dy + ey.dy * ey.dy;
+        FootCondition {
+            g: rx * ex.dy + ry * ey.dy,
+            slope: speed2 + rx * ex.d2y + ry * ey.d2y,
+            speed2,
+        }
+    }
+
+    /// The geometry at parameter u of table piece `k`: its arc length by
+    /// one integral from the piece's start.
+    fn sample_on_piece(&self, k: usize, u: f64) -> PathSample {
+        let p = self.pieces[k];
         let s = p.s0 + speed_integral(&self.x, &self.y, p.knot, p.u0, u);
-        self.sample_at_param(p.knot, u, s.min(self.length))
+        self.sample_at_param(p.knot, u, s.clamp(0.0, self.length))
     }
 
     fn sample_at_param(&self, knot: usize, u: f64, s: f64) -> PathSample {
@@ -383,6 +393,13 @@ impl ReferencePath {
             dcurvature,
         }
     }
+}
+
+/// See [`ReferencePath::foot_condition`].
+struct FootCondition {
+    g: f64,
+    slope: f64,
+    speed2: f64,
 }
 
 fn validate_points(points: &[[f64; 2]]) -> Result<(), PathError> {

@@ -62,8 +62,9 @@ pub fn range(values: impl Iterator<Item = f64>, pad_frac: f64) -> (f64, f64) {
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
-    // A single value (one instance, a constant signal) gets a unit either
-    // side, so the ticks do not repeat one rounded number.
+    // A single value (one instance, a constant signal) gets half a unit,
+    // or half its size, either side, so the ticks do not repeat one
+    // rounded number.
     let pad = if hi - lo > 1e-9 {
         ((hi - lo) * pad_frac).max(1e-3)
     } else {
@@ -154,7 +155,8 @@ fn draw_lines<'a, DB: DrawingBackend + 'a>(
             .filter(|(x, y)| x.is_finite() && y.is_finite());
         // A line through one point draws nothing: a run with a single LTP
         // instance would leave its per-instance plots empty.
-        if let [p] = pts.clone().collect::<Vec<_>>()[..] {
+        let mut first_two = pts.clone();
+        if let (Some(p), None) = (first_two.next(), first_two.next()) {
             chart
                 .draw_series(std::iter::once(Circle::new(p, 3, s.color.filled())))
                 .map_err(err)?;
