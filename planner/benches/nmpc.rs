@@ -30,14 +30,19 @@ fn setup() -> (Road, ReferenceTrack) {
     (road, track)
 }
 
-/// A closed-loop run; returns the time of every NMPC step [s].
-fn run(road: &Road, track: &ReferenceTrack) -> Vec<f64> {
+/// A closed-loop run; returns the time of every NMPC step [s], its
+/// interior-point iterations, and how many QPs went to Clarabel.
+fn run(road: &Road, track: &ReferenceTrack, clarabel_only: bool) -> (Vec<f64>, Vec<u32>, u64) {
     let config = NmpcConfig::default();
     let mut nmpc = Nmpc::new(config.clone(), L, KinematicLimits::paper());
+    if clarabel_only {
+        nmpc = nmpc.clarabel_only();
+    }
     let model = KinematicSingleTrack { wheelbase_m: L };
     let mut chi = track.sample(road, L, 0.0).unwrap().chi;
     let mut u_prev = [0.0, 0.0];
     let mut times = Vec::new();
+    let mut iterations = Vec::new();
     for k in 0..150 {
         let t = k as f64 * config.dt_s;
         let refs = track
@@ -46,30 +51,65 @@ fn run(road: &Road, track: &ReferenceTrack) -> Vec<f64> {
         let start = Instant::now();
         let out = nmpc.step(chi, &refs, u_prev);
         times.push(start.elapsed().as_secs_f64());
+        iterations.push(out.qp_iterations);
         let nx = model.step(&Vector5::from(chi), &Vector2::from(out.input), config.dt_s);
         chi = [nx[0], nx[1], nx[2], nx[3], nx[4]];
         u_prev = out.input;
     }
-    times
+    (times, iterations, nmpc.qps_handed_to_clarabel())
 }
 
 fn bench(c: &mut Criterion) {
     let (road, track) = setup();
     c.bench_function("nmpc closed-loop run of 150 steps", |b| {
-        b.iter(|| run(&road, &track))
+        b.iter(|| run(&road, &track, false))
     });
-    let mut all: Vec<f64> = (0..20)
-        .flat_map(|_| run(&road, &track))
-        .map(|t| t * 1e3)
+    // The dense method and Clarabel alone, alternating run by run so that
+    // the machine's drift falls on both.
+    let mut stats = [Stats::default(), Stats::default()];
+    for _ in 0..20 {
+        for (k, clarabel_only) in [false, true].into_iter().enumerate() {
+            let (t, i, h) = run(&road, &track, clarabel_only);
+            stats[k].ms.extend(t.iter().map(|t| t * 1e3));
+            stats[k].iterations.extend(i);
+            stats[k].handed_over += h;
+        }
+    }
+    let medians: Vec<f64> = stats
+        .iter_mut()
+        .zip(["dense (shipped)", "Clarabel alone"])
+        .map(|(s, name)| s.print(name))
         .collect();
-    all.sort_by(f64::total_cmp);
     println!(
-        "nmpc step, {} steps: median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
-        all.len(),
-        all[all.len() / 2],
-        all[all.len() * 99 / 100],
-        all[all.len() - 1]
+        "nmpc step median, dense / Clarabel: {:.2}",
+        medians[0] / medians[1]
     );
+}
+
+#[derive(Default)]
+struct Stats {
+    ms: Vec<f64>,
+    iterations: Vec<u32>,
+    handed_over: u64,
+}
+
+impl Stats {
+    /// Prints the figures; returns the median [ms].
+    fn print(&mut self, name: &str) -> f64 {
+        self.ms.sort_by(f64::total_cmp);
+        self.iterations.sort();
+        let (n, ms, its) = (self.ms.len(), &self.ms, &self.iterations);
+        println!(
+            "nmpc step, {name}, {n} steps: median {:.3} ms, p99 {:.3} ms, max {:.3} ms; interior-point iterations median {}, max {}; QPs handed to Clarabel {}",
+            ms[n / 2],
+            ms[n * 99 / 100],
+            ms[n - 1],
+            its[n / 2],
+            its[n - 1],
+            self.handed_over,
+        );
+        ms[n / 2]
+    }
 }
 
 criterion_group!(benches, bench);

@@ -214,7 +214,7 @@ impl RunSummary {
         );
         let _ = writeln!(
             out,
-            "solvers       LTP {} instances ({} fallbacks, {} with the pass closed), median {:.1} ms, max {:.1} ms, {} QPs ({} IP iterations, {} to Clarabel); NMPC {} steps ({} fallbacks), median {:.2} ms, max {:.2} ms",
+            "solvers       LTP {} instances ({} fallbacks, {} with the pass closed), median {:.1} ms, max {:.1} ms, {} QPs ({} IP iterations, {} to Clarabel); NMPC {} steps ({} fallbacks, {} to Clarabel), median {:.2} ms, max {:.2} ms",
             a.solvers.ltp_instances,
             a.solvers.ltp_fallbacks,
             a.solvers.ltp_passes_closed,
@@ -225,6 +225,7 @@ impl RunSummary {
             a.solvers.ltp_qp_fallbacks,
             a.solvers.nmpc_steps,
             a.solvers.nmpc_fallbacks,
+            a.solvers.nmpc_to_clarabel,
             a.solvers.nmpc_median_s * 1e3,
             a.solvers.nmpc_max_s * 1e3
         );

@@ -278,6 +278,8 @@ pub struct Solvers {
     pub ltp_triggers: crate::ego::TriggerCounts,
     pub nmpc_steps: usize,
     pub nmpc_fallbacks: usize,
+    /// NMPC steps whose QP the dense method handed to Clarabel.
+    pub nmpc_to_clarabel: usize,
     pub nmpc_median_s: f64,
     pub nmpc_max_s: f64,
     #[serde(skip)]
@@ -809,6 +811,7 @@ impl Auditor {
         if out.status == planner::nmpc::NmpcStatus::Fallback {
             s.nmpc_fallbacks += 1;
         }
+        s.nmpc_to_clarabel += usize::from(out.handed_to_clarabel);
         let tr = &mut self.audit.tracking;
         let e = out.lateral_error_m.abs();
         tr.max_lateral_error_m = tr.max_lateral_error_m.max(e);

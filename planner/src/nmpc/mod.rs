@@ -15,23 +15,30 @@
 //! closed loop's audit can check it against what the LTP's safety argument
 //! assumes (Assumption 1).
 //!
-//! Solved by real-time iteration over Clarabel: one QP per control step,
-//! linearised along the previous solution shifted by one step (at the first
-//! step, along the reference's feedforward). On failure the shifted remainder
-//! of the last feasible input sequence is applied, and the output says so.
+//! Solved by real-time iteration: one QP per control step, linearised along
+//! the previous solution shifted by one step (at the first step, along the
+//! reference's feedforward). The QP is condensed into its inputs
+//! (`condensed.rs`) and solved by a dense interior point method with the
+//! cone (`cone_ipm.rs`); a QP that method does not solve goes to Clarabel
+//! in its stage-wise form (`stagewise.rs`). On failure of both the shifted
+//! remainder of the last feasible input sequence is applied, and the
+//! output says so.
 
 use std::time::Instant;
 
-use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
-use nalgebra::{Vector2, Vector5};
+mod condensed;
+mod cone_ipm;
+mod stagewise;
+
+use nalgebra::{Matrix5, SMatrix, Vector2, Vector5};
 use serde::{Deserialize, Serialize};
 use vehicles::models::{ContinuousModel, KinematicSingleTrack};
 use vehicles::KinematicLimits;
 
 use crate::resample::RefSample;
-use crate::sparse::FixedPattern;
+use condensed::{condense, Sensitivities, MAX_CONDENSED_STEPS};
+use cone_ipm::{ConeIpm, ConeQp, IpmSettings};
+use stagewise::StagewiseSolver;
 
 /// Largest along-track error the QP sees [m] (see the reference governor
 /// in `solve_qp`): the terminal penalty ρσ² with σ ≥ ‖e_N‖² is quartic, so
@@ -40,7 +47,7 @@ use crate::sparse::FixedPattern;
 const ALONG_TRACK_CAP_M: f64 = 2.0;
 
 /// How far inside every bound the QP plans [the bound's unit]: well above
-/// its tolerances (`fast_settings`), well below anything the plant feels.
+/// its tolerances (`dense_settings`, Clarabel's), well below anything the plant feels.
 const QP_MARGIN: f64 = 1e-4;
 
 /// Jerk allowed when tracking an emergency (Safe-Stop) braking reference
@@ -128,6 +135,8 @@ pub struct NmpcOutput {
     pub steer_command_rad: f64,
     pub status: NmpcStatus,
     pub qp_iterations: u32,
+    /// The dense method did not solve this step's QP, and Clarabel took it.
+    pub handed_to_clarabel: bool,
     pub time_s: f64,
     /// The current tracking error e = χ − χ_ref (θ wrapped).
     pub error: [f64; 5],
@@ -149,58 +158,59 @@ pub struct Nmpc {
     /// The hardest braking the current reference asks for, when harder than
     /// the comfort bound [m/s²].
     emergency_decel_mps2: f64,
-    /// The solver with the fixed patterns of P and A (built at the first
-    /// step; every later step only writes values).
-    qp: Option<(DefaultSolver<f64>, FixedPattern, FixedPattern)>,
-    /// The same QP with [`robust_settings`], built at the first step the
-    /// fast settings fail.
-    robust: Option<DefaultSolver<f64>>,
-    settings: DefaultSettings<f64>,
+    /// Whether a step ran before (else the linearisation is the
+    /// reference's feedforward).
+    warm: bool,
+    /// The condensed QP, its sensitivities and the dense method, with
+    /// their buffers.
+    dense: ConeQp,
+    sensitivities: Sensitivities,
+    ipm: ConeIpm,
+    /// Clarabel, for the QPs the dense method does not solve.
+    stagewise: StagewiseSolver,
+    /// How many QPs went to Clarabel.
+    handed_over: u64,
+    /// Every QP to Clarabel (the bench's comparison).
+    clarabel_only: bool,
 }
 
-/// The settings of every step: no equilibration and no iterative
-/// refinement, gap 1e-5 and feasibility 1e-6. The QP is well scaled as
-/// posed (Ruiz equilibration took 7.1 interior-point iterations a step
-/// where it takes 4.6 without), and its refinement passes cost more than
-/// the factorisations. On the bench's tracking run (`cargo bench -p
-/// planner --bench nmpc`) a step takes 4.0 iterations instead of 7.1 and
-/// the worst lateral error is the same as with the accurate settings
-/// (0.0235 m, measured before the yaw-rate bound). A step these settings
-/// fail is solved again with [`robust_settings`].
-fn fast_settings() -> DefaultSettings<f64> {
-    DefaultSettingsBuilder::default()
-        .verbose(false)
-        .presolve_enable(false)
-        .equilibrate_enable(false)
-        .iterative_refinement_enable(false)
-        .tol_gap_abs(1e-5)
-        .tol_gap_rel(1e-5)
-        .tol_feas(1e-6)
-        .max_iter(50)
-        .build()
-        .expect("valid settings")
+/// The dense method's tolerances: tighter than Clarabel's fast settings
+/// (gap 1e-5, feasibility 1e-6), which its Mehrotra steps reach in one or
+/// two more iterations.
+fn dense_settings() -> IpmSettings {
+    IpmSettings {
+        max_iter: 30,
+        tol_feas: 1e-7,
+        tol_gap_abs: 1e-4,
+        tol_gap_rel: 1e-5,
+        step_fraction: 0.99,
+    }
 }
 
-/// Clarabel's defaults (equilibration, iterative refinement), with the
-/// earlier tolerances: for a step the fast settings fail.
-fn robust_settings() -> DefaultSettings<f64> {
-    DefaultSettingsBuilder::default()
-        .verbose(false)
-        .presolve_enable(false)
-        .tol_gap_abs(1e-6)
-        .tol_gap_rel(1e-6)
-        .tol_feas(1e-7)
-        .max_iter(100)
-        .build()
-        .expect("valid settings")
-}
-
-/// Stage-wise variable order [u₀, χ₁, u₁, χ₂, …, u_{N−1}, χ_N, σ].
-fn iu(j: usize, k: usize) -> usize {
-    7 * j + k
-}
-fn ix(j: usize, k: usize) -> usize {
-    7 * (j - 1) + 2 + k
+/// The NMPC's QP at one linearisation, shared by its two forms
+/// (`condensed.rs`, `stagewise.rs`): the dynamics χ_{j+1} = A_j χ_j +
+/// B_j u_j + c_j from χ₀, the governed references, the weights and the
+/// bounds, already tightened by [`QP_MARGIN`].
+#[derive(Debug, Clone)]
+pub(crate) struct LinearisedQp {
+    pub(crate) steps: usize,
+    pub(crate) chi0: Vector5<f64>,
+    pub(crate) a: Vec<Matrix5<f64>>,
+    pub(crate) b: Vec<SMatrix<f64, 5, 2>>,
+    pub(crate) c: Vec<Vector5<f64>>,
+    /// r_0..r_N.
+    pub(crate) refs: Vec<[f64; 5]>,
+    pub(crate) weights: NmpcConfig,
+    /// Bounds on [a, w_δ] [m/s², rad/s].
+    pub(crate) u_lo: [f64; 2],
+    pub(crate) u_hi: [f64; 2],
+    /// Largest change of a from one step to the next [m/s²].
+    pub(crate) jerk_step_mps2: f64,
+    /// |δ| bound on χ_{j+1}, j = 0..N−1 [rad].
+    pub(crate) steer_max_rad: Vec<f64>,
+    pub(crate) speed_max_mps: f64,
+    /// The acceleration applied before this step [m/s²].
+    pub(crate) a_prev_mps2: f64,
 }
 
 impl Nmpc {
@@ -212,9 +222,13 @@ impl Nmpc {
             inputs: vec![[0.0, 0.0]; n],
             last_feasible: None,
             emergency_decel_mps2: 0.0,
-            qp: None,
-            robust: None,
-            settings: fast_settings(),
+            warm: false,
+            dense: ConeQp::default(),
+            sensitivities: Sensitivities::default(),
+            ipm: ConeIpm::new(dense_settings()),
+            stagewise: StagewiseSolver::default(),
+            handed_over: 0,
+            clarabel_only: false,
             config,
         }
     }
@@ -229,7 +243,7 @@ impl Nmpc {
         let mut qp_iterations = 0;
         let mut status = NmpcStatus::Solved;
         self.emergency_decel_mps2 = refs.iter().map(|r| r.accel_mps2).fold(0.0, f64::min);
-        if self.qp.is_none() {
+        if !self.warm {
             // Cold start: linearise along the reference's own feedforward.
             self.inputs = (0..n)
                 .map(|j| {
@@ -241,6 +255,8 @@ impl Nmpc {
                 .collect();
         }
         let lin = self.rollout(chi, &self.inputs);
+        self.warm = true;
+        let handed_before = self.handed_over;
         match self.solve_qp(chi, &lin, refs, u_prev) {
             Some((u, its)) => {
                 qp_iterations = its;
@@ -281,6 +297,7 @@ impl Nmpc {
             steer_command_rad: chi[4] + u0[1] * c.dt_s,
             status,
             qp_iterations,
+            handed_to_clarabel: self.handed_over > handed_before,
             time_s: start.elapsed().as_secs_f64(),
             error: e,
             lateral_error_m: lateral,
@@ -361,8 +378,9 @@ impl Nmpc {
         out
     }
 
-    /// The QP at linearisation `lin` (states from the shifted inputs);
-    /// returns the new input sequence.
+    /// The QP at linearisation `lin` (states from the shifted inputs):
+    /// the dense method on its condensed form, and Clarabel on its
+    /// stage-wise form if that fails. Returns the new input sequence.
     fn solve_qp(
         &mut self,
         chi: [f64; 5],
@@ -370,11 +388,41 @@ impl Nmpc {
         refs: &[RefSample],
         u_prev: [f64; 2],
     ) -> Option<(Vec<[f64; 2]>, u32)> {
+        let qp = self.linearise(chi, lin, refs, u_prev);
+        if qp.steps <= MAX_CONDENSED_STEPS && !self.clarabel_only {
+            condense(&qp, &mut self.sensitivities, &mut self.dense);
+            if let Ok(its) = self.ipm.solve(&self.dense) {
+                return Some((condensed::inputs(&self.ipm.z, qp.steps), its));
+            }
+        }
+        self.handed_over += u64::from(!self.clarabel_only);
+        self.stagewise.solve(&qp)
+    }
+
+    /// The same controller with every QP solved by Clarabel in its
+    /// stage-wise form, as before the dense method: for comparisons.
+    pub fn clarabel_only(mut self) -> Self {
+        self.clarabel_only = true;
+        self
+    }
+
+    /// How many QPs the dense method handed to Clarabel since `new`.
+    pub fn qps_handed_to_clarabel(&self) -> u64 {
+        self.handed_over
+    }
+
+    /// The QP's data at linearisation `lin`: the model's blocks there, the
+    /// governed references, and the bounds tightened by [`QP_MARGIN`].
+    pub(crate) fn linearise(
+        &self,
+        chi: [f64; 5],
+        lin: &[[f64; 5]],
+        refs: &[RefSample],
+        u_prev: [f64; 2],
+    ) -> LinearisedQp {
         let c = &self.config;
         let n = c.steps;
         let dt = c.dt_s;
-        let nv = 7 * n + 1;
-        let sigma = 7 * n;
         // The QP sees its bounds tightened by more than its tolerances,
         // so a solution at two active bounds (the jerk and the speed
         // limit) stays within both, and the applied input's clamp never
@@ -382,229 +430,204 @@ impl Nmpc {
         let (lo, hi, da, steer_max) = self.bounds();
         let (lo, hi) = (lo.map(|x| x + QP_MARGIN), hi.map(|x| x - QP_MARGIN));
         let (da, steer_max) = (da - QP_MARGIN, steer_max - QP_MARGIN);
-        let speed_max = self.limits.speed_max_mps - QP_MARGIN;
         // How far the steering angle can move per step: a steering angle
         // beyond the yaw-rate bound (after the speed rose) is brought back
         // at that rate, not demanded back at once.
         let w_reach = hi[1] * dt;
-        // Reference headings unwrapped next to the linearisation, and the
-        // along-track error capped (a reference governor): a reference that
-        // runs away faster than the car can follow would otherwise make the
-        // quartic terminal penalty swamp every other term.
-        let reference = |j: usize| {
-            let mut r = refs[j].chi;
-            r[2] = lin[j][2] + roads::wrap_angle(r[2] - lin[j][2]);
-            let (ct, st) = (refs[j].chi[2].cos(), refs[j].chi[2].sin());
-            let along = (lin[j][0] - r[0]) * ct + (lin[j][1] - r[1]) * st;
-            let excess = along - along.clamp(-ALONG_TRACK_CAP_M, ALONG_TRACK_CAP_M);
-            r[0] += excess * ct;
-            r[1] += excess * st;
-            // A speed the car cannot reach is no reference either.
-            r[3] = r[3].clamp(0.0, self.limits.speed_max_mps);
-            r
-        };
-        // P (upper triangle) and q.
-        let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-        let mut q = vec![0.0; nv];
-        for j in 0..n {
-            for k in 0..2 {
-                let diag = 2.0 * c.r[k]
-                    + if k == 0 {
-                        2.0 * c.r_rate * (1.0 + (j + 1 < n) as u8 as f64)
-                    } else {
-                        0.0
-                    };
-                pi.push(iu(j, k));
-                pj.push(iu(j, k));
-                pv.push(diag);
-            }
-            if j + 1 < n {
-                pi.push(iu(j, 0));
-                pj.push(iu(j + 1, 0));
-                pv.push(-2.0 * c.r_rate);
-            }
-            if j == 0 {
-                q[iu(0, 0)] -= 2.0 * c.r_rate * u_prev[0];
-            }
-            // e_j for j = 1..N−1 in the sum (e_0 is fixed by χ_0).
-            if j >= 1 {
-                let r = reference(j);
-                for k in 0..5 {
-                    pi.push(ix(j, k));
-                    pj.push(ix(j, k));
-                    pv.push(2.0 * c.q[k]);
-                    q[ix(j, k)] = -2.0 * c.q[k] * r[k];
-                }
-            }
-        }
-        // χ_N only through the terminal cone; keep its diagonal in P.
-        for k in 0..5 {
-            pi.push(ix(n, k));
-            pj.push(ix(n, k));
-            pv.push(1e-9);
-        }
-        pi.push(sigma);
-        pj.push(sigma);
-        pv.push(2.0 * c.rho);
-
-        let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
-        let mut b = Vec::new();
-        let mut row = 0;
-        let mut push = |r: usize, col: usize, v: f64| {
-            ai.push(r);
-            aj.push(col);
-            av.push(v);
-        };
-        // Dynamics: χ_{j+1} − A χ_j − B u_j = g(χ̄, ū) − A χ̄ − B ū.
-        for (j, (xl, ul)) in lin.iter().zip(&self.inputs).enumerate().take(n) {
+        let (mut a, mut b, mut cs) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        for (xl, ul) in lin.iter().zip(&self.inputs).take(n) {
             let xb = Vector5::from(*xl);
             let ub = Vector2::from(*ul);
             let d = self.model.discretise(&xb, &ub, dt);
-            let rhs = d.next - d.a * xb - d.b * ub;
-            for r in 0..5 {
-                push(row + r, ix(j + 1, r), 1.0);
-                // Dense blocks: the pattern must not depend on values.
-                if j >= 1 {
-                    for k in 0..5 {
-                        push(row + r, ix(j, k), -d.a[(r, k)]);
-                    }
-                }
-                for k in 0..2 {
-                    push(row + r, iu(j, k), -d.b[(r, k)]);
-                }
-                let known = if j == 0 {
-                    (d.a * Vector5::from(chi))[r]
-                } else {
-                    0.0
-                };
-                b.push(rhs[r] + known);
-            }
-            row += 5;
+            cs.push(d.next - d.a * xb - d.b * ub);
+            a.push(d.a);
+            b.push(d.b);
         }
-        let n_eq = row;
-        for j in 0..n {
-            for k in 0..2 {
-                push(row, iu(j, k), 1.0);
-                b.push(hi[k]);
-                push(row + 1, iu(j, k), -1.0);
-                b.push(-lo[k]);
-                row += 2;
-            }
-            // Jerk bound on a.
-            push(row, iu(j, 0), 1.0);
-            push(row + 1, iu(j, 0), -1.0);
-            if j >= 1 {
-                push(row, iu(j - 1, 0), -1.0);
-                push(row + 1, iu(j - 1, 0), 1.0);
-                b.push(da);
-                b.push(da);
-            } else {
-                b.push(da + u_prev[0]);
-                b.push(da - u_prev[0]);
-            }
-            row += 2;
-            // Steering angle (within the yaw-rate bound at the
-            // linearisation's speed) and speed bounds on χ_{j+1}.
-            let steer = self
-                .yaw_limited_steer(lin[j + 1][3], steer_max)
-                .max(chi[4].abs() - w_reach * (j + 1) as f64);
-            push(row, ix(j + 1, 4), 1.0);
-            b.push(steer);
-            push(row + 1, ix(j + 1, 4), -1.0);
-            b.push(steer);
-            push(row + 2, ix(j + 1, 3), -1.0);
-            b.push(0.0);
-            push(row + 3, ix(j + 1, 3), 1.0);
-            b.push(speed_max);
-            row += 4;
+        let steer = (0..n)
+            .map(|j| {
+                // Within the yaw-rate bound at the linearisation's speed.
+                self.yaw_limited_steer(lin[j + 1][3], steer_max)
+                    .max(chi[4].abs() - w_reach * (j + 1) as f64)
+            })
+            .collect();
+        LinearisedQp {
+            steps: n,
+            chi0: Vector5::from(chi),
+            a,
+            b,
+            c: cs,
+            refs: (0..=n)
+                .map(|j| governed_reference(&refs[j], &lin[j], &self.limits))
+                .collect(),
+            weights: c.clone(),
+            u_lo: lo,
+            u_hi: hi,
+            jerk_step_mps2: da,
+            steer_max_rad: steer,
+            speed_max_mps: self.limits.speed_max_mps - QP_MARGIN,
+            a_prev_mps2: u_prev[0],
         }
-        // σ ≥ 0.
-        push(row, sigma, -1.0);
-        b.push(0.0);
-        row += 1;
-        let n_nonneg = row - n_eq;
-        // Terminal cone: ‖(2 e_N, σ − 1)‖ ≤ σ + 1  ⇔  ‖e_N‖² ≤ σ.
-        let rn = reference(n);
-        push(row, sigma, -1.0);
-        b.push(1.0);
-        push(row + 1, sigma, -1.0);
-        b.push(-1.0);
-        for (k, r) in rn.iter().enumerate() {
-            push(row + 2 + k, ix(n, k), -2.0);
-            b.push(-2.0 * r);
-        }
-        row += 7;
-        let cones = [
-            SupportedConeT::ZeroConeT(n_eq),
-            SupportedConeT::NonnegativeConeT(n_nonneg),
-            SupportedConeT::SecondOrderConeT(7),
-        ];
-        // The same entries in the same order every step: write the values
-        // into the fixed patterns and keep the symbolic factorisation.
-        let updated = match self.qp.as_mut() {
-            Some((solver, p, a)) => {
-                p.values.copy_from_slice(&pv);
-                a.values.copy_from_slice(&av);
-                p.scatter();
-                a.scatter();
-                update(solver, p, a, &q, &b)
-            }
-            None => false,
-        };
-        if !updated {
-            let entries = |i: &[usize], j: &[usize]| {
-                i.iter().copied().zip(j.iter().copied()).collect::<Vec<_>>()
-            };
-            let mut p = FixedPattern::new(nv, nv, &entries(&pi, &pj));
-            let mut a = FixedPattern::new(row, nv, &entries(&ai, &aj));
-            p.values.copy_from_slice(&pv);
-            a.values.copy_from_slice(&av);
-            p.scatter();
-            a.scatter();
-            let solver =
-                DefaultSolver::new(&p.csc, &q, &a.csc, &b, &cones, self.settings.clone()).ok()?;
-            self.qp = Some((solver, p, a));
-        }
-        let (solver, p, a) = self.qp.as_mut().expect("solver");
-        solver.solve();
-        let inputs = |x: &[f64]| (0..n).map(|j| [x[iu(j, 0)], x[iu(j, 1)]]).collect();
-        if solved(solver.solution.status) {
-            return Some((inputs(&solver.solution.x), solver.info.iterations));
-        }
-        let fast_iterations = solver.info.iterations;
-        let updated = self
-            .robust
-            .as_mut()
-            .is_some_and(|r| update(r, p, a, &q, &b));
-        if !updated {
-            self.robust =
-                Some(DefaultSolver::new(&p.csc, &q, &a.csc, &b, &cones, robust_settings()).ok()?);
-        }
-        let robust = self.robust.as_mut().expect("robust solver");
-        robust.solve();
-        solved(robust.solution.status).then(|| {
-            (
-                inputs(&robust.solution.x),
-                fast_iterations + robust.info.iterations,
-            )
-        })
     }
 }
 
-/// Writes a step's values into `solver`, whose patterns they share.
-fn update(
-    solver: &mut DefaultSolver<f64>,
-    p: &FixedPattern,
-    a: &FixedPattern,
-    q: &Vec<f64>,
-    b: &Vec<f64>,
-) -> bool {
-    solver.update_P(&p.csc).is_ok()
-        && solver.update_A(&a.csc).is_ok()
-        && solver.update_q(q).is_ok()
-        && solver.update_b(b).is_ok()
+/// The reference the QP sees at a sample: its heading unwrapped next to
+/// the linearisation's, and the along-track error capped (a reference
+/// governor): a reference that runs away faster than the car can follow
+/// would otherwise make the quartic terminal penalty swamp every other
+/// term. A speed the car cannot reach is no reference either.
+fn governed_reference(sample: &RefSample, lin: &[f64; 5], limits: &KinematicLimits) -> [f64; 5] {
+    let mut r = sample.chi;
+    r[2] = lin[2] + roads::wrap_angle(r[2] - lin[2]);
+    let (ct, st) = (sample.chi[2].cos(), sample.chi[2].sin());
+    let along = (lin[0] - r[0]) * ct + (lin[1] - r[1]) * st;
+    let excess = along - along.clamp(-ALONG_TRACK_CAP_M, ALONG_TRACK_CAP_M);
+    r[0] += excess * ct;
+    r[1] += excess * st;
+    r[3] = r[3].clamp(0.0, limits.speed_max_mps);
+    r
 }
 
-fn solved(status: SolverStatus) -> bool {
-    matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ltp::{EgoInput, Ltp};
+    use crate::reachable::Direction;
+    use crate::resample::ReferenceTrack;
+    use crate::tvapf::Actor;
+    use crate::PlannerConfig;
+    use roads::Road;
+
+    const L: f64 = 2.7;
+
+    fn overtaking_track(road: &Road) -> ReferenceTrack {
+        let lead = Actor::new("L1", 160.0, -2.0, 3.0, Direction::Same);
+        let mut ltp = Ltp::new(PlannerConfig::default()).unwrap();
+        let ego = EgoInput::new([100.0, -2.0, 0.0, 12.0]);
+        let plan = ltp.plan(road, &ego, &[lead], 0.0).unwrap();
+        let mut track = ReferenceTrack::new(-4.0);
+        track.push(plan);
+        track
+    }
+
+    /// What the comparisons found.
+    #[derive(Default, Debug)]
+    struct Tally {
+        compared: usize,
+        both_failed: usize,
+        handed_over: usize,
+        worst_input_diff: f64,
+        most_iterations: u32,
+    }
+
+    /// The condensed objective of inputs `u`, with σ = ‖e_N‖².
+    fn objective(dense: &ConeQp, u: &[[f64; 2]]) -> f64 {
+        let n = dense.n;
+        let mut z: Vec<f64> = u.iter().flatten().copied().collect();
+        z.push(0.0);
+        let e2: f64 = (2..7)
+            .map(|r| {
+                let g = &dense.cone_g[r * n..(r + 1) * n];
+                let e = (dense.cone_h[r] - g.iter().zip(&z).map(|(a, b)| a * b).sum::<f64>()) / 2.0;
+                e * e
+            })
+            .sum();
+        z[n - 1] = e2;
+        dense.objective(&z)
+    }
+
+    /// The dense method against Clarabel at tight tolerances on one QP:
+    /// both fail, or the dense method hands the QP over, or its solution
+    /// is feasible, within its tolerance of Clarabel's objective and
+    /// within 1e-2 of its inputs.
+    fn compare(qp: &LinearisedQp, tally: &mut Tally, what: &str) {
+        let mut dense = ConeQp::default();
+        condense(qp, &mut Sensitivities::default(), &mut dense);
+        let mut ipm = ConeIpm::new(dense_settings());
+        let (its, u_ref) = match (ipm.solve(&dense), stagewise::solve_accurately(qp)) {
+            (Ok(its), Some(u)) => (its, u),
+            (Err(_), None) => {
+                tally.both_failed += 1;
+                return;
+            }
+            (Err(_), Some(_)) => {
+                tally.handed_over += 1;
+                return;
+            }
+            (Ok(_), None) => panic!("{what}: Clarabel fails a QP the dense method solved"),
+        };
+        let u = condensed::inputs(&ipm.z, qp.steps);
+        let diff = u
+            .iter()
+            .zip(&u_ref)
+            .flat_map(|(a, b)| [(a[0] - b[0]).abs(), (a[1] - b[1]).abs()])
+            .fold(0.0, f64::max);
+        let (jd, jc) = (objective(&dense, &u), objective(&dense, &u_ref));
+        // Within twice the gap the dense method stops at (its inputs then
+        // within √(2·gap/λ_min(H)) of the optimum, λ_min ≥ 2·r = 1).
+        let s = dense_settings();
+        let tol = 2.0 * (s.tol_gap_abs + s.tol_gap_rel * jc.abs());
+        assert!(
+            jd <= jc + tol && diff < 1e-2,
+            "{what}: objective {jd} against Clarabel's {jc}, inputs {diff} apart ({its} iterations)"
+        );
+        assert!(dense.violation(&ipm.z) < 1e-6, "{what}: infeasible");
+        tally.compared += 1;
+        tally.worst_input_diff = tally.worst_input_diff.max(diff);
+        tally.most_iterations = tally.most_iterations.max(its);
+    }
+
+    /// Every QP of a closed-loop run from `chi0` (perturbed off the plan).
+    fn compare_along(road: &Road, track: &ReferenceTrack, chi0: [f64; 5], tally: &mut Tally) {
+        let config = NmpcConfig::default();
+        let mut nmpc = Nmpc::new(config.clone(), L, KinematicLimits::paper());
+        let mut chi = chi0;
+        let mut u_prev = [0.0, 0.0];
+        for k in 0..150 {
+            let t = k as f64 * config.dt_s;
+            let refs = track
+                .horizon(road, L, t, config.dt_s, config.steps + 1)
+                .unwrap();
+            if nmpc.warm {
+                let lin = nmpc.rollout(chi, &nmpc.inputs);
+                let qp = nmpc.linearise(chi, &lin, &refs, u_prev);
+                compare(&qp, tally, &format!("step {k} from {chi0:?}"));
+            }
+            let out = nmpc.step(chi, &refs, u_prev);
+            let nx = nmpc
+                .model
+                .step(&Vector5::from(chi), &Vector2::from(out.input), config.dt_s);
+            chi = [nx[0], nx[1], nx[2], nx[3], nx[4]];
+            u_prev = out.input;
+        }
+    }
+
+    #[test]
+    fn the_condensed_qp_has_clarabel_s_solution() {
+        let road = Road::paper();
+        let track = overtaking_track(&road);
+        let on_plan = track.sample(&road, L, 0.0).unwrap().chi;
+        let mut tally = Tally::default();
+        // On the plan, 1.5 m to either side, turned, slower and faster:
+        // steering, speed and jerk bounds become active on the way back.
+        // At 14 m/s the car starts above its 12.5 m/s limit, and the
+        // first QPs have no feasible point.
+        for (dy, dtheta, dv) in [
+            (0.0, 0.0, 0.0),
+            (1.5, 0.1, 0.0),
+            (-1.5, -0.15, 2.0),
+            (0.5, 0.0, -4.0),
+        ] {
+            let mut chi = on_plan;
+            chi[1] += dy;
+            chi[2] += dtheta;
+            chi[3] += dv;
+            compare_along(&road, &track, chi, &mut tally);
+        }
+        eprintln!("{tally:?}");
+        assert!(tally.compared > 500 && tally.both_failed > 0, "{tally:?}");
+    }
 }
