@@ -158,6 +158,31 @@ fn rows(qp: &LinearisedQp, sens: &Sensitivities, out: &mut ConeQp) {
     out.push_row(col_sigma(n), &[1.0], 0.0, f64::INFINITY);
 }
 
+/// Rows each step adds in [`rows`]: the two inputs, the jerk, the
+/// steering angle and the speed.
+const ROWS_PER_STEP: usize = 5;
+
+/// The previous solution's iterate shifted by one step, as the next QP's
+/// warm start: every step's variables, slacks and multipliers move one
+/// step earlier, the last step keeps its own; σ's row and the cone stay.
+pub(crate) fn shifted(
+    z: &[f64],
+    s: &[f64],
+    lam: &[f64],
+    steps: usize,
+    out: &mut super::cone_ipm::Iterate,
+) {
+    let shift = |src: &[f64], dst: &mut Vec<f64>, block: usize| {
+        dst.clear();
+        dst.extend_from_slice(src);
+        let staged = block * steps;
+        dst.copy_within(block..staged, 0);
+    };
+    shift(z, &mut out.z, 2);
+    shift(s, &mut out.s, 2 * ROWS_PER_STEP);
+    shift(lam, &mut out.lam, 2 * ROWS_PER_STEP);
+}
+
 /// The inputs of the condensed solution `z`.
 pub(crate) fn inputs(z: &[f64], steps: usize) -> Vec<[f64; 2]> {
     (0..steps)

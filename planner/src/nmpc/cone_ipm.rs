@@ -120,6 +120,7 @@ impl ConeQp {
         self.cone_h.len()
     }
 
+    #[inline]
     fn row(&self, i: usize) -> (usize, &[f64]) {
         (
             self.first_col[i],
@@ -127,12 +128,14 @@ impl ConeQp {
         )
     }
 
+    #[inline]
     fn row_dot(&self, i: usize, z: &[f64]) -> f64 {
         let (c, g) = self.row(i);
         dot(g, &z[c..c + g.len()])
     }
 
     /// z += a·g_i.
+    #[inline]
     fn row_axpy(&self, i: usize, a: f64, z: &mut [f64]) {
         let (c, g) = self.row(i);
         for (zj, gj) in z[c..c + g.len()].iter_mut().zip(g) {
@@ -142,6 +145,7 @@ impl ConeQp {
 
     /// Side 2i is g_i·z ≤ hi_i, side 2i + 1 is −g_i·z ≤ −lo_i: its
     /// right-hand side, if it has one.
+    #[inline]
     fn side_rhs(&self, side: usize) -> Option<f64> {
         let i = side / 2;
         let b = if side.is_multiple_of(2) {
@@ -343,6 +347,20 @@ fn cholesky_solve(l: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]) {
     }
 }
 
+/// The floor on a warm start's slacks and multipliers (as the LTP's
+/// Riccati method's): low enough to keep which rows were active, high
+/// enough to stay away from the boundary.
+const WARM_FLOOR: f64 = 1e-2;
+
+/// A starting iterate: z, then the sides' and the cone's slacks and
+/// multipliers, in the layout of [`ConeIpm::iterate`].
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Iterate {
+    pub(crate) z: Vec<f64>,
+    pub(crate) s: Vec<f64>,
+    pub(crate) lam: Vec<f64>,
+}
+
 /// The largest weight λ/s of a side in the reduced system: near the
 /// solution an active side's reaches 1e12 and more, which would only
 /// magnify the rounding of Δz in Δλ.
@@ -356,6 +374,8 @@ pub(crate) struct ConeIpm {
     pub(crate) settings: IpmSettings,
     /// The solution after a successful [`ConeIpm::solve`].
     pub(crate) z: Vec<f64>,
+    /// The iterations of the last solve, whether it succeeded or not.
+    pub(crate) iterations: u32,
     /// Whether a side has a bound; slacks and multipliers (1 and 0 on a
     /// side without one).
     on: Vec<bool>,
@@ -399,8 +419,26 @@ impl ConeIpm {
         }
     }
 
-    /// Solves `qp`; the solution is in `self.z`. Returns the iterations.
+    /// Solves `qp` from CVXOPT's starting point; the solution is in
+    /// `self.z`. Returns the iterations.
     pub(crate) fn solve(&mut self, qp: &ConeQp) -> Result<u32, IpmFailure> {
+        self.solve_from(qp, None)
+    }
+
+    /// The last iterate: z, then the sides' and the cone's slacks and
+    /// multipliers.
+    pub(crate) fn iterate(&self) -> (&[f64], &[f64], &[f64]) {
+        (&self.z, &self.s, &self.lam)
+    }
+
+    /// Solves `qp` from `warm` (an iterate of the same dimensions, its
+    /// slacks and multipliers floored at [`WARM_FLOOR`]), or from CVXOPT's
+    /// starting point without one.
+    pub(crate) fn solve_from(
+        &mut self,
+        qp: &ConeQp,
+        warm: Option<&Iterate>,
+    ) -> Result<u32, IpmFailure> {
         let (n, k) = (qp.n, qp.cone_rows());
         let m = 2 * qp.rows();
         assert!(k == 0 || (2..=MAX_CONE).contains(&k), "a cone of {k} rows");
@@ -439,7 +477,12 @@ impl ConeIpm {
                 }
             }
         }
-        self.start_point(qp)?;
+        match warm {
+            Some(w) if w.z.len() == n && w.s.len() == m + k && w.lam.len() == m + k => {
+                self.warm_point(w, m)
+            }
+            _ => self.start_point(qp)?,
+        }
         let degree = (self.on[..m].iter().filter(|o| **o).count() + usize::from(k > 0)) as f64;
         let finite = |x: &&f64| x.is_finite();
         let h_scale = 1.0
@@ -450,6 +493,7 @@ impl ConeIpm {
         let s = self.settings;
         let mut short_steps = 0;
         for iteration in 0..s.max_iter {
+            self.iterations = iteration;
             self.residuals(qp);
             let gap = dot(&self.s, &self.lam);
             if !gap.is_finite() || self.z.iter().any(|x| !x.is_finite()) {
@@ -495,7 +539,28 @@ impl ConeIpm {
                 *x += alpha * d;
             }
         }
+        self.iterations = s.max_iter;
         Err(IpmFailure::MaxIterations)
+    }
+
+    /// `w` with its slacks and multipliers at least [`WARM_FLOOR`] inside
+    /// their cones.
+    fn warm_point(&mut self, w: &Iterate, m: usize) {
+        self.z.copy_from_slice(&w.z);
+        for j in 0..m {
+            (self.s[j], self.lam[j]) = if self.on[j] {
+                (w.s[j].max(WARM_FLOOR), w.lam[j].max(WARM_FLOOR))
+            } else {
+                (1.0, 0.0)
+            };
+        }
+        for (dst, src) in [(&mut self.s, &w.s), (&mut self.lam, &w.lam)] {
+            dst[m..].copy_from_slice(&src[m..]);
+            if dst.len() > m {
+                let r = norm(&dst[m + 1..]);
+                dst[m] = dst[m].max(r + WARM_FLOOR);
+            }
+        }
     }
 
     /// CVXOPT's start: the least-squares point of W = I, its slacks and
@@ -615,6 +680,10 @@ impl ConeIpm {
         for i in 0..m / 2 {
             let (c, g) = qp.row(i);
             let wt = self.wt[2 * i] + self.wt[2 * i + 1];
+            if let [g0] = g {
+                self.m[c * n + c] += wt * g0 * g0;
+                continue;
+            }
             for (a, ga) in g.iter().enumerate() {
                 let row = &mut self.m[(c + a) * n + c..(c + a) * n + c + a + 1];
                 let wga = wt * ga;
@@ -751,14 +820,15 @@ impl ConeIpm {
 
     /// The largest step along (Δs, Δλ) that stays in the cones.
     fn max_step(&self, m: usize) -> f64 {
-        let mut alpha = f64::INFINITY;
-        for j in (0..m).filter(|j| self.on[*j]) {
-            for (x, d) in [(self.s[j], self.ds[j]), (self.lam[j], self.dlam[j])] {
-                if d < 0.0 {
-                    alpha = alpha.min(-x / d);
-                }
-            }
-        }
+        // A side without a bound has Δs = Δλ = 0: no filter needed.
+        let ratio = |x: &[f64], d: &[f64]| {
+            x.iter()
+                .zip(d)
+                .filter(|(_, d)| **d < 0.0)
+                .fold(f64::INFINITY, |a, (x, d)| a.min(-x / d))
+        };
+        let mut alpha =
+            ratio(&self.s[..m], &self.ds[..m]).min(ratio(&self.lam[..m], &self.dlam[..m]));
         if self.s.len() > m {
             alpha = alpha
                 .min(soc_max_step(&self.s[m..], &self.ds[m..]))

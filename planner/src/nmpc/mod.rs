@@ -37,7 +37,7 @@ use vehicles::KinematicLimits;
 
 use crate::resample::RefSample;
 use condensed::{condense, Sensitivities, MAX_CONDENSED_STEPS};
-use cone_ipm::{ConeIpm, ConeQp, IpmSettings};
+use cone_ipm::{ConeIpm, ConeQp, IpmSettings, Iterate};
 use stagewise::StagewiseSolver;
 
 /// Largest along-track error the QP sees [m] (see the reference governor
@@ -166,6 +166,10 @@ pub struct Nmpc {
     dense: ConeQp,
     sensitivities: Sensitivities,
     ipm: ConeIpm,
+    /// The last solution shifted by one step: the next QP's start, and
+    /// how often that start failed.
+    warm_iterate: Option<Iterate>,
+    warm_failures: u64,
     /// Clarabel, for the QPs the dense method does not solve.
     stagewise: StagewiseSolver,
     /// How many QPs went to Clarabel.
@@ -226,6 +230,8 @@ impl Nmpc {
             dense: ConeQp::default(),
             sensitivities: Sensitivities::default(),
             ipm: ConeIpm::new(dense_settings()),
+            warm_iterate: None,
+            warm_failures: 0,
             stagewise: StagewiseSolver::default(),
             handed_over: 0,
             clarabel_only: false,
@@ -391,7 +397,20 @@ impl Nmpc {
         let qp = self.linearise(chi, lin, refs, u_prev);
         if qp.steps <= MAX_CONDENSED_STEPS && !self.clarabel_only {
             condense(&qp, &mut self.sensitivities, &mut self.dense);
-            if let Ok(its) = self.ipm.solve(&self.dense) {
+            // From the last solution shifted; from the cold start if
+            // that fails (a new plan, a jump in the state).
+            let warm = self.warm_iterate.take();
+            let mut solved = self.ipm.solve_from(&self.dense, warm.as_ref());
+            if solved.is_err() && warm.is_some() {
+                let spent = self.ipm.iterations;
+                self.warm_failures += 1;
+                solved = self.ipm.solve(&self.dense).map(|its| its + spent);
+            }
+            let mut next = warm.unwrap_or_default();
+            if let Ok(its) = solved {
+                let (z, s, lam) = self.ipm.iterate();
+                condensed::shifted(z, s, lam, qp.steps, &mut next);
+                self.warm_iterate = Some(next);
                 return Some((condensed::inputs(&self.ipm.z, qp.steps), its));
             }
         }
@@ -516,11 +535,16 @@ mod tests {
     /// What the comparisons found.
     #[derive(Default, Debug)]
     struct Tally {
-        compared: usize,
+        /// QPs the dense method solved cold and from the controller's
+        /// warm start (the previous solution shifted).
+        cold: usize,
+        warm: usize,
         both_failed: usize,
         handed_over: usize,
         worst_input_diff: f64,
-        most_iterations: u32,
+        most_cold_iterations: u32,
+        most_warm_iterations: u32,
+        warm_failures: u64,
     }
 
     /// The condensed objective of inputs `u`, with σ = ‖e_N‖².
@@ -539,48 +563,32 @@ mod tests {
         dense.objective(&z)
     }
 
-    /// The dense method against Clarabel at tight tolerances on one QP:
-    /// both fail, or the dense method hands the QP over, or its solution
-    /// is feasible, within its tolerance of Clarabel's objective and
-    /// within 1e-2 of its inputs.
-    fn compare(qp: &LinearisedQp, tally: &mut Tally, what: &str) {
-        let mut dense = ConeQp::default();
-        condense(qp, &mut Sensitivities::default(), &mut dense);
-        let mut ipm = ConeIpm::new(dense_settings());
-        let (its, u_ref) = match (ipm.solve(&dense), stagewise::solve_accurately(qp)) {
-            (Ok(its), Some(u)) => (its, u),
-            (Err(_), None) => {
-                tally.both_failed += 1;
-                return;
-            }
-            (Err(_), Some(_)) => {
-                tally.handed_over += 1;
-                return;
-            }
-            (Ok(_), None) => panic!("{what}: Clarabel fails a QP the dense method solved"),
-        };
-        let u = condensed::inputs(&ipm.z, qp.steps);
+    /// A dense solution `z` against Clarabel's inputs `u_ref`: feasible,
+    /// within twice the dense method's gap of Clarabel's objective (its
+    /// inputs then within √(2·gap/λ_min(H)) of the optimum, λ_min ≥ 2·r =
+    /// 1) and within 1e-2 of its inputs. Returns the input difference.
+    fn check(dense: &ConeQp, z: &[f64], u_ref: &[[f64; 2]], what: &str) -> f64 {
+        let u = condensed::inputs(z, u_ref.len());
         let diff = u
             .iter()
-            .zip(&u_ref)
+            .zip(u_ref)
             .flat_map(|(a, b)| [(a[0] - b[0]).abs(), (a[1] - b[1]).abs()])
             .fold(0.0, f64::max);
-        let (jd, jc) = (objective(&dense, &u), objective(&dense, &u_ref));
-        // Within twice the gap the dense method stops at (its inputs then
-        // within √(2·gap/λ_min(H)) of the optimum, λ_min ≥ 2·r = 1).
+        let (jd, jc) = (objective(dense, &u), objective(dense, u_ref));
         let s = dense_settings();
         let tol = 2.0 * (s.tol_gap_abs + s.tol_gap_rel * jc.abs());
         assert!(
             jd <= jc + tol && diff < 1e-2,
-            "{what}: objective {jd} against Clarabel's {jc}, inputs {diff} apart ({its} iterations)"
+            "{what}: objective {jd} against Clarabel's {jc}, inputs {diff} apart"
         );
-        assert!(dense.violation(&ipm.z) < 1e-6, "{what}: infeasible");
-        tally.compared += 1;
-        tally.worst_input_diff = tally.worst_input_diff.max(diff);
-        tally.most_iterations = tally.most_iterations.max(its);
+        assert!(dense.violation(z) < 1e-6, "{what}: infeasible");
+        diff
     }
 
-    /// Every QP of a closed-loop run from `chi0` (perturbed off the plan).
+    /// Every QP of a closed-loop run from `chi0` (perturbed off the plan),
+    /// solved by Clarabel at tight tolerances, by the dense method cold,
+    /// and by the controller itself (warm): both fail, or the dense
+    /// method hands the QP over, or [`check`] holds.
     fn compare_along(road: &Road, track: &ReferenceTrack, chi0: [f64; 5], tally: &mut Tally) {
         let config = NmpcConfig::default();
         let mut nmpc = Nmpc::new(config.clone(), L, KinematicLimits::paper());
@@ -591,18 +599,46 @@ mod tests {
             let refs = track
                 .horizon(road, L, t, config.dt_s, config.steps + 1)
                 .unwrap();
-            if nmpc.warm {
+            let what = format!("step {k} from {chi0:?}");
+            let reference = nmpc.warm.then(|| {
                 let lin = nmpc.rollout(chi, &nmpc.inputs);
                 let qp = nmpc.linearise(chi, &lin, &refs, u_prev);
-                compare(&qp, tally, &format!("step {k} from {chi0:?}"));
-            }
+                let mut dense = ConeQp::default();
+                condense(&qp, &mut Sensitivities::default(), &mut dense);
+                let mut ipm = ConeIpm::new(dense_settings());
+                let u_ref = stagewise::solve_accurately(&qp);
+                match (ipm.solve(&dense), &u_ref) {
+                    (Ok(its), Some(u)) => {
+                        let diff = check(&dense, &ipm.z, u, &format!("{what}, cold"));
+                        tally.cold += 1;
+                        tally.worst_input_diff = tally.worst_input_diff.max(diff);
+                        tally.most_cold_iterations = tally.most_cold_iterations.max(its);
+                    }
+                    (Err(_), None) => tally.both_failed += 1,
+                    (Err(_), Some(_)) => tally.handed_over += 1,
+                    (Ok(_), None) => panic!("{what}: Clarabel fails a QP the dense method solved"),
+                }
+                u_ref
+            });
             let out = nmpc.step(chi, &refs, u_prev);
+            if let Some(reference) = reference {
+                if !out.handed_to_clarabel && out.status == NmpcStatus::Solved {
+                    let u_ref = reference.unwrap_or_else(|| {
+                        panic!("{what}: Clarabel fails a QP the controller solved")
+                    });
+                    let diff = check(&nmpc.dense, &nmpc.ipm.z, &u_ref, &format!("{what}, warm"));
+                    tally.warm += 1;
+                    tally.worst_input_diff = tally.worst_input_diff.max(diff);
+                    tally.most_warm_iterations = tally.most_warm_iterations.max(out.qp_iterations);
+                }
+            }
             let nx = nmpc
                 .model
                 .step(&Vector5::from(chi), &Vector2::from(out.input), config.dt_s);
             chi = [nx[0], nx[1], nx[2], nx[3], nx[4]];
             u_prev = out.input;
         }
+        tally.warm_failures += nmpc.warm_failures;
     }
 
     #[test]
@@ -628,6 +664,9 @@ mod tests {
             compare_along(&road, &track, chi, &mut tally);
         }
         eprintln!("{tally:?}");
-        assert!(tally.compared > 500 && tally.both_failed > 0, "{tally:?}");
+        assert!(
+            tally.cold > 500 && tally.warm > 500 && tally.both_failed > 0,
+            "{tally:?}"
+        );
     }
 }
