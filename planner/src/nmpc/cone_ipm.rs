@@ -442,41 +442,7 @@ impl ConeIpm {
         let (n, k) = (qp.n, qp.cone_rows());
         let m = 2 * qp.rows();
         assert!(k == 0 || (2..=MAX_CONE).contains(&k), "a cone of {k} rows");
-        for buf in [&mut self.z, &mut self.dz, &mut self.rd] {
-            buf.clear();
-            buf.resize(n, 0.0);
-        }
-        for buf in [
-            &mut self.s,
-            &mut self.lam,
-            &mut self.rp,
-            &mut self.w,
-            &mut self.wt,
-            &mut self.v,
-            &mut self.ds,
-            &mut self.dlam,
-            &mut self.rc,
-            &mut self.t,
-        ] {
-            buf.clear();
-            buf.resize(m + k, 0.0);
-        }
-        self.on.clear();
-        self.on.extend((0..m).map(|j| qp.side_rhs(j).is_some()));
-        self.on.resize(m + k, true);
-        self.gjg.clear();
-        self.gjg.resize(n * n, 0.0);
-        self.p.clear();
-        self.p.resize(n, 0.0);
-        for r in 0..k {
-            let j_rr = if r == 0 { 1.0 } else { -1.0 };
-            let g = &qp.cone_g[r * n..(r + 1) * n];
-            for a in (0..n).filter(|a| g[*a] != 0.0) {
-                for (dst, gb) in self.gjg[a * n..a * n + a + 1].iter_mut().zip(g) {
-                    *dst += j_rr * g[a] * gb;
-                }
-            }
-        }
+        self.prepare(qp);
         match warm {
             Some(w) if w.z.len() == n && w.s.len() == m + k && w.lam.len() == m + k => {
                 self.warm_point(w, m)
@@ -509,38 +475,84 @@ impl ConeIpm {
             {
                 return Ok(iteration);
             }
-            self.scale(qp, m)?;
-            self.factor(qp, m)?;
-            // Predictor: r_c = −v∘v, so d_s = −v.
-            for (d, v) in self.rc.iter_mut().zip(&self.v) {
-                *d = -v;
-            }
-            self.direction(qp, m);
-            let alpha = self.max_step(m).min(1.0);
-            let mu = gap / degree;
-            let sigma = (1.0 - alpha).powi(3);
-            // Corrector: r_c = −v∘v − (W⁻¹Δs_a)∘(WΔλ_a) + σμe.
-            self.combined_rhs(m, sigma * mu);
-            self.direction(qp, m);
-            let alpha = (s.step_fraction * self.max_step(m)).min(1.0);
+            let alpha = self.predictor_corrector(qp, m, gap / degree)?;
             // Steps this short no longer move the iterate: the QP is
             // infeasible, or its iterate has lost the central path.
             short_steps = if alpha < 1e-3 { short_steps + 1 } else { 0 };
             if short_steps == 2 {
                 return Err(IpmFailure::Stalled);
             }
-            for (x, d) in self.z.iter_mut().zip(&self.dz) {
-                *x += alpha * d;
-            }
-            for (x, d) in self.s.iter_mut().zip(&self.ds) {
-                *x += alpha * d;
-            }
-            for (x, d) in self.lam.iter_mut().zip(&self.dlam) {
-                *x += alpha * d;
-            }
         }
         self.iterations = s.max_iter;
         Err(IpmFailure::MaxIterations)
+    }
+
+    /// Sizes the buffers for `qp`, marks the sides with a bound, and
+    /// computes the cone's fixed G_cᵀJG_c.
+    fn prepare(&mut self, qp: &ConeQp) {
+        let (n, k) = (qp.n, qp.cone_rows());
+        let m = 2 * qp.rows();
+        for buf in [&mut self.z, &mut self.dz, &mut self.rd, &mut self.p] {
+            buf.clear();
+            buf.resize(n, 0.0);
+        }
+        for buf in [
+            &mut self.s,
+            &mut self.lam,
+            &mut self.rp,
+            &mut self.w,
+            &mut self.wt,
+            &mut self.v,
+            &mut self.ds,
+            &mut self.dlam,
+            &mut self.rc,
+            &mut self.t,
+        ] {
+            buf.clear();
+            buf.resize(m + k, 0.0);
+        }
+        self.on.clear();
+        self.on.extend((0..m).map(|j| qp.side_rhs(j).is_some()));
+        self.on.resize(m + k, true);
+        self.gjg.clear();
+        self.gjg.resize(n * n, 0.0);
+        for r in 0..k {
+            let j_rr = if r == 0 { 1.0 } else { -1.0 };
+            let g = &qp.cone_g[r * n..(r + 1) * n];
+            for a in (0..n).filter(|a| g[*a] != 0.0) {
+                for (dst, gb) in self.gjg[a * n..a * n + a + 1].iter_mut().zip(g) {
+                    *dst += j_rr * g[a] * gb;
+                }
+            }
+        }
+    }
+
+    /// One Mehrotra step at complementarity `mu`: the predictor, the
+    /// corrector with the same factorisation, and the step along it.
+    /// Returns the step length.
+    fn predictor_corrector(&mut self, qp: &ConeQp, m: usize, mu: f64) -> Result<f64, IpmFailure> {
+        self.scale(qp, m)?;
+        self.factor(qp, m)?;
+        // Predictor: r_c = −v∘v, so d_s = −v.
+        for (d, v) in self.rc.iter_mut().zip(&self.v) {
+            *d = -v;
+        }
+        self.direction(qp, m);
+        let sigma = (1.0 - self.max_step(m).min(1.0)).powi(3);
+        // Corrector: r_c = −v∘v − (W⁻¹Δs_a)∘(WΔλ_a) + σμe.
+        self.combined_rhs(m, sigma * mu);
+        self.direction(qp, m);
+        let alpha = (self.settings.step_fraction * self.max_step(m)).min(1.0);
+        for (x, d) in self.z.iter_mut().zip(&self.dz) {
+            *x += alpha * d;
+        }
+        for (x, d) in self.s.iter_mut().zip(&self.ds) {
+            *x += alpha * d;
+        }
+        for (x, d) in self.lam.iter_mut().zip(&self.dlam) {
+            *x += alpha * d;
+        }
+        Ok(alpha)
     }
 
     /// `w` with its slacks and multipliers at least [`WARM_FLOOR`] inside

@@ -56,9 +56,9 @@ fn ix(j: usize, k: usize) -> usize {
 
 /// The QP's data in Clarabel's form: ½zᵀPz + qᵀz, Az + s = b, s ∈ cones.
 struct Form {
-    p: (Vec<usize>, Vec<usize>, Vec<f64>),
+    p: Triplets,
     q: Vec<f64>,
-    a: (Vec<usize>, Vec<usize>, Vec<f64>),
+    a: Triplets,
     b: Vec<f64>,
     rows: usize,
     cones: [SupportedConeT<f64>; 3],
@@ -154,7 +154,7 @@ impl StagewiseSolver {
 pub(crate) fn solve_accurately(qp: &LinearisedQp) -> Option<Vec<[f64; 2]>> {
     let f = form(qp);
     let nv = 7 * qp.steps + 1;
-    let csc = |(i, j, v): &(Vec<usize>, Vec<usize>, Vec<f64>), m: usize| {
+    let csc = |(i, j, v): &Triplets, m: usize| {
         clarabel::algebra::CscMatrix::new_from_triplets(m, nv, i.clone(), j.clone(), v.clone())
     };
     let settings = DefaultSettingsBuilder::default()
@@ -183,11 +183,27 @@ pub(crate) fn solve_accurately(qp: &LinearisedQp) -> Option<Vec<[f64; 2]>> {
 /// P, q, A, b and the cones; the same entries in the same order at every
 /// QP, so that the patterns stay fixed.
 fn form(qp: &LinearisedQp) -> Form {
+    let (p, q) = objective(qp);
+    let (a, b, rows, cones) = constraints(qp);
+    Form {
+        p,
+        q,
+        a,
+        b,
+        rows,
+        cones,
+    }
+}
+
+/// Triplets (row, column, value).
+type Triplets = (Vec<usize>, Vec<usize>, Vec<f64>);
+
+/// P (upper triangle) and q.
+fn objective(qp: &LinearisedQp) -> (Triplets, Vec<f64>) {
     let n = qp.steps;
     let nv = 7 * n + 1;
     let sigma = 7 * n;
     let w = &qp.weights;
-    // P (upper triangle) and q.
     let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
     let mut q = vec![0.0; nv];
     for j in 0..n {
@@ -226,99 +242,114 @@ fn form(qp: &LinearisedQp) -> Form {
     pi.push(sigma);
     pj.push(sigma);
     pv.push(2.0 * w.rho);
+    ((pi, pj, pv), q)
+}
 
-    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
-    let mut b = Vec::new();
-    let mut row = 0;
-    let mut push = |r: usize, col: usize, v: f64| {
-        ai.push(r);
-        aj.push(col);
-        av.push(v);
-    };
-    // Dynamics: χ_{j+1} − A χ_j − B u_j = c_j (+ A χ₀ at j = 0).
+/// A and b, built row by row.
+#[derive(Default)]
+struct Rows {
+    a: Triplets,
+    b: Vec<f64>,
+    /// The next row.
+    row: usize,
+}
+
+impl Rows {
+    /// Entry `v` at (row + r, col).
+    fn push(&mut self, r: usize, col: usize, v: f64) {
+        self.a.0.push(self.row + r);
+        self.a.1.push(col);
+        self.a.2.push(v);
+    }
+}
+
+/// A, b, the row count and the cones: the dynamics, the bounds and the
+/// terminal cone.
+fn constraints(qp: &LinearisedQp) -> (Triplets, Vec<f64>, usize, [SupportedConeT<f64>; 3]) {
+    let n = qp.steps;
+    let sigma = 7 * n;
+    let mut rows = Rows::default();
+    dynamics(qp, &mut rows);
+    let n_eq = rows.row;
     for j in 0..n {
+        bounds(qp, j, &mut rows);
+    }
+    // σ ≥ 0.
+    rows.push(0, sigma, -1.0);
+    rows.b.push(0.0);
+    rows.row += 1;
+    let n_nonneg = rows.row - n_eq;
+    // Terminal cone: ‖(2 e_N, σ − 1)‖ ≤ σ + 1  ⇔  ‖e_N‖² ≤ σ.
+    rows.push(0, sigma, -1.0);
+    rows.b.push(1.0);
+    rows.push(1, sigma, -1.0);
+    rows.b.push(-1.0);
+    for (k, r) in qp.refs[n].iter().enumerate() {
+        rows.push(2 + k, ix(n, k), -2.0);
+        rows.b.push(-2.0 * r);
+    }
+    rows.row += 7;
+    let cones = [
+        SupportedConeT::ZeroConeT(n_eq),
+        SupportedConeT::NonnegativeConeT(n_nonneg),
+        SupportedConeT::SecondOrderConeT(7),
+    ];
+    (rows.a, rows.b, rows.row, cones)
+}
+
+/// χ_{j+1} − A χ_j − B u_j = c_j (+ A χ₀ at j = 0).
+fn dynamics(qp: &LinearisedQp, rows: &mut Rows) {
+    for j in 0..qp.steps {
         let known = if j == 0 {
             qp.a[0] * qp.chi0
         } else {
             Vector5::zeros()
         };
         for r in 0..5 {
-            push(row + r, ix(j + 1, r), 1.0);
+            rows.push(r, ix(j + 1, r), 1.0);
             // Dense blocks: the pattern must not depend on values.
             if j >= 1 {
                 for k in 0..5 {
-                    push(row + r, ix(j, k), -qp.a[j][(r, k)]);
+                    rows.push(r, ix(j, k), -qp.a[j][(r, k)]);
                 }
             }
             for k in 0..2 {
-                push(row + r, iu(j, k), -qp.b[j][(r, k)]);
+                rows.push(r, iu(j, k), -qp.b[j][(r, k)]);
             }
-            b.push(qp.c[j][r] + known[r]);
+            rows.b.push(qp.c[j][r] + known[r]);
         }
-        row += 5;
+        rows.row += 5;
     }
-    let n_eq = row;
-    for j in 0..n {
-        for k in 0..2 {
-            push(row, iu(j, k), 1.0);
-            b.push(qp.u_hi[k]);
-            push(row + 1, iu(j, k), -1.0);
-            b.push(-qp.u_lo[k]);
-            row += 2;
-        }
-        // Jerk bound on a.
-        let da = qp.jerk_step_mps2;
-        push(row, iu(j, 0), 1.0);
-        push(row + 1, iu(j, 0), -1.0);
-        if j >= 1 {
-            push(row, iu(j - 1, 0), -1.0);
-            push(row + 1, iu(j - 1, 0), 1.0);
-            b.push(da);
-            b.push(da);
-        } else {
-            b.push(da + qp.a_prev_mps2);
-            b.push(da - qp.a_prev_mps2);
-        }
-        row += 2;
-        // Steering angle and speed bounds on χ_{j+1}.
-        let steer = qp.steer_max_rad[j];
-        push(row, ix(j + 1, 4), 1.0);
-        b.push(steer);
-        push(row + 1, ix(j + 1, 4), -1.0);
-        b.push(steer);
-        push(row + 2, ix(j + 1, 3), -1.0);
-        b.push(0.0);
-        push(row + 3, ix(j + 1, 3), 1.0);
-        b.push(qp.speed_max_mps);
-        row += 4;
+}
+
+/// Step j's input, jerk, steering-angle and speed bounds.
+fn bounds(qp: &LinearisedQp, j: usize, rows: &mut Rows) {
+    for k in 0..2 {
+        rows.push(0, iu(j, k), 1.0);
+        rows.b.push(qp.u_hi[k]);
+        rows.push(1, iu(j, k), -1.0);
+        rows.b.push(-qp.u_lo[k]);
+        rows.row += 2;
     }
-    // σ ≥ 0.
-    push(row, sigma, -1.0);
-    b.push(0.0);
-    row += 1;
-    let n_nonneg = row - n_eq;
-    // Terminal cone: ‖(2 e_N, σ − 1)‖ ≤ σ + 1  ⇔  ‖e_N‖² ≤ σ.
-    push(row, sigma, -1.0);
-    b.push(1.0);
-    push(row + 1, sigma, -1.0);
-    b.push(-1.0);
-    for (k, r) in qp.refs[n].iter().enumerate() {
-        push(row + 2 + k, ix(n, k), -2.0);
-        b.push(-2.0 * r);
+    let da = qp.jerk_step_mps2;
+    rows.push(0, iu(j, 0), 1.0);
+    rows.push(1, iu(j, 0), -1.0);
+    if j >= 1 {
+        rows.push(0, iu(j - 1, 0), -1.0);
+        rows.push(1, iu(j - 1, 0), 1.0);
+        rows.b.extend([da, da]);
+    } else {
+        rows.b.extend([da + qp.a_prev_mps2, da - qp.a_prev_mps2]);
     }
-    row += 7;
-    Form {
-        p: (pi, pj, pv),
-        q,
-        a: (ai, aj, av),
-        b,
-        rows: row,
-        cones: [
-            SupportedConeT::ZeroConeT(n_eq),
-            SupportedConeT::NonnegativeConeT(n_nonneg),
-            SupportedConeT::SecondOrderConeT(7),
-        ],
-    }
+    rows.row += 2;
+    // On χ_{j+1}.
+    let steer = qp.steer_max_rad[j];
+    rows.push(0, ix(j + 1, 4), 1.0);
+    rows.push(1, ix(j + 1, 4), -1.0);
+    rows.push(2, ix(j + 1, 3), -1.0);
+    rows.push(3, ix(j + 1, 3), 1.0);
+    rows.b.extend([steer, steer, 0.0, qp.speed_max_mps]);
+    rows.row += 4;
 }
 
 /// Writes a QP's values into `solver`, whose patterns they share.
