@@ -589,13 +589,19 @@ mod tests {
     /// solved by Clarabel at tight tolerances, by the dense method cold,
     /// and by the controller itself (warm): both fail, or the dense
     /// method hands the QP over, or [`check`] holds.
-    fn compare_along(road: &Road, track: &ReferenceTrack, chi0: [f64; 5], tally: &mut Tally) {
+    fn compare_along(
+        road: &Road,
+        track: &ReferenceTrack,
+        (t0, chi0): (f64, [f64; 5]),
+        steps: usize,
+        tally: &mut Tally,
+    ) {
         let config = NmpcConfig::default();
         let mut nmpc = Nmpc::new(config.clone(), L, KinematicLimits::paper());
         let mut chi = chi0;
         let mut u_prev = [0.0, 0.0];
-        for k in 0..150 {
-            let t = k as f64 * config.dt_s;
+        for k in 0..steps {
+            let t = t0 + k as f64 * config.dt_s;
             let refs = track
                 .horizon(road, L, t, config.dt_s, config.steps + 1)
                 .unwrap();
@@ -616,7 +622,10 @@ mod tests {
                     }
                     (Err(_), None) => tally.both_failed += 1,
                     (Err(_), Some(_)) => tally.handed_over += 1,
-                    (Ok(_), None) => panic!("{what}: Clarabel fails a QP the dense method solved"),
+                    (Ok(_), None) => panic!(
+                        "{what}: Clarabel fails a QP the dense method solved (violation {})",
+                        dense.violation(&ipm.z)
+                    ),
                 }
                 u_ref
             });
@@ -661,12 +670,38 @@ mod tests {
             chi[1] += dy;
             chi[2] += dtheta;
             chi[3] += dv;
-            compare_along(&road, &track, chi, &mut tally);
+            compare_along(&road, &track, (0.0, chi), 150, &mut tally);
         }
         eprintln!("{tally:?}");
         assert!(
             tally.cold > 500 && tally.warm > 500 && tally.both_failed > 0,
             "{tally:?}"
         );
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// From any state near the overtaking plan (off to either side,
+        /// turned, slower, steering), at any time of it, every QP of the
+        /// next 3 s is solved as Clarabel solves it, or handed over.
+        #[test]
+        fn from_any_state_near_the_plan_the_dense_solution_is_clarabel_s(
+            t0 in 0.0f64..25.0,
+            dy in -2.0f64..2.0,
+            dtheta in -0.2f64..0.2,
+            dv in -6.0f64..0.4,
+            steer in -0.2f64..0.2,
+        ) {
+            let road = Road::paper();
+            let track = overtaking_track(&road);
+            let mut chi = track.sample(&road, L, t0).unwrap().chi;
+            chi[1] += dy;
+            chi[2] += dtheta;
+            chi[3] = (chi[3] + dv).max(0.0);
+            chi[4] = steer;
+            let mut tally = Tally::default();
+            compare_along(&road, &track, (t0, chi), 15, &mut tally);
+            proptest::prop_assert!(tally.cold + tally.both_failed + tally.handed_over == 14);
+        }
     }
 }

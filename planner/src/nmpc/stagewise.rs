@@ -157,27 +157,28 @@ pub(crate) fn solve_accurately(qp: &LinearisedQp) -> Option<Vec<[f64; 2]>> {
     let csc = |(i, j, v): &Triplets, m: usize| {
         clarabel::algebra::CscMatrix::new_from_triplets(m, nv, i.clone(), j.clone(), v.clone())
     };
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .tol_gap_abs(1e-12)
-        .tol_gap_rel(1e-13)
-        .tol_feas(1e-10)
-        .max_iter(200)
-        .build()
-        .expect("valid settings");
-    let mut solver = DefaultSolver::new(
-        &csc(&f.p, nv),
-        &f.q,
-        &csc(&f.a, f.rows),
-        &f.b,
-        &f.cones,
-        settings,
-    )
-    .ok()?;
-    solver.solve();
-    let x = &solver.solution.x;
-    solved(solver.solution.status)
-        .then(|| (0..qp.steps).map(|j| [x[iu(j, 0)], x[iu(j, 1)]]).collect())
+    let (p, a) = (csc(&f.p, nv), csc(&f.a, f.rows));
+    // The tightest tolerances first; where those stall on rounding (the
+    // stage-wise objective reaches −6e5, in some of the proptest's random
+    // starts), looser ones. A less exact reference can only let a
+    // dense solution beat its objective; the inputs must still agree.
+    [(1e-12, 1e-13), (1e-10, 1e-11), (1e-8, 1e-8)]
+        .into_iter()
+        .find_map(|(abs, rel)| {
+            let settings = DefaultSettingsBuilder::default()
+                .verbose(false)
+                .tol_gap_abs(abs)
+                .tol_gap_rel(rel)
+                .tol_feas(1e-10)
+                .max_iter(200)
+                .build()
+                .expect("valid settings");
+            let mut solver = DefaultSolver::new(&p, &f.q, &a, &f.b, &f.cones, settings).ok()?;
+            solver.solve();
+            let x = &solver.solution.x;
+            solved(solver.solution.status)
+                .then(|| (0..qp.steps).map(|j| [x[iu(j, 0)], x[iu(j, 1)]]).collect())
+        })
 }
 
 /// P, q, A, b and the cones; the same entries in the same order at every
