@@ -184,6 +184,77 @@ impl ConeQp {
     }
 }
 
+/// The same QP solved by Clarabel at tight tolerances: the reference for
+/// the method where Clarabel does not solve the NMPC's stage-wise form
+/// (its objective holds constants of −8e5 there, and it stalls on them).
+#[cfg(test)]
+pub(crate) fn clarabel_reference(qp: &ConeQp) -> Option<Vec<f64>> {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{
+        DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    };
+    let n = qp.n;
+    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    for a in 0..n {
+        for b in a..n {
+            if qp.h[a * n + b] != 0.0 {
+                pi.push(a);
+                pj.push(b);
+                pv.push(qp.h[a * n + b]);
+            }
+        }
+    }
+    let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut row = 0;
+    for i in 0..qp.rows() {
+        let (c, g) = qp.row(i);
+        for (bound, sign) in [(qp.hi[i], 1.0), (-qp.lo[i], -1.0)] {
+            if bound.is_finite() {
+                for (j, gj) in g.iter().enumerate() {
+                    ai.push(row);
+                    aj.push(c + j);
+                    av.push(sign * gj);
+                }
+                b.push(bound);
+                row += 1;
+            }
+        }
+    }
+    let n_lin = row;
+    for r in 0..qp.cone_rows() {
+        for j in 0..n {
+            if qp.cone_g[r * n + j] != 0.0 {
+                ai.push(row);
+                aj.push(j);
+                av.push(qp.cone_g[r * n + j]);
+            }
+        }
+        b.push(qp.cone_h[r]);
+        row += 1;
+    }
+    let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
+    let a = CscMatrix::new_from_triplets(row, n, ai, aj, av);
+    let cones = [
+        SupportedConeT::NonnegativeConeT(n_lin),
+        SupportedConeT::SecondOrderConeT(qp.cone_rows()),
+    ];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .tol_gap_abs(1e-10)
+        .tol_gap_rel(1e-10)
+        .tol_feas(1e-10)
+        .max_iter(200)
+        .build()
+        .expect("valid settings");
+    let mut solver = DefaultSolver::new(&p, &qp.f, &a, &b, &cones, settings).ok()?;
+    solver.solve();
+    matches!(
+        solver.solution.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    )
+    .then(|| solver.solution.x.clone())
+}
+
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }

@@ -545,6 +545,12 @@ mod tests {
         most_cold_iterations: u32,
         most_warm_iterations: u32,
         warm_failures: u64,
+        /// Steps whose output says Clarabel took the QP, and that count
+        /// before the current run.
+        controller_handovers: u64,
+        handovers_before: u64,
+        /// QPs checked against Clarabel on the condensed form.
+        condensed_references: usize,
     }
 
     /// The condensed objective of inputs `u`, with σ = ‖e_N‖².
@@ -564,9 +570,11 @@ mod tests {
     }
 
     /// A dense solution `z` against Clarabel's inputs `u_ref`: feasible,
-    /// within twice the dense method's gap of Clarabel's objective (its
-    /// inputs then within √(2·gap/λ_min(H)) of the optimum, λ_min ≥ 2·r =
-    /// 1) and within 1e-2 of its inputs. Returns the input difference.
+    /// and within twice the dense method's gap of Clarabel's objective.
+    /// The objective is strongly convex (H ⪰ 2R ⪰ I in the inputs), so
+    /// two solutions within `tol` of the optimum are within 2√(2·tol) of
+    /// each other: the inputs must be that close (and 1e-2 at least).
+    /// Returns the input difference.
     fn check(dense: &ConeQp, z: &[f64], u_ref: &[[f64; 2]], what: &str) -> f64 {
         let u = condensed::inputs(z, u_ref.len());
         let diff = u
@@ -577,8 +585,9 @@ mod tests {
         let (jd, jc) = (objective(dense, &u), objective(dense, u_ref));
         let s = dense_settings();
         let tol = 2.0 * (s.tol_gap_abs + s.tol_gap_rel * jc.abs());
+        let near = (2.0 * (2.0 * tol).sqrt()).max(1e-2);
         assert!(
-            jd <= jc + tol && diff < 1e-2,
+            jd <= jc + tol && diff < near,
             "{what}: objective {jd} against Clarabel's {jc}, inputs {diff} apart"
         );
         assert!(dense.violation(z) < 1e-6, "{what}: infeasible");
@@ -612,7 +621,12 @@ mod tests {
                 let mut dense = ConeQp::default();
                 condense(&qp, &mut Sensitivities::default(), &mut dense);
                 let mut ipm = ConeIpm::new(dense_settings());
-                let u_ref = stagewise::solve_accurately(&qp);
+                // Clarabel on the stage-wise form checks the condensing
+                // too; where it stalls, Clarabel on the condensed form.
+                let u_ref = stagewise::solve_accurately(&qp).or_else(|| {
+                    tally.condensed_references += 1;
+                    cone_ipm::clarabel_reference(&dense).map(|z| condensed::inputs(&z, qp.steps))
+                });
                 match (ipm.solve(&dense), &u_ref) {
                     (Ok(its), Some(u)) => {
                         let diff = check(&dense, &ipm.z, u, &format!("{what}, cold"));
@@ -630,6 +644,7 @@ mod tests {
                 u_ref
             });
             let out = nmpc.step(chi, &refs, u_prev);
+            tally.controller_handovers += u64::from(out.handed_to_clarabel);
             if let Some(reference) = reference {
                 if !out.handed_to_clarabel && out.status == NmpcStatus::Solved {
                     let u_ref = reference.unwrap_or_else(|| {
@@ -648,6 +663,11 @@ mod tests {
             u_prev = out.input;
         }
         tally.warm_failures += nmpc.warm_failures;
+        assert_eq!(
+            tally.controller_handovers,
+            tally.handovers_before + nmpc.qps_handed_to_clarabel()
+        );
+        tally.handovers_before = tally.controller_handovers;
     }
 
     #[test]
@@ -673,8 +693,13 @@ mod tests {
             compare_along(&road, &track, (0.0, chi), 150, &mut tally);
         }
         eprintln!("{tally:?}");
+        // Above the speed limit the controller's own solves also go to
+        // Clarabel, and its outputs say so.
         assert!(
-            tally.cold > 500 && tally.warm > 500 && tally.both_failed > 0,
+            tally.cold > 500
+                && tally.warm > 500
+                && tally.both_failed > 0
+                && tally.controller_handovers > 0,
             "{tally:?}"
         );
     }
