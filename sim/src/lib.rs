@@ -22,6 +22,7 @@ pub mod commonroad;
 pub mod ego;
 pub mod error;
 pub mod faults;
+pub mod instance_export;
 pub mod monitors;
 pub mod observer;
 pub mod outputs;

@@ -86,6 +86,10 @@ enum Command {
         /// unsafe run exits 1).
         #[arg(long)]
         strict: bool,
+        /// Also write every LTP instance of the run into DIR/instances/ as
+        /// a `tvapf plan` file (replayed cold: without the previous plan).
+        #[arg(long)]
+        instances: bool,
     },
     /// Rebuild DIR/report.html from the recording DIR/run.mcap (exits 2 for
     /// a file that is not a tvapf recording or has no outcome).
@@ -182,6 +186,7 @@ fn main() -> ExitCode {
             live_speed,
             live_hold,
             strict,
+            instances,
         } => {
             if live && !(live_speed.is_finite() && live_speed > 0.0) {
                 eprintln!("tvapf run: --live-speed: must be positive");
@@ -193,7 +198,8 @@ fn main() -> ExitCode {
                 speed: live_speed,
                 hold: live_hold,
             });
-            run(scenario, out, live, strict)
+            let options = sim::outputs::RunOptions { live, instances };
+            run(scenario, out, options, strict)
         }
         Command::Report { dir } => report(&dir),
         Command::Sweep(args) => match sweep(args) {
@@ -267,10 +273,10 @@ fn report(_dir: &std::path::Path) -> ExitCode {
 fn run(
     scenario: Option<PathBuf>,
     out: Option<PathBuf>,
-    live: Option<sim::outputs::LiveOptions>,
+    options: sim::outputs::RunOptions,
     strict: bool,
 ) -> ExitCode {
-    match run_scenario(scenario, out, live) {
+    match run_scenario(scenario, out, options) {
         Ok(audit) => ExitCode::from(verdict_code(&audit, strict)),
         Err(e) => {
             eprintln!("tvapf run: {e}");
@@ -288,7 +294,7 @@ fn verdict_code(a: &sim::audit::Audit, strict: bool) -> u8 {
 fn run_scenario(
     scenario: Option<PathBuf>,
     out: Option<PathBuf>,
-    live: Option<sim::outputs::LiveOptions>,
+    options: sim::outputs::RunOptions,
 ) -> Result<sim::audit::Audit, sim::Error> {
     let path = scenario.unwrap_or_else(|| {
         let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper_overtake.toml");
@@ -303,7 +309,7 @@ fn run_scenario(
         path.display(),
         sc.duration_s
     );
-    let out = sim::outputs::run(&sc, &path, &dir, live, stop)?;
+    let out = sim::outputs::run(&sc, &path, &dir, options, stop)?;
     print!("{}", out.summary.one_screen());
     println!("audit         {}", out.audit.display());
     if let Some(m) = &out.recording {
@@ -311,6 +317,9 @@ fn run_scenario(
     }
     if let Some(r) = &out.report {
         println!("report        {}", r.display());
+    }
+    if let Some(i) = &out.instances {
+        println!("instances     {}", i.display());
     }
     Ok(out.summary.audit)
 }

@@ -8,6 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use crate::error::Result;
+use crate::instance_export::{Both, InstanceExport};
 use crate::observer::Observer;
 use crate::run_dir::RunDir;
 use crate::scenario::Scenario;
@@ -47,6 +48,18 @@ pub struct RunOutputs {
     pub audit: PathBuf,
     pub recording: Option<PathBuf>,
     pub report: Option<PathBuf>,
+    /// `--instances`: the folder of the run's LTP instances.
+    pub instances: Option<PathBuf>,
+}
+
+/// What a run writes besides its audit.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Serve the run on a Foxglove WebSocket server while it runs.
+    pub live: Option<LiveOptions>,
+    /// Write every LTP instance as a `tvapf plan` file
+    /// (`crate::instance_export`).
+    pub instances: bool,
 }
 
 /// Runs `sc` (read from `scenario_file`) into `dir`, replacing a previous
@@ -56,18 +69,23 @@ pub fn run(
     sc: &Scenario,
     scenario_file: &Path,
     run_dir: &RunDir,
-    live: Option<LiveOptions>,
+    options: RunOptions,
     stop: Arc<AtomicBool>,
 ) -> Result<RunOutputs> {
     let dir = run_dir.path();
     // Every input file is read before any output exists.
     let loaded = crate::closed_loop::Loaded::new(sc)?;
+    let mut export = InstanceExport::new();
     #[cfg(feature = "media")]
     {
         let mut recorder =
-            crate::record::Recorder::create(dir, sc, Some(scenario_file), live, stop)?;
+            crate::record::Recorder::create(dir, sc, Some(scenario_file), options.live, stop)?;
         run_dir.clear_previous()?;
-        let result = crate::closed_loop::run_observed(&loaded, true, &mut recorder);
+        let result = if options.instances {
+            crate::closed_loop::run_observed(&loaded, true, &mut Both(&mut recorder, &mut export))
+        } else {
+            crate::closed_loop::run_observed(&loaded, true, &mut recorder)
+        };
         let mcap = recorder.finish();
         let summary = match result {
             Ok(s) => s,
@@ -81,6 +99,7 @@ pub fn run(
         let recording = mcap?;
         write_solution(dir, &summary)?;
         let audit = write_audit(dir, &summary)?;
+        let instances = write_instances(dir, options.instances, &export)?;
         let report = crate::report::write(dir)?;
         recorder.hold_until_stopped();
         Ok(RunOutputs {
@@ -88,28 +107,41 @@ pub fn run(
             audit,
             recording: Some(recording),
             report: Some(report),
+            instances,
         })
     }
     #[cfg(not(feature = "media"))]
     {
         let _ = scenario_file;
-        if live.is_some() {
+        if options.live.is_some() {
             return Err(crate::Error::recording(
                 dir,
                 "--live needs tvapf built with the `media` feature",
             ));
         }
         run_dir.clear_previous()?;
-        let summary = crate::closed_loop::run_observed(&loaded, true, &mut StopFlag(stop))?;
+        let mut stop = StopFlag(stop);
+        let summary = if options.instances {
+            crate::closed_loop::run_observed(&loaded, true, &mut Both(&mut stop, &mut export))?
+        } else {
+            crate::closed_loop::run_observed(&loaded, true, &mut stop)?
+        };
         write_solution(dir, &summary)?;
         let audit = write_audit(dir, &summary)?;
+        let instances = write_instances(dir, options.instances, &export)?;
         Ok(RunOutputs {
             summary,
             audit,
             recording: None,
             report: None,
+            instances,
         })
     }
+}
+
+/// The run's instances, when asked for (`None` otherwise).
+fn write_instances(dir: &Path, wanted: bool, export: &InstanceExport) -> Result<Option<PathBuf>> {
+    wanted.then(|| export.write(dir)).transpose()
 }
 
 /// An observer that only ends the run when its flag is set.

@@ -98,7 +98,10 @@ impl RunDir {
         for name in OUTPUT_FILES {
             remove_if_present(&self.path.join(name))?;
         }
-        Ok(())
+        // A folder of instances belongs to the run that wrote it.
+        let instances = self.path.join(crate::instance_export::INSTANCES_DIR);
+        crate::instance_export::remove_dir_if_present(&instances)?;
+        crate::instance_export::remove_dir_if_present(&part_path(&instances))
     }
 }
 

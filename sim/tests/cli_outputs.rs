@@ -441,3 +441,54 @@ fn report_says_what_is_wrong_with_a_corrupt_recording() {
         std::fs::remove_dir_all(d).ok();
     }
 }
+
+/// `--instances` writes each LTP instance of the run as a `tvapf plan`
+/// file that replays it: solved cold, an instance whose plan did not come
+/// from the previous plan gives the closed loop's maneuver, winner and
+/// cost again. A later run without the flag removes the folder.
+#[test]
+fn every_instance_of_a_run_replays_with_tvapf_plan() {
+    let dir = tmp("instances");
+    let scenario = short_scenario(&dir, "instances", 12.0);
+    let o = tvapf(&["run"])
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&dir)
+        .arg("--instances")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let rec = Recording::read(&dir.join("run.mcap")).unwrap();
+    let recorded = rec.topic("/planner/instance");
+    let files = names(&dir.join("instances"));
+    assert_eq!(files.len(), recorded.len(), "{files:?}");
+    let mut replayed = 0;
+    for (file, r) in files.iter().zip(recorded) {
+        let t = r.msg.num("t_s");
+        assert!(file.starts_with(&format!("t{t:07.2}_")), "{file} at {t} s");
+        let plan = tvapf(&["plan"])
+            .arg(dir.join("instances").join(file))
+            .output()
+            .unwrap();
+        assert_eq!(plan.status.code(), Some(0), "{file}: {}", stderr(&plan));
+        let plan: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
+        if r.msg.text("winner") == "previous_plan" {
+            continue;
+        }
+        replayed += 1;
+        assert_eq!(plan["maneuver"], r.msg.text("maneuver"), "{file}");
+        assert_eq!(plan["winner"], r.msg.text("winner"), "{file}");
+        let (cost, closed_loop) = (plan["cost"].as_f64().unwrap(), r.msg.num("cost"));
+        assert!(
+            (cost - closed_loop).abs() <= 1e-9 * closed_loop.abs().max(1.0),
+            "{file}: {cost} against {closed_loop}"
+        );
+    }
+    assert!(
+        replayed >= 2,
+        "{replayed} instances not from the previous plan"
+    );
+    let o = run_into(&scenario, &dir);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!dir.join("instances").exists());
+}

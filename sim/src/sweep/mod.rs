@@ -108,5 +108,5 @@ fn rerun_case(
     let dir = crate::run_dir::RunDir::lock(out)?;
     let file = out.join("scenario.toml");
     summary::write_atomic(&file, text.as_bytes())?;
-    crate::outputs::run(&sc, &file, &dir, None, stop)
+    crate::outputs::run(&sc, &file, &dir, Default::default(), stop)
 }
