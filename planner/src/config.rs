@@ -140,6 +140,11 @@ pub struct PlannerConfig {
     /// (`ltp/pass_gate.rs`, a proof, not a heuristic). False solves them
     /// anyway (the exhaustive mode always does).
     pub skip_closed_passes: bool,
+    /// Inside an oncoming actor's zone, give the QP the zone's tangent
+    /// plane straight across (back to the ego's own side) where that way
+    /// out is shorter than the radial one (`ltp/constraints.rs`,
+    /// `zone_row`). False keeps the radial plane, the plain linearisation.
+    pub oncoming_side_planes: bool,
     pub sqp_step_tol: f64,
     pub sqp_gain_tol: f64,
     pub feasibility_tol: f64,
@@ -198,6 +203,7 @@ impl Default for PlannerConfig {
             sqp_max_iter: 25,
             sqp_relaxed_streak: 4,
             skip_closed_passes: true,
+            oncoming_side_planes: true,
             sqp_step_tol: 5e-3,
             sqp_gain_tol: 1e-3,
             feasibility_tol: 1e-3,

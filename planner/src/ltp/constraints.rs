@@ -119,13 +119,67 @@ pub(crate) fn zone_clearance(p: &StagePoint, i: usize) -> Constraint {
     )
 }
 
-/// The row of [`zone_clearance`]: the tangent plane h̄ + ∇h·Δ ≥ ρ of the
-/// convex norm, a safe inner approximation; far-away rows are clipped to
-/// keep the QP's numbers in range.
+/// The row of [`zone_clearance`]: a tangent plane of the convex norm's
+/// level set h = ρ, a safe inner approximation of the zone's outside;
+/// far-away rows are clipped to keep the QP's numbers in range.
+///
+/// Which tangent plane is a choice. h is positively homogeneous, so the
+/// linearisation h̄ + ∇h·Δ ≥ ρ is the plane at the point where the ray
+/// from the zone's centre through the iterate meets the boundary. Along
+/// the zone's axis (d = d_o) that plane faces along s only: an ego that
+/// returns late from an overtake and runs into an oncoming zone is told
+/// to fall back, never to move over, since ∂h/∂d = 0 there. For an
+/// oncoming actor's zone, whose lane the ego only borrows, the row is
+/// instead [`lateral_plane`]'s when that way out is the shorter one.
+/// Inside the zone of a same-direction actor the radial plane stays: its
+/// side face would hold a returning ego beside the lead rather than let
+/// it pull in ahead (an oracle case went from 304 to 976 that way).
 pub(crate) fn zone_row(p: &StagePoint, i: usize) -> Row {
-    let mut row = zone_clearance(p, i).row();
+    let oncoming = p.pb.tvapf.actors[i].direction == roads::Direction::Opposite;
+    let plane = (oncoming && p.pb.config.oncoming_side_planes)
+        .then(|| lateral_plane(p, i))
+        .flatten();
+    let mut row = plane.unwrap_or_else(|| zone_clearance(p, i)).row();
     row.lo = row.lo.max(-1e3);
     row
+}
+
+/// For an iterate inside actor `i`'s zone: the tangent plane at the
+/// boundary point straight across it (the same s, on the nearer side that
+/// is within the road's hard bounds), if that point is nearer in metres
+/// than the radial one. As a row it reads ∇h(p)·(z − c) ≥ ρ (Euler's
+/// relation for the homogeneous h gives ∇h(p)·(p − c) = h(p) = ρ), and
+/// by convexity it implies h ≥ ρ wherever it holds.
+fn lateral_plane(p: &StagePoint, i: usize) -> Option<Constraint> {
+    let tv = &p.pb.tvapf;
+    let zone = &tv.actors[i].zones[p.j];
+    let (s, d) = (p.z[S], p.z[D]);
+    let rho = tv.norm_threshold;
+    let h = zone.norm(s, d, tv.c).value;
+    let u = (s - zone.s_c) / zone.gamma_s;
+    if !(h > 0.0 && h < rho && u.abs() < rho) {
+        return None;
+    }
+    let c = tv.c as i32;
+    // |v| on the boundary at this u, in metres from d_o.
+    let across_m = (rho.powi(c) - u.abs().powi(c)).powf(1.0 / tv.c as f64) * zone.gamma_d;
+    let (ds, dd) = (s - zone.s_c, d - zone.d_o);
+    let radial_m = (rho / h - 1.0) * ds.hypot(dd);
+    let d_edge = [zone.d_o + across_m, zone.d_o - across_m]
+        .into_iter()
+        .filter(|e| (p.road.d_min..=p.road.d_max).contains(e))
+        .min_by(|a, b| (a - d).abs().total_cmp(&(b - d).abs()))?;
+    if (d_edge - d).abs() >= radial_m {
+        return None;
+    }
+    let g = zone.norm(s, d_edge, tv.c);
+    Some(Constraint::new(
+        g.ds * ds + g.dd * dd,
+        &[(S, g.ds), (D, g.dd)],
+        rho,
+        f64::INFINITY,
+        true,
+    ))
 }
 
 /// ξ_N ∈ A_ξ,f (Eq. 17): |d − d_centre| ≤ ε_d (soft), |ψ| ≤ ε_ψ,
@@ -268,6 +322,64 @@ mod tests {
                 assert_gradients(p, |q| all(q, &set).iter().map(|c| (c.value, c.grad)).collect());
             });
         }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// The oncoming zone's lateral plane is a tangent plane of its
+        /// level set h = ρ: it touches the boundary and lies below h
+        /// everywhere (so its row, wherever it holds, keeps the ego out of
+        /// the zone), and it demands less than the radial plane at the
+        /// iterate only where it is the nearer way out.
+        #[test]
+        fn the_lateral_plane_is_a_tangent_plane_below_the_norm(
+            j in 1..=70usize, u in uniform8(0.0f64..1.0), probe in uniform8(-3.0f64..3.0)
+        ) {
+            with_point(j, 1, u, |p| {
+                let Some(c) = lateral_plane(p, 1) else { return };
+                let tv = &p.pb.tvapf;
+                let zone = &tv.actors[1].zones[p.j];
+                let g = c.grad.dense();
+                let plane = |s: f64, d: f64| c.value + g[S] * (s - p.z[S]) + g[D] * (d - p.z[D]);
+                let h = |s: f64, d: f64| zone.norm(s, d, tv.c).value;
+                for k in 0..4 {
+                    let s = zone.s_c + probe[2 * k] * zone.half_s;
+                    let d = zone.d_o + probe[2 * k + 1] * zone.half_d;
+                    assert!(plane(s, d) <= h(s, d) + 1e-9, "({s}, {d}): {} > {}", plane(s, d), h(s, d));
+                }
+                // Where it touches: the same s, the boundary across.
+                let d_edge = p.z[D] + (tv.norm_threshold - c.value) / g[D];
+                assert!((h(p.z[S], d_edge) - tv.norm_threshold).abs() < 1e-9);
+                assert!(d_edge >= p.road.d_min && d_edge <= p.road.d_max);
+            });
+        }
+    }
+
+    /// An ego on the oncoming car's lane centre inside its zone: the
+    /// radial plane has no lateral part (∂h/∂d = 0), the row the QP gets
+    /// moves it over to its own side of the road.
+    #[test]
+    fn on_an_oncoming_zone_s_axis_the_row_points_back_across() {
+        let (j, actor) = (20, 1);
+        with_point(j, actor, [0.5; 8], |p| {
+            let tv = &p.pb.tvapf;
+            let zone = tv.actors[actor].zones[j];
+            assert_eq!(tv.actors[actor].direction, roads::Direction::Opposite);
+            let mut q = *p;
+            q.z[S] = zone.s_c - 0.8 * zone.half_s;
+            q.z[D] = zone.d_o;
+            let radial = zone_clearance(&q, actor);
+            assert!(radial.value < tv.norm_threshold);
+            assert_eq!(radial.grad.dense()[D], 0.0);
+            let row = zone_row(&q, actor);
+            assert!(row.e.dense()[D] < 0.0, "{row:?}");
+            // The lead's zone keeps its radial row.
+            let lead = tv.actors[0].zones[j];
+            q.z[S] = lead.s_c - 0.8 * lead.half_s;
+            q.z[D] = lead.d_o;
+            assert_eq!(zone_row(&q, 0), zone_clearance(&q, 0).row());
+        });
     }
 
     /// The terminal set by hand (Eqs. 16–17): with τ = 0.5 s, j = 10 m/s³

@@ -405,6 +405,7 @@ mod tests {
 
     use super::fixtures::{load, PAPER_INSTANCES};
     use super::*;
+    use crate::config::PlannerConfig;
     use crate::ltp::hypotheses::initial_guesses;
     use crate::ltp::qp::relevant_pairs;
     use crate::ltp::stage::fixtures::close;
@@ -420,7 +421,14 @@ mod tests {
         mut f: impl FnMut(&Problem, &Trajectory, &RoadData),
     ) {
         let l = load(name);
-        let ltp = Ltp::new(l.config.clone()).unwrap();
+        // The plain linearisation everywhere: the oncoming zones' side
+        // planes are tangent planes, not derivatives (their own tests are
+        // in constraints.rs).
+        let config = PlannerConfig {
+            oncoming_side_planes: false,
+            ..l.config.clone()
+        };
+        let ltp = Ltp::new(config).unwrap();
         let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
         assert_eq!(noise.len(), pb.steps());
         for (_, g) in initial_guesses(&pb, None) {
