@@ -28,6 +28,16 @@ const INSTANCES: [&str; 6] = [
     "paper_fallback.json",
 ];
 
+/// Instances of a shipped scenario's closed loop, exported by `tvapf run
+/// scenarios/slow_lead.toml --instances` and replayed cold: behind the
+/// 3 m/s lead with the oncoming phantom 400 m out, its slowest (at 20 and
+/// 30 s both overtakes end infeasible, at 40 s they are found).
+const EXPORTED: [&str; 3] = [
+    "slow_lead_t20.json",
+    "slow_lead_t30.json",
+    "slow_lead_t40.json",
+];
+
 fn load(name: &str) -> Loaded {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../examples/instances")
@@ -87,6 +97,9 @@ fn bench(c: &mut Criterion) {
         ratio(r[2], c[2]),
         ratio(r[3], c[3])
     );
+    let exported: Vec<(&'static str, Loaded)> = EXPORTED.iter().map(|n| (*n, load(n))).collect();
+    println!("\ncold instances of a shipped scenario's run (riccati)");
+    Timings::of(&exported, QpSolver::Riccati).print();
     let cases = planner::oracle_cases::generate(COLD_SEED, COLD_CASES);
     let config = PlannerConfig::default();
     cold_instances("the first 60 cases of the oracle test", &cases, &config);
