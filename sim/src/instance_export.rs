@@ -17,6 +17,7 @@ use planner::instance::{EgoSpec, Instance, RoadRef};
 
 use crate::error::{Error, Result};
 use crate::observer::{InstanceFrame, Observer};
+use crate::run_dir::remove_dir_if_present;
 use crate::scenario::Scenario;
 
 /// The folder name in a run's directory.
@@ -34,15 +35,6 @@ pub struct InstanceExport {
 impl InstanceExport {
     pub fn new() -> Self {
         Self::default()
-    }
-
-    /// How many instances were collected.
-    pub fn len(&self) -> usize {
-        self.files.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.files.is_empty()
     }
 
     /// The instance a frame shows, as a `tvapf plan` file.
@@ -87,15 +79,6 @@ impl InstanceExport {
         remove_dir_if_present(&target)?;
         std::fs::rename(&part, &target).map_err(io(&target))?;
         Ok(target)
-    }
-}
-
-/// Removes a previous run's `instances/` folder (a run without
-/// `--instances` must not leave another run's beside its outputs).
-pub fn remove_dir_if_present(path: &Path) -> Result<()> {
-    match std::fs::remove_dir_all(path) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::io(path, e)),
-        _ => Ok(()),
     }
 }
 

@@ -100,8 +100,8 @@ impl RunDir {
         }
         // A folder of instances belongs to the run that wrote it.
         let instances = self.path.join(crate::instance_export::INSTANCES_DIR);
-        crate::instance_export::remove_dir_if_present(&instances)?;
-        crate::instance_export::remove_dir_if_present(&part_path(&instances))
+        remove_dir_if_present(&instances)?;
+        remove_dir_if_present(&part_path(&instances))
     }
 }
 
@@ -139,6 +139,16 @@ fn remove_if_present(path: &Path) -> Result<bool> {
         Ok(()) => Ok(true),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
         Err(e) => Err(Error::io(path, e)),
+    }
+}
+
+/// A folder and what it holds, if it is there (a previous run's
+/// `instances/`: a run without `--instances` must not leave another run's
+/// beside its outputs).
+pub fn remove_dir_if_present(path: &Path) -> Result<()> {
+    match std::fs::remove_dir_all(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::io(path, e)),
+        _ => Ok(()),
     }
 }
 
