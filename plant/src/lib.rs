@@ -548,8 +548,22 @@ impl Plant {
     /// Distance between the footprint boxes of two vehicles [m], 0 when
     /// they overlap (Parry's box–box distance, ~0.4 µs).
     pub fn clearance_m(&self, a: VehicleId, b: VehicleId) -> f64 {
+        self.clearance_above_m(a, b, f64::INFINITY)
+    }
+
+    /// [`Plant::clearance_m`], or a lower bound of it where that bound
+    /// is above `exact_below_m`: the distance between the boxes'
+    /// circumscribed spheres, which takes a few nanoseconds and spares the
+    /// box–box query for every pair of vehicles far apart.
+    pub fn clearance_above_m(&self, a: VehicleId, b: VehicleId, exact_below_m: f64) -> f64 {
         let (pa, ha) = self.footprint(a);
         let (pb, hb) = self.footprint(b);
+        let radius = |h: [f64; 3]| Vector3::from(h).norm();
+        let bound =
+            (pa.translation.vector - pb.translation.vector).norm() - radius(ha) - radius(hb);
+        if bound > exact_below_m {
+            return bound;
+        }
         query::distance(
             &convert::pose(&pa),
             &Cuboid::new(convert::vec3(ha)),

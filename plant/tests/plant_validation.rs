@@ -366,3 +366,31 @@ fn there_is_ground_on_every_mesh_edge() {
         }
     }
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+    /// The cheap bound that spares far pairs the box–box query never puts
+    /// a clearance above its exact value, and below the threshold the
+    /// exact value is what comes back (the audit's least clearance and
+    /// contacts rest on it).
+    #[test]
+    fn the_clearance_bound_is_below_the_exact_clearance(
+        x in 0.0f64..30.0,
+        y in -4.0f64..4.0,
+        yaw in -1.0f64..1.0,
+        threshold in 0.0f64..20.0,
+    ) {
+        let (_, mut plant) = pad(8.0);
+        let a = spawn(&mut plant, sedan(), 100.0, -2.0, 0.0);
+        let pose = plant.ground_pose(&vehicle("van.urdf"), 95.0 + x, y, yaw).unwrap();
+        let b = plant.add_vehicle(vehicle("van.urdf"), pose, 0.0).unwrap();
+        let exact = plant.clearance_m(a, b);
+        let got = plant.clearance_above_m(a, b, threshold);
+        proptest::prop_assert!(got <= exact + 1e-6, "{got} > {exact}");
+        if got <= threshold {
+            proptest::prop_assert_eq!(got, exact);
+        } else {
+            proptest::prop_assert!(exact > threshold - 1e-6);
+        }
+    }
+}

@@ -77,7 +77,9 @@ impl Monitors {
             self.auditor
                 .event(t, EventKind::OutOfBounds, Some(&id), message);
         }
-        for (i, dist) in world.ego_clearances() {
+        // Only the least clearance and contacts are audited: a pair whose
+        // bound is above both needs no exact distance.
+        for (i, dist) in world.ego_clearances(self.auditor.clearance_resolved_below_m()) {
             let id = &view.actors[i].as_ref().expect("present").id;
             self.auditor.on_clearance(t, id, dist);
         }

@@ -255,10 +255,17 @@ impl<'r> World<'r> {
         self.plant.step();
     }
 
-    /// The ego's footprint clearance to every present actor [m], by index.
-    pub fn ego_clearances(&self) -> Vec<(usize, f64)> {
+    /// The ego's footprint clearance to every present actor [m], by index;
+    /// for an actor whose clearance a cheap bound puts above
+    /// `exact_below_m`, that bound ([`plant::Plant::clearance_above_m`]).
+    pub fn ego_clearances(&self, exact_below_m: f64) -> Vec<(usize, f64)> {
         self.present_actors()
-            .map(|(i, a)| (i, self.plant.clearance_m(self.ego, a.vehicle)))
+            .map(|(i, a)| {
+                let d = self
+                    .plant
+                    .clearance_above_m(self.ego, a.vehicle, exact_below_m);
+                (i, d)
+            })
             .collect()
     }
 

@@ -77,7 +77,7 @@ fn drive(road: &Road, ego: Placement<'_>, actors: Vec<Placement<'_>>, seconds: f
         });
         world.step();
         view = world.view().unwrap();
-        for (_, d) in world.ego_clearances() {
+        for (_, d) in world.ego_clearances(f64::INFINITY) {
             out.min_ego_clearance_m = out.min_ego_clearance_m.min(d);
         }
         for (_, _, d) in world.actor_clearances(1.0) {

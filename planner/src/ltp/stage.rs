@@ -68,14 +68,28 @@ impl Sparse {
         (0..self.len).map(|k| (self.idx[k], self.coef[k]))
     }
 
+    // `dot`, `axpy` and `add_outer_each` read both slots, an unused one
+    // with its zero coefficient (adding a zero changes no value), with no
+    // loop on `len`: the interior point method's passes over the rows
+    // call them a thousand times an iteration.
+
     pub(crate) fn dot(&self, z: &VecZ) -> f64 {
-        self.entries().map(|(i, c)| c * z[i]).sum()
+        self.coef[0] * z[self.idx[0]] + self.coef[1] * z[self.idx[1]]
     }
 
     /// z += a·e.
     pub(crate) fn axpy(&self, a: f64, z: &mut VecZ) {
-        for (i, c) in self.entries() {
-            z[i] += a * c;
+        z[self.idx[0]] += a * self.coef[0];
+        z[self.idx[1]] += a * self.coef[1];
+    }
+
+    /// h += w·e·eᵀ, entry by entry (h[a][b] and h[b][a] each from its own
+    /// product, as the Riccati factorisation has always added them).
+    pub(crate) fn add_outer_each(&self, w: f64, h: &mut MatZ) {
+        for a in 0..2 {
+            for b in 0..2 {
+                h[(self.idx[a], self.idx[b])] += w * self.coef[a] * self.coef[b];
+            }
         }
     }
 

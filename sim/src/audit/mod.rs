@@ -655,6 +655,15 @@ impl Auditor {
         }
     }
 
+    /// Below this clearance [m] `on_clearance` needs it exactly; a value
+    /// above it (a lower bound will do) changes nothing but ends a contact.
+    pub fn clearance_resolved_below_m(&self) -> f64 {
+        self.audit
+            .collisions
+            .min_clearance_m
+            .max(CONTACT_TOLERANCE_M)
+    }
+
     pub fn on_clearance(&mut self, t: f64, actor: &str, dist: f64) {
         let c = &mut self.audit.collisions;
         if dist < c.min_clearance_m {
