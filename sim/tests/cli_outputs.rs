@@ -26,13 +26,23 @@ fn tmp(name: &str) -> PathBuf {
 
 /// fig3_overtake shortened to `duration_s`, renamed `name`, in `dir`.
 fn short_scenario(dir: &Path, name: &str, duration_s: f64) -> PathBuf {
-    let text = std::fs::read_to_string(repo().join("scenarios/fig3_overtake.toml")).unwrap();
+    short_scenario_of("fig3_overtake", 40.0, dir, name, duration_s)
+}
+
+/// Shipped scenario `base` (of `full_s` seconds) cut to `duration_s`,
+/// its vehicles' URDF paths made absolute.
+fn short_scenario_of(base: &str, full_s: f64, dir: &Path, name: &str, duration_s: f64) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join(format!("scenarios/{base}.toml"))).unwrap();
     let text = text
         .replace(
-            "duration_s = 40.0",
+            &format!("duration_s = {full_s:.1}"),
             &format!("duration_s = {duration_s:.1}"),
         )
-        .replace("name = \"fig3_overtake\"", &format!("name = {name:?}"));
+        .replace(&format!("name = {base:?}"), &format!("name = {name:?}"))
+        .replace(
+            "\"../vehicles/",
+            &format!("\"{}/vehicles/", repo().display()),
+        );
     assert!(text.contains(&format!("duration_s = {duration_s:.1}")));
     let file = dir.join(format!("scenario-{}.toml", sim::run_dir::folder_name(name)));
     std::fs::write(&file, text).unwrap();
@@ -445,11 +455,13 @@ fn report_says_what_is_wrong_with_a_corrupt_recording() {
 /// `--instances` writes each LTP instance of the run as a `tvapf plan`
 /// file that replays it: solved cold, an instance whose plan did not come
 /// from the previous plan gives the closed loop's maneuver, winner and
-/// cost again. A later run without the flag removes the folder.
+/// cost again. A later run without the flag removes the folder. (The
+/// blocked lane's first 12 s: an overtake, a keep-lane on a new actor's
+/// event and a periodic keep-lane are solved afresh.)
 #[test]
 fn every_instance_of_a_run_replays_with_tvapf_plan() {
     let dir = tmp("instances");
-    let scenario = short_scenario(&dir, "instances", 12.0);
+    let scenario = short_scenario_of("blocked_lane", 50.0, &dir, "instances", 12.0);
     let o = tvapf(&["run"])
         .arg(&scenario)
         .arg("--out")

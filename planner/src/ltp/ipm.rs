@@ -48,9 +48,11 @@ pub(crate) enum IpmError {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct IpmSettings {
     pub(crate) max_iter: u32,
-    /// On the ∞-norm of the primal residuals (dynamics, rows), and,
-    /// times 1 + ‖g‖∞, of the dual ones (stationarity, slacks).
-    pub(crate) tol_residual: f64,
+    /// On the ∞-norm of the primal residuals (dynamics, rows).
+    pub(crate) tol_primal: f64,
+    /// On the ∞-norm of the dual residuals (stationarity, slacks), times
+    /// 1 + ‖g‖∞.
+    pub(crate) tol_dual: f64,
     /// On the mean complementarity t·λ, σ·ν, times 1 + ‖g‖∞.
     pub(crate) tol_complementarity: f64,
     /// Fraction of the distance to the boundary a step may take.
@@ -58,10 +60,33 @@ pub(crate) struct IpmSettings {
 }
 
 impl Default for IpmSettings {
+    /// The SQP's: a QP step is a search direction that the line search
+    /// accepts on the nonlinear problem and the next iterate's QP revises,
+    /// so its multipliers need not be exact. The primal tolerance stays
+    /// tight (the step must satisfy the linearised rows); the dual and
+    /// complementarity ones are a hundred times [`IpmSettings::accurate`]'s,
+    /// which leaves a QP's objective within about 4e-4 of its optimum. On
+    /// the eleven instances of `examples/instances` that took 12 % fewer
+    /// interior-point iterations (1793 → 1580) for the same decisions and
+    /// costs within 0.1; the oracle test's 300 cases went from 289 to 292
+    /// agreeing, none lost.
     fn default() -> Self {
         Self {
+            tol_dual: 1e-4,
+            tol_complementarity: 1e-5,
+            ..Self::accurate()
+        }
+    }
+}
+
+impl IpmSettings {
+    /// Tolerances at which the method matches an accurate Clarabel solve
+    /// to 1e-5 (the tests of this file).
+    pub(crate) fn accurate() -> Self {
+        Self {
             max_iter: 50,
-            tol_residual: 1e-6,
+            tol_primal: 1e-6,
+            tol_dual: 1e-6,
             tol_complementarity: 1e-7,
             step_fraction: 0.995,
         }
@@ -196,8 +221,8 @@ impl Ipm {
         let dual_scale = 1.0 + qp.stages.iter().map(|st| st.g.amax()).fold(0.0, f64::max);
         let s = self.settings;
         let (tol_p, tol_d, tol_mu) = (
-            s.tol_residual,
-            s.tol_residual * dual_scale,
+            s.tol_primal,
+            s.tol_dual * dual_scale,
             s.tol_complementarity * dual_scale,
         );
         let mut almost_solution: Option<QpStep> = None;
@@ -647,7 +672,7 @@ mod tests {
     /// The Riccati method agrees with an accurate Clarabel solve: the
     /// same optimum, or both fail.
     fn agree(qp: &OcpQp) {
-        let mut ipm = Ipm::new(IpmSettings::default());
+        let mut ipm = Ipm::new(IpmSettings::accurate());
         match ClarabelQp::accurate(qp).solve(qp) {
             Ok(reference) => {
                 assert_same_optimum(qp, &ipm.solve(qp).unwrap(), &reference, 1e-5, 1e-5)
@@ -661,6 +686,25 @@ mod tests {
         for name in PAPER_INSTANCES {
             for qp in first_qps(&load(name), [0.0, 0.0]) {
                 agree(&qp);
+            }
+        }
+    }
+
+    /// The SQP's looser dual tolerances still leave every QP's step
+    /// primal feasible to 1e-5 and its objective within 1e-3 of the
+    /// optimum, at and away from the guesses.
+    #[test]
+    fn the_sqp_settings_stay_near_the_optimum() {
+        for name in PAPER_INSTANCES {
+            let l = load(name);
+            for d in [[0.0, 0.0], [-0.6, 0.01], [0.6, -0.01]] {
+                for qp in first_qps(&l, d) {
+                    let Ok(reference) = ClarabelQp::accurate(&qp).solve(&qp) else {
+                        continue;
+                    };
+                    let step = Ipm::new(IpmSettings::default()).solve(&qp).unwrap();
+                    assert_same_optimum(&qp, &step, &reference, 1e-3, 1e-5);
+                }
             }
         }
     }
@@ -689,7 +733,7 @@ mod tests {
             for (first, second) in second_qps(&load(name)) {
                 pairs += 1;
                 let reference = ClarabelQp::accurate(&second).solve(&second).unwrap();
-                let mut ipm = Ipm::new(IpmSettings::default());
+                let mut ipm = Ipm::new(IpmSettings::accurate());
                 ipm.solve(&second).unwrap();
                 cold_its += ipm.iterations;
                 ipm.solve(&first).unwrap();
