@@ -115,22 +115,40 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
         let mut accepted = None;
         for _ in 0..6 {
             let cand = Trajectory::rollout(pb.x0, step.inputs_after(&t, alpha), dt);
-            let (p, v) = merit(&cand, &rd);
+            // From an infeasible iterate a trial point is scored on its own
+            // road data. Scored on the iterate's, a step that moved the
+            // worst-case window's end across a lane boundary (the lead's
+            // zone in or out of the stopping condition) was accepted and
+            // then cost 20 m of violation once refreshed: the overtake
+            // solves cycled every four iterations until the relaxed streak
+            // ended them (paper_lead_and_oncoming: 13 iterations, now 7),
+            // and lead_only/293 of the oracle test missed its overtake. From
+            // a feasible iterate it is scored on the iterate's data, jumps
+            // included: on the oracle test's 300 cases its own data there
+            // gave 110 of the first 120 instead of 118 (the line search
+            // stalls where the data's discrete choices flip the cost), and
+            // refusing the steps its own data finds infeasible 289 instead
+            // of 293 (such a step can leave a local minimum behind the lead).
+            let p = if violation > c.feasibility_tol {
+                merit(&cand, &pb.road_data(&cand)).0
+            } else {
+                merit(&cand, &rd).0
+            };
             if p < phi - 1e-9 * phi.abs().max(1.0) {
-                accepted = Some((cand, p, v));
+                accepted = Some((cand, p));
                 break;
             }
             alpha *= 0.5;
         }
         match accepted {
-            Some((cand, p, _)) => {
+            Some((cand, p)) => {
                 let gain = phi - p;
                 t = cand;
                 // The discrete choices in the road data (which lane is free
                 // for the keep-right field, which actor bounds the terminal
-                // set) follow every accepted iterate; they stay put only
-                // within a line search, so the merit does not jump between
-                // trial points. Frozen after a few iterations (as before
+                // set, where the worst-case window's stop is) follow every
+                // accepted iterate (and, from an infeasible one, every trial
+                // point: above). Frozen after a few iterations (as before
                 // issue 17), the SQP converged on a problem other than the
                 // one its result is scored on: where the keep-right field is
                 // waived moved with the trajectory, and the oracle test
