@@ -195,10 +195,18 @@ impl<'a> Problem<'a> {
 
     /// Road data along a trajectory.
     pub fn road_data(&self, t: &Trajectory) -> RoadData {
+        let steps = (0..=self.steps())
+            .map(|j| self.step_road(j, t.xi[j][S]))
+            .collect();
+        self.stops_on(t, steps)
+    }
+
+    /// Road data with `steps` (another trajectory's) and the stopping
+    /// conditions of `t`: the terminal set and the worst-case window's stop,
+    /// the choices that jump when `t` crosses a lane boundary.
+    pub fn stops_on(&self, t: &Trajectory, steps: Vec<StepRoad>) -> RoadData {
         RoadData {
-            steps: (0..=self.steps())
-                .map(|j| self.step_road(j, t.xi[j][S]))
-                .collect(),
+            steps,
             terminal: self.terminal_set(&t.xi[self.steps()]),
             window: self.window_stop(t),
         }

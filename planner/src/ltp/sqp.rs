@@ -116,7 +116,9 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
         for _ in 0..6 {
             let cand = Trajectory::rollout(pb.x0, step.inputs_after(&t, alpha), dt);
             // From an infeasible iterate a trial point is scored on its own
-            // road data. Scored on the iterate's, a step that moved the
+            // stopping conditions (the terminal set, the window's stop; the
+            // per-step data, the costly part of road data, stay the
+            // iterate's). Scored on the iterate's, a step that moved the
             // worst-case window's end across a lane boundary (the lead's
             // zone in or out of the stopping condition) was accepted and
             // then cost 20 m of violation once refreshed: the overtake
@@ -130,7 +132,10 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
             // refusing the steps its own data finds infeasible 289 instead
             // of 293 (such a step can leave a local minimum behind the lead).
             let p = if violation > c.feasibility_tol {
-                merit(&cand, &pb.road_data(&cand)).0
+                let trial = pb.stops_on(&cand, std::mem::take(&mut rd.steps));
+                let p = merit(&cand, &trial).0;
+                rd.steps = trial.steps;
+                p
             } else {
                 merit(&cand, &rd).0
             };
