@@ -7,8 +7,10 @@
 
 use std::time::Instant;
 
-use super::problem::{Problem, Trajectory};
+use super::problem::{Problem, RoadData, Trajectory};
 use super::qp::{QpModel, QpOutcome};
+use super::stage::V;
+use crate::safe_stop::stopping_distance;
 
 /// How one SQP solve ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -113,35 +115,31 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
         // Backtracking on the merit function along the input step.
         let mut alpha = 1.0;
         let mut accepted = None;
-        for _ in 0..6 {
+        let threshold = phi - 1e-9 * phi.abs().max(1.0);
+        for trial in 0..6 {
             let cand = Trajectory::rollout(pb.x0, step.inputs_after(&t, alpha), dt);
-            // From an infeasible iterate a trial point is scored on its own
-            // stopping conditions (the terminal set, the window's stop; the
-            // per-step data, the costly part of road data, stay the
-            // iterate's). Scored on the iterate's, a step that moved the
-            // worst-case window's end across a lane boundary (the lead's
-            // zone in or out of the stopping condition) was accepted and
-            // then cost 20 m of violation once refreshed: the overtake
-            // solves cycled every four iterations until the relaxed streak
-            // ended them (paper_lead_and_oncoming: 13 iterations, now 7),
-            // and lead_only/293 of the oracle test missed its overtake. From
-            // a feasible iterate it is scored on the iterate's data, jumps
-            // included: on the oracle test's 300 cases its own data there
-            // gave 110 of the first 120 instead of 118 (the line search
-            // stalls where the data's discrete choices flip the cost), and
-            // refusing the steps its own data finds infeasible 289 instead
-            // of 293 (such a step can leave a local minimum behind the lead).
-            let p = if violation > c.feasibility_tol {
-                let trial = pb.stops_on(&cand, std::mem::take(&mut rd.steps));
-                let p = merit(&cand, &trial).0;
-                rd.steps = trial.steps;
-                p
-            } else {
-                merit(&cand, &rd).0
-            };
-            if p < phi - 1e-9 * phi.abs().max(1.0) {
+            let p = score(pb, &cand, &mut rd, violation);
+            if p < threshold {
                 accepted = Some((cand, p));
                 break;
+            }
+            // A full step of a feasible QP that the stopping rows'
+            // curvature spoiled is corrected once before the line search
+            // backtracks (relaxed QPs' steps are not: in the infeasible
+            // overtakes of paper_lead_and_oncoming the corrections cost
+            // a third more QP iterations and saved none).
+            if trial == 0 && warm {
+                if let Some(rd_soc) = stopping_correction(pb, &rd, &t, &cand) {
+                    if let QpOutcome::Step(soc) = qp.solve(pb, &t, &rd_soc, mu, true) {
+                        qp_iterations += qp.last_iterations;
+                        let cand = Trajectory::rollout(pb.x0, soc.inputs_after(&t, 1.0), dt);
+                        let p = score(pb, &cand, &mut rd, violation);
+                        if p < threshold {
+                            accepted = Some((cand, p));
+                            break;
+                        }
+                    }
+                }
             }
             alpha *= 0.5;
         }
@@ -213,4 +211,67 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
         },
         trajectory: t,
     }
+}
+
+/// The merit of a line-search trial point `cand` from an iterate with
+/// road data `rd` and violation `violation`.
+///
+/// From an infeasible iterate a trial point is scored on its own stopping
+/// conditions (the terminal set, the window's stop; the per-step data, the
+/// costly part of road data, stay the iterate's). Scored on the iterate's,
+/// a step that moved the worst-case window's end across a lane boundary
+/// (the lead's zone in or out of the stopping condition) was accepted and
+/// then cost 20 m of violation once refreshed: the overtake solves cycled
+/// every four iterations until the relaxed streak ended them
+/// (paper_lead_and_oncoming: 13 iterations, now 7), and lead_only/293 of
+/// the oracle test missed its overtake. From a feasible iterate it is
+/// scored on the iterate's data, jumps included: on the oracle test's 300
+/// cases its own data there gave 110 of the first 120 instead of 118 (the
+/// line search stalls where the data's discrete choices flip the cost),
+/// and refusing the steps its own data finds infeasible 289 instead of 293
+/// (such a step can leave a local minimum behind the lead).
+fn score(pb: &Problem, cand: &Trajectory, rd: &mut RoadData, violation: f64) -> f64 {
+    let c = pb.config;
+    let merit = |rd: &RoadData| pb.cost(cand, rd) + c.slack_penalty * pb.violation(cand, rd).1;
+    if violation > c.feasibility_tol {
+        let trial = pb.stops_on(cand, std::mem::take(&mut rd.steps));
+        let p = merit(&trial);
+        rd.steps = trial.steps;
+        p
+    } else {
+        merit(rd)
+    }
+}
+
+/// The iterate's road data with the stopping rows' bounds (s + D(ν) ≤
+/// s_limit, Eq. 16, at the horizon's end and where the worst-case window
+/// ends) tightened by what their linearisation at `t` missed at the trial
+/// point `cand`: D's curvature, Δν²/(2a). Re-solved with them, the QP's
+/// step is a second-order correction (Nocedal & Wright §18.3) against the
+/// Maratos effect: a keep-lane solve's full steps overshot the terminal
+/// row by 0.29 m and the line search took half steps, halving the
+/// violation per iteration. `None` when the miss is below 1 mm.
+fn stopping_correction(
+    pb: &Problem,
+    rd: &RoadData,
+    t: &Trajectory,
+    cand: &Trajectory,
+) -> Option<RoadData> {
+    let c = pb.config;
+    let miss = |j: usize| {
+        let (v0, v1) = (t.xi[j][V], cand.xi[j][V]);
+        let (d0, slope) = stopping_distance(v0, c);
+        stopping_distance(v1, c).0 - d0 - slope * (v1 - v0)
+    };
+    let at_end = miss(pb.steps());
+    let at_window = rd.window.map_or(0.0, |w| miss(w.step));
+    if at_end.max(at_window) < 1e-3 {
+        return None;
+    }
+    let mut out = rd.clone();
+    out.terminal.s_limit -= at_end.max(0.0);
+    if let Some(w) = &mut out.window {
+        w.s_limit -= at_window.max(0.0);
+    }
+    Some(out)
 }
