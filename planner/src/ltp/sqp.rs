@@ -289,26 +289,24 @@ mod tests {
     /// needs none.
     #[test]
     fn the_stopping_correction_is_the_linearisation_s_miss() {
-        let l = load("paper_lead_only.json");
-        let ltp = Ltp::new(l.config.clone()).unwrap();
-        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
-        let (_, t) = initial_guesses(&pb, None).swap_remove(0);
-        let rd = pb.road_data(&t);
-        assert!(stopping_correction(&pb, &rd, &t, &t).is_none());
-        let mut slower = t.clone();
-        for x in slower.xi.iter_mut() {
-            x[V] = (x[V] - 1.0).max(0.0);
-        }
-        let soc = stopping_correction(&pb, &rd, &t, &slower).unwrap();
-        let n = pb.steps();
-        let (v0, v1) = (t.xi[n][V], slower.xi[n][V]);
-        let (d0, slope) = stopping_distance(v0, pb.config);
-        let miss = stopping_distance(v1, pb.config).0 - d0 - slope * (v1 - v0);
-        assert!(miss > 0.0);
-        assert!((rd.terminal.s_limit - soc.terminal.s_limit - miss).abs() < 1e-12);
-        let (w, w_soc) = (rd.window.unwrap(), soc.window.unwrap());
-        assert!(w_soc.s_limit < w.s_limit);
-        assert_eq!(soc.steps, rd.steps);
+        behind_the_lead(|pb, _, t| {
+            let rd = pb.road_data(&t);
+            assert!(stopping_correction(pb, &rd, &t, &t).is_none());
+            let mut slower = t.clone();
+            for x in slower.xi.iter_mut() {
+                x[V] = (x[V] - 1.0).max(0.0);
+            }
+            let soc = stopping_correction(pb, &rd, &t, &slower).unwrap();
+            let n = pb.steps();
+            let (v0, v1) = (t.xi[n][V], slower.xi[n][V]);
+            let (d0, slope) = stopping_distance(v0, pb.config);
+            let miss = stopping_distance(v1, pb.config).0 - d0 - slope * (v1 - v0);
+            assert!(miss > 0.0);
+            assert!((rd.terminal.s_limit - soc.terminal.s_limit - miss).abs() < 1e-12);
+            let (w, w_soc) = (rd.window.unwrap(), soc.window.unwrap());
+            assert!(w_soc.s_limit < w.s_limit);
+            assert_eq!(soc.steps, rd.steps);
+        });
     }
 
     /// Behind the paper's lead the keep-lane solve converges in three
@@ -316,14 +314,22 @@ mod tests {
     /// same plan.
     #[test]
     fn the_keep_lane_solve_takes_full_steps_behind_the_lead() {
+        behind_the_lead(|pb, h, guess| {
+            assert_eq!(h, Hypothesis::KeepLane);
+            let r = solve(pb, guess, &mut QpModel::for_problem(pb));
+            assert_eq!(r.stats.status, SolveStatus::Converged, "{:?}", r.stats);
+            assert!(r.stats.iterations <= 3, "{:?}", r.stats);
+            assert!((r.stats.cost - 4717.8).abs() < 1.0, "{:?}", r.stats);
+        });
+    }
+
+    /// The problem of the paper's instance behind the lead, and its first
+    /// hypothesis's guess.
+    fn behind_the_lead(f: impl FnOnce(&Problem, Hypothesis, Trajectory)) {
         let l = load("paper_lead_only.json");
         let ltp = Ltp::new(l.config.clone()).unwrap();
         let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
         let (h, guess) = initial_guesses(&pb, None).swap_remove(0);
-        assert_eq!(h, Hypothesis::KeepLane);
-        let r = solve(&pb, guess, &mut QpModel::for_problem(&pb));
-        assert_eq!(r.stats.status, SolveStatus::Converged, "{:?}", r.stats);
-        assert!(r.stats.iterations <= 3, "{:?}", r.stats);
-        assert!((r.stats.cost - 4717.8).abs() < 1.0, "{:?}", r.stats);
+        f(&pb, h, guess);
     }
 }
