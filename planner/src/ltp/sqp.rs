@@ -60,12 +60,8 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     let c = pb.config;
     let dt = c.dt_s;
     let mut t = Trajectory::rollout(pb.x0, init.lam, dt);
-    let merit = |t: &Trajectory, rd: &super::problem::RoadData| {
-        let (max, sum) = pb.violation(t, rd);
-        (pb.cost(t, rd) + c.slack_penalty * sum, max)
-    };
     let mut rd = pb.road_data(&t);
-    let (mut phi, mut violation) = merit(&t, &rd);
+    let (mut phi, mut violation) = merit(pb, &t, &rd);
     let mut mu = MU_MIN;
     let mut iterations = 0;
     let mut qp_iterations = 0;
@@ -158,7 +154,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
                 // (tests/oracle_agreement.rs) found 15 % of its instances
                 // 1–5 % dearer than the oracle's and some overtakes missed.
                 rd = pb.road_data(&t);
-                (phi, violation) = merit(&t, &rd);
+                (phi, violation) = merit(pb, &t, &rd);
                 mu = (mu / 3.0).max(MU_MIN);
                 // A small step ends the solve as converged only on a
                 // feasible iterate: a keep-lane plan converged 1e-3 m into a
@@ -192,7 +188,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
         }
     }
     let rd = pb.road_data(&t);
-    let (_, viol) = merit(&t, &rd);
+    let (_, viol) = merit(pb, &t, &rd);
     let feasible = viol <= c.feasibility_tol;
     SolveResult {
         stats: SolveStats {
@@ -231,16 +227,21 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
 /// and refusing the steps its own data finds infeasible 289 instead of 293
 /// (such a step can leave a local minimum behind the lead).
 fn score(pb: &Problem, cand: &Trajectory, rd: &mut RoadData, violation: f64) -> f64 {
-    let c = pb.config;
-    let merit = |rd: &RoadData| pb.cost(cand, rd) + c.slack_penalty * pb.violation(cand, rd).1;
-    if violation > c.feasibility_tol {
+    if violation > pb.config.feasibility_tol {
         let trial = pb.stops_on(cand, std::mem::take(&mut rd.steps));
-        let p = merit(&trial);
+        let p = merit(pb, cand, &trial).0;
         rd.steps = trial.steps;
         p
     } else {
-        merit(rd)
+        merit(pb, cand, rd).0
     }
+}
+
+/// The L1 merit φ = cost + slack_penalty · Σ violation of a trajectory,
+/// and its largest violation.
+fn merit(pb: &Problem, t: &Trajectory, rd: &RoadData) -> (f64, f64) {
+    let (max, sum) = pb.violation(t, rd);
+    (pb.cost(t, rd) + pb.config.slack_penalty * sum, max)
 }
 
 /// The iterate's road data with the stopping rows' bounds (s + D(ν) ≤
@@ -323,13 +324,40 @@ mod tests {
         });
     }
 
+    /// With O1 oncoming neither overtake of the paper's instance is
+    /// feasible, and both solves say so within 8 iterations. Scored on the
+    /// iterate's stopping conditions, their line searches accepted steps
+    /// that moved the window's stop across the lane boundary (20 m of
+    /// violation once refreshed) and the close-in overtake cycled for 13.
+    #[test]
+    fn infeasible_overtakes_end_without_cycling() {
+        with_problem("paper_lead_and_oncoming.json", |pb| {
+            let mut overtakes = 0;
+            for (h, guess) in initial_guesses(pb, None) {
+                let r = solve(pb, guess, &mut QpModel::for_problem(pb));
+                if h != Hypothesis::KeepLane {
+                    overtakes += 1;
+                    assert_eq!(r.stats.status, SolveStatus::Infeasible, "{h:?}");
+                    assert!(r.stats.iterations <= 8, "{h:?}: {:?}", r.stats);
+                }
+            }
+            assert_eq!(overtakes, 2);
+        });
+    }
+
     /// The problem of the paper's instance behind the lead, and its first
     /// hypothesis's guess.
     fn behind_the_lead(f: impl FnOnce(&Problem, Hypothesis, Trajectory)) {
-        let l = load("paper_lead_only.json");
+        with_problem("paper_lead_only.json", |pb| {
+            let (h, guess) = initial_guesses(pb, None).swap_remove(0);
+            f(pb, h, guess);
+        });
+    }
+
+    /// The problem of a shipped instance.
+    fn with_problem(name: &str, f: impl FnOnce(&Problem)) {
+        let l = load(name);
         let ltp = Ltp::new(l.config.clone()).unwrap();
-        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
-        let (h, guess) = initial_guesses(&pb, None).swap_remove(0);
-        f(&pb, h, guess);
+        f(&ltp.problem(&l.road, &l.ego, &l.actors).unwrap());
     }
 }
