@@ -2,7 +2,7 @@
 //! and speed tracking with Table 1's acceleration and jerk limits, so
 //! actors are physical vehicles steered the way a simple ADAS would.
 
-use roads::Road;
+use roads::{FrenetPoint, Road};
 
 use crate::actuators::Command;
 use crate::VehicleState;
@@ -92,16 +92,19 @@ impl LaneKeepingDriver {
         let jerk =
             (accel_mps2 - self.last_accel_mps2).clamp(l.jerk_min_mps3 * dt, l.jerk_max_mps3 * dt);
         let accel = (self.last_accel_mps2 + jerk).clamp(l.accel_min_mps2, l.accel_max_mps2);
-        self.command_exact(road, spec, state, accel)
+        self.command_exact(road, spec, state, None, accel)
     }
 
     /// Lane keeping with exactly this longitudinal acceleration [m/s²]:
     /// whoever calls shapes it (an actor's behaviour with its own limits).
+    /// `rear` is the rear axle's Frenet point if the caller has it (the
+    /// world's view of the same step), else the driver projects it.
     pub fn command_exact(
         &mut self,
         road: &Road,
         spec: &VehicleSpec,
         state: &VehicleState,
+        rear: Option<FrenetPoint>,
         accel_mps2: f64,
     ) -> Command {
         let mut accel = accel_mps2;
@@ -112,16 +115,25 @@ impl LaneKeepingDriver {
         self.last_accel_mps2 = accel;
         Command {
             accel_mps2: accel,
-            steer_rad: self.steer(road, spec, state).unwrap_or(state.steer_rad),
+            steer_rad: self
+                .steer(road, spec, state, rear)
+                .unwrap_or(state.steer_rad),
         }
     }
 
     /// Pure pursuit of the point one lookahead ahead on the lane centre;
     /// `None` when the actor is off Π (it then holds its steering).
-    fn steer(&mut self, road: &Road, spec: &VehicleSpec, state: &VehicleState) -> Option<f64> {
-        let f = match self.s_guess {
-            Some(g) => road.to_frenet_near(state.x, state.y, g),
-            None => road.path.to_frenet(state.x, state.y),
+    fn steer(
+        &mut self,
+        road: &Road,
+        spec: &VehicleSpec,
+        state: &VehicleState,
+        rear: Option<FrenetPoint>,
+    ) -> Option<f64> {
+        let f = match (rear, self.s_guess) {
+            (Some(f), _) => Ok(f),
+            (None, Some(g)) => road.to_frenet_near(state.x, state.y, g),
+            (None, None) => road.path.to_frenet(state.x, state.y),
         }
         .ok()?;
         self.s_guess = Some(f.s);

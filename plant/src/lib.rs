@@ -68,7 +68,7 @@ pub enum PlantError {
 pub struct VehicleId(pub usize);
 
 /// What the plant's sensors report of one vehicle.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct VehicleState {
     /// Rear-axle centre on the ground, world frame [m].
     pub x: f64,
@@ -118,6 +118,11 @@ struct PlantVehicle {
     /// Velocity of the centre of mass one step ago [m/s].
     last_velocity: Vector3<f64>,
     accel: Vector3<f64>,
+    /// What the sensors read at the end of the last step (or on arrival):
+    /// the actuator loops, the world's view and the actors' drivers all
+    /// read it once a step, and measuring it is six transcendental
+    /// functions.
+    state: VehicleState,
     /// Taken out of the world ([`Plant::remove_vehicle`]): its body is gone.
     removed: bool,
 }
@@ -377,9 +382,12 @@ impl Plant {
             driven,
             last_velocity: velocity,
             accel: Vector3::zeros(),
+            state: VehicleState::default(),
             removed: false,
         });
-        Ok(VehicleId(self.vehicles.len() - 1))
+        let id = VehicleId(self.vehicles.len() - 1);
+        self.vehicles[id.0].state = self.measure(id.0);
+        Ok(id)
     }
 
     pub fn vehicle_count(&self) -> usize {
@@ -431,7 +439,7 @@ impl Plant {
             if self.vehicles[k].removed {
                 continue;
             }
-            let state = self.state(VehicleId(k));
+            let state = self.vehicles[k].state;
             let v = &mut self.vehicles[k];
             let grade = road_grade(&v.controller, &v.steer_side).unwrap_or(0.0);
             let forces =
@@ -489,11 +497,21 @@ impl Plant {
             v.accel = (vel - v.last_velocity) / dt;
             v.last_velocity = vel;
         }
+        for k in 0..self.vehicles.len() {
+            if !self.vehicles[k].removed {
+                self.vehicles[k].state = self.measure(k);
+            }
+        }
     }
 
     /// What the vehicle's sensors read now.
     pub fn state(&self, id: VehicleId) -> VehicleState {
-        let v = self.present(id);
+        self.present(id).state
+    }
+
+    /// [`Plant::state`] from the body, the actuators and the wheels.
+    fn measure(&self, k: usize) -> VehicleState {
+        let v = &self.vehicles[k];
         let body = &self.physics.bodies[v.body];
         let iso = convert::isometry(body.position());
         let (roll, pitch, _) = iso.rotation.euler_angles();

@@ -1,6 +1,7 @@
 //! `tvapf road`'s work (import, fit, summary with the Frenet round-trip
-//! check) and one global T_cf projection, on generated roads of 1, 10 and
-//! 100 km: both must scale with the length, not its square.
+//! check), one global T_cf projection, and the local queries of every
+//! physics step and planner instance, on generated roads of 1, 10 and
+//! 100 km: they must scale with the length, not its square.
 //!
 //! `cargo bench -p roads --bench road`
 
@@ -34,33 +35,69 @@ fn road_command(c: &mut Criterion) {
     g.finish();
 }
 
-fn projection(c: &mut Criterion) {
-    let mut g = c.benchmark_group("to_frenet");
-    for km in LENGTHS_KM {
-        let xml = long_road::meander_xodr(km * 1000.0);
-        let road = roads::load_road_str(&xml, "meander", None, ImportOptions::default())
-            .expect("the meander loads");
-        // Points spread along the whole road, 2 m left of Π.
-        let points: Vec<[f64; 2]> = (0..64)
-            .map(|k| {
-                let s = road.length() * (k as f64 + 0.5) / 64.0;
-                let p = road.path.to_cartesian(s, 2.0).expect("on the road");
-                [p.x, p.y]
-            })
-            .collect();
+/// A meander of `km` with 64 points spread along it, 2 m left of Π, and
+/// the arc lengths they were placed at.
+struct Meander {
+    km: f64,
+    road: roads::Road,
+    points: Vec<(f64, [f64; 2])>,
+}
+
+fn meanders() -> Vec<Meander> {
+    LENGTHS_KM
+        .iter()
+        .map(|&km| {
+            let xml = long_road::meander_xodr(km * 1000.0);
+            let road = roads::load_road_str(&xml, "meander", None, ImportOptions::default())
+                .expect("the meander loads");
+            let points = (0..64)
+                .map(|k| {
+                    let s = road.length() * (k as f64 + 0.5) / 64.0;
+                    let p = road.path.to_cartesian(s, 2.0).expect("on the road");
+                    (s, [p.x, p.y])
+                })
+                .collect();
+            Meander { km, road, points }
+        })
+        .collect()
+}
+
+/// One query per meander, cycling through its points.
+fn bench_points<R>(
+    c: &mut Criterion,
+    group: &str,
+    meanders: &[Meander],
+    query: impl Fn(&roads::Road, f64, [f64; 2]) -> R,
+) {
+    let mut g = c.benchmark_group(group);
+    for Meander { km, road, points } in meanders {
         g.bench_with_input(
             BenchmarkId::from_parameter(format!("{km}km")),
-            &points,
+            points,
             |b, pts| {
                 let mut k = 0;
                 b.iter(|| {
                     k = (k + 1) % pts.len();
-                    road.path.to_frenet(pts[k][0], pts[k][1]).expect("projects")
+                    query(road, pts[k].0, pts[k].1)
                 })
             },
         );
     }
     g.finish();
+}
+
+/// The global T_cf, and the queries of a vehicle's every physics step:
+/// T_cf from last step's arc length, and Π's geometry at an arc length
+/// (T_fc, the planner's road data).
+fn projection(c: &mut Criterion) {
+    let meanders = meanders();
+    bench_points(c, "to_frenet", &meanders, |road, _, [x, y]| {
+        road.path.to_frenet(x, y).expect("projects")
+    });
+    bench_points(c, "to_frenet_near", &meanders, |road, s, [x, y]| {
+        road.path.to_frenet_near(x, y, s - 0.3).expect("projects")
+    });
+    bench_points(c, "sample", &meanders, |road, s, _| road.path.sample(s));
 }
 
 criterion_group!(benches, road_command, projection);

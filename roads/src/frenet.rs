@@ -79,6 +79,18 @@ impl ReferencePath {
     /// guess the local foot point wins, which keeps s continuous along a
     /// vehicle's track where Π passes by itself.
     pub fn to_frenet_near(&self, x: f64, y: f64, s_guess: f64) -> Result<FrenetPoint, FrenetError> {
+        self.to_frenet_near_foot(x, y, s_guess).map(|(f, _)| f)
+    }
+
+    /// [`Self::to_frenet_near`] with Π's geometry at the foot point (its
+    /// heading, for a vehicle's heading relative to Π), which the local
+    /// search has at hand.
+    pub fn to_frenet_near_foot(
+        &self,
+        x: f64,
+        y: f64,
+        s_guess: f64,
+    ) -> Result<(FrenetPoint, PathSample), FrenetError> {
         if !x.is_finite() || !y.is_finite() {
             return Err(FrenetError::NonFinite(x, y));
         }
@@ -87,10 +99,11 @@ impl ReferencePath {
                 return Ok(f);
             }
         }
-        self.project_global(x, y)
+        let f = self.project_global(x, y)?;
+        Ok((f, self.sample(f.s)))
     }
 
-    fn project_local(&self, x: f64, y: f64, s_guess: f64) -> Option<FrenetPoint> {
+    fn project_local(&self, x: f64, y: f64, s_guess: f64) -> Option<(FrenetPoint, PathSample)> {
         let s_guess = s_guess.clamp(0.0, self.length());
         let window = (
             (s_guess - GUESS_WINDOW_M).max(0.0),
@@ -104,7 +117,7 @@ impl ReferencePath {
         if g.abs() > 1e-6 || !(window.0..=window.1).contains(&q.s) || check_tube(&q, d).is_err() {
             return None;
         }
-        Some(FrenetPoint { s: q.s, d })
+        Some((FrenetPoint { s: q.s, d }, q))
     }
 
     /// The nearest foot point: the tree of [`crate::path_index`] hands out
@@ -335,13 +348,17 @@ mod tests {
                 };
                 let guess = (s + 20.0 * (((i * 3) % 9) as f64 / 4.0 - 1.0)).clamp(0.0, p.length());
                 let global = p.project_global(c.x, c.y).unwrap();
-                if let Some(f) = p.project_local(c.x, c.y, guess) {
+                if let Some((f, foot)) = p.project_local(c.x, c.y, guess) {
                     local += 1;
                     assert!(
                         (f.s - global.s).abs() < 1e-8,
                         "s {s} guess {guess}: {f:?} vs {global:?}"
                     );
                     assert!((f.d - global.d).abs() < 1e-8);
+                    // The foot handed out is Π's geometry at that s.
+                    let at = p.sample(f.s);
+                    assert!(foot.s == f.s && (foot.heading - at.heading).abs() < 1e-9);
+                    assert!((foot.x - at.x).abs() < 1e-9 && (foot.y - at.y).abs() < 1e-9);
                 }
             }
             assert!(local > 400, "{local} of 500 settled locally");

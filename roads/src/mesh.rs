@@ -30,7 +30,10 @@ pub struct MeshOptions {
     /// kept ribs around it places each of its vertices within this
     /// distance [m]; 0 keeps every rib.
     pub merge_tolerance_m: f64,
-    /// Longest distance along Π between kept ribs [m].
+    /// Longest distance along Π between kept ribs [m]. Long: a wheel's
+    /// ray descends the tree of the mesh's triangles, and with ribs 50 m
+    /// apart on the paper's straight road (240 triangles) that descent was
+    /// a tenth of the plant's step; at 400 m there are 32.
     pub max_merged_spacing_m: f64,
 }
 
@@ -42,7 +45,7 @@ impl Default for MeshOptions {
             margin_m: 2.0,
             columns: 5,
             merge_tolerance_m: 1e-3,
-            max_merged_spacing_m: 50.0,
+            max_merged_spacing_m: 400.0,
         }
     }
 }
@@ -200,9 +203,10 @@ mod tests {
         let mesh = road.surface_mesh(&dense).unwrap();
         assert_eq!(mesh.vertices.len(), 751 * 5);
         assert_eq!(mesh.triangles.len(), 750 * 4 * 2);
-        // Flat and straight: merged ribs every 50 m reproduce it exactly.
+        // Flat and straight: merged ribs every 400 m (and the end at
+        // 1500 m) reproduce it exactly.
         let merged = road.surface_mesh(&MeshOptions::default()).unwrap();
-        assert_eq!(merged.vertices.len(), 31 * 5);
+        assert_eq!(merged.vertices.len(), 5 * 5);
         let ys: Vec<f64> = mesh.vertices.iter().map(|v| v[1]).collect();
         assert_eq!(ys.iter().cloned().fold(f64::INFINITY, f64::min), -6.0);
         assert_eq!(ys.iter().cloned().fold(f64::NEG_INFINITY, f64::max), 6.0);

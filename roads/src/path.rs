@@ -69,6 +69,54 @@ struct Piece {
     v1: f64,
 }
 
+/// Buckets of equal arc length over the table: the piece of an arc length
+/// is then a search among the few pieces starting in its bucket instead
+/// of a binary search over the whole table, which was a third of every
+/// T_cf projection near a guess (the plant's vehicle views and drivers run
+/// one per vehicle and physics step).
+#[derive(Debug, Clone, PartialEq)]
+struct PieceBuckets {
+    /// Buckets per metre, about one piece per bucket [1/m].
+    per_m: f64,
+    /// `before[b]`: how many pieces start in buckets before b, for b up to
+    /// one past the last bucket.
+    before: Vec<u32>,
+}
+
+impl PieceBuckets {
+    fn new(pieces: &[Piece], length_m: f64) -> Self {
+        let per_m = if length_m > 0.0 {
+            pieces.len() as f64 / length_m
+        } else {
+            0.0
+        };
+        let last = Self::bucket(per_m, length_m);
+        let mut before = vec![0u32; last + 2];
+        for p in pieces {
+            before[Self::bucket(per_m, p.s0).min(last) + 1] += 1;
+        }
+        for b in 1..before.len() {
+            before[b] += before[b - 1];
+        }
+        Self { per_m, before }
+    }
+
+    /// `as` saturates: a negative s or NaN falls in bucket 0.
+    fn bucket(per_m: f64, s: f64) -> usize {
+        (s * per_m) as usize
+    }
+
+    /// The last piece starting at or before `s`, the first when none does:
+    /// what `partition_point(|p| p.s0 <= s) - 1` finds. A piece starting
+    /// in an earlier bucket starts before `s`, one in a later bucket after
+    /// it, so only those of `s`'s own bucket are compared.
+    fn piece_at(&self, pieces: &[Piece], s: f64) -> usize {
+        let b = Self::bucket(self.per_m, s).min(self.before.len() - 2);
+        let (lo, hi) = (self.before[b] as usize, self.before[b + 1] as usize);
+        (lo + pieces[lo..hi].partition_point(|p| p.s0 <= s)).saturating_sub(1)
+    }
+}
+
 /// Π: a pair of C² cubic splines x(u), y(u) plus an exact arc-length table,
 /// so every query is in s.
 #[derive(Debug, Clone, PartialEq)]
@@ -76,6 +124,8 @@ pub struct ReferencePath {
     x: CubicSpline,
     y: CubicSpline,
     pieces: Vec<Piece>,
+    /// The piece holding each arc length, in O(1).
+    buckets: PieceBuckets,
     length: f64,
     /// Position and unit tangent at every piece start and at the end, for
     /// the global projection search.
@@ -179,10 +229,12 @@ impl ReferencePath {
                 s += speed_integral(&x, &y, i, u0, u1);
             }
         }
+        let buckets = PieceBuckets::new(&pieces, s);
         let mut path = Self {
             x,
             y,
             pieces,
+            buckets,
             length: s,
             nodes: Vec::new(),
             node_tangents: Vec::new(),
@@ -264,7 +316,7 @@ impl ReferencePath {
     /// The table piece holding arc length `s` and the cubic Hermite guess of
     /// its spline parameter u(s) (`param_at` refines it).
     fn piece_guess(&self, s: f64) -> (usize, f64) {
-        let k = self.pieces.partition_point(|p| p.s0 <= s).saturating_sub(1);
+        let k = self.buckets.piece_at(&self.pieces, s);
         let p = self.pieces[k];
         let s1 = self.pieces.get(k + 1).map_or(self.length, |n| n.s0);
         let h = s1 - p.s0;
@@ -552,6 +604,38 @@ mod tests {
             );
             let fd_heading = (c.heading - a.heading) / (2.0 * h);
             assert!((fd_heading - b.curvature).abs() < 1e-7);
+        }
+    }
+
+    /// Points along x with gaps from 1 mm to 30 m, so that buckets hold
+    /// from none to hundreds of pieces.
+    fn uneven_points(gaps_m: &[f64]) -> Vec<[f64; 2]> {
+        let mut x = 0.0;
+        let mut pts = vec![[0.0, 0.0]];
+        for (k, g) in gaps_m.iter().enumerate() {
+            x += g;
+            pts.push([x, 0.3 * (k % 3) as f64]);
+        }
+        pts
+    }
+
+    proptest::proptest! {
+        /// The bucketed lookup finds the piece the binary search over the
+        /// whole table finds, at every piece start, between them, before
+        /// and after Π and for NaN.
+        #[test]
+        fn the_buckets_find_the_piece_of_every_arc_length(
+            gaps in proptest::collection::vec(
+                proptest::prop_oneof![0.001f64..0.01, 0.5f64..3.0, 10.0f64..30.0], 1..40),
+            t in proptest::collection::vec(-0.1f64..1.1, 50),
+        ) {
+            let p = ReferencePath::from_points(&uneven_points(&gaps)).unwrap();
+            let reference = |s: f64| p.pieces.partition_point(|q| q.s0 <= s).saturating_sub(1);
+            let starts = p.pieces.iter().map(|q| q.s0);
+            let fractions = t.iter().map(|t| t * p.length());
+            for s in starts.chain(fractions).chain([f64::NAN, f64::INFINITY, -1e9, p.length()]) {
+                proptest::prop_assert_eq!(p.buckets.piece_at(&p.pieces, s), reference(s), "s {}", s);
+            }
         }
     }
 

@@ -256,7 +256,7 @@ impl<'r> Parts<'r> {
         let dt = self.world.dt_s();
         for (i, me) in view.present() {
             let cmd = self.behaviours[i].command(me, &traffic, dt);
-            self.world.command_actor(i, cmd);
+            self.world.command_actor(i, cmd, me.rear);
         }
     }
 

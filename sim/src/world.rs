@@ -211,13 +211,22 @@ impl<'r> World<'r> {
     ) -> VehicleView {
         let state = self.plant.state(id);
         let (footprint, half) = self.plant.footprint(id);
-        let rear = self.road.to_frenet_near(state.x, state.y, s_guess).ok();
+        let foot = (self.road.path)
+            .to_frenet_near_foot(state.x, state.y, s_guess)
+            .ok();
+        let rear = foot.map(|(f, _)| f);
         let c = footprint.translation.vector;
         let centre = self
             .road
             .to_frenet_near(c.x, c.y, rear.map_or(s_guess, |r| r.s))
             .ok();
-        let s_ref = rear.map_or(s_guess, |r| r.s).clamp(0.0, self.road.length());
+        let heading = match foot {
+            Some((_, q)) => q.heading,
+            None => self
+                .road
+                .path
+                .heading(s_guess.clamp(0.0, self.road.length())),
+        };
         VehicleView {
             id: name.to_string(),
             state,
@@ -225,7 +234,7 @@ impl<'r> World<'r> {
             half_extents_m: half,
             rear,
             centre,
-            psi_rad: roads::wrap_angle(state.yaw_rad - self.road.path.heading(s_ref)),
+            psi_rad: roads::wrap_angle(state.yaw_rad - heading),
             direction,
         }
     }
@@ -236,8 +245,9 @@ impl<'r> World<'r> {
     }
 
     /// Hands actor `i`'s behaviour command to its driver (lane keeping by
-    /// pure pursuit of the commanded lane centre).
-    pub fn command_actor(&mut self, i: usize, cmd: ActorCommand) {
+    /// pure pursuit of the commanded lane centre); `rear` is its rear
+    /// axle's Frenet point in the view of this step, if it has one.
+    pub fn command_actor(&mut self, i: usize, cmd: ActorCommand, rear: Option<FrenetPoint>) {
         let a = &mut self.actors[i];
         if !a.present {
             return;
@@ -246,7 +256,7 @@ impl<'r> World<'r> {
         a.driver.lane_d_m = cmd.lane_d_m;
         let command = a
             .driver
-            .command_exact(self.road, &a.spec, &state, cmd.accel_mps2);
+            .command_exact(self.road, &a.spec, &state, rear, cmd.accel_mps2);
         self.plant.set_command(a.vehicle, command);
     }
 

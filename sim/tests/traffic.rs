@@ -69,7 +69,7 @@ fn drive(road: &Road, ego: Placement<'_>, actors: Vec<Placement<'_>>, seconds: f
         };
         for (i, me) in view.present() {
             let cmd = behaviours[i].command(me, &traffic, 0.01);
-            world.command_actor(i, cmd);
+            world.command_actor(i, cmd, me.rear);
         }
         world.command_ego(Command {
             accel_mps2: -2.0,

@@ -403,8 +403,8 @@ impl Recorder {
     }
 
     /// Logs `m` at `t_s` [s], through the writer thread while it runs.
-    fn log(&self, m: Queued, t_s: f64) {
-        match &self.queue {
+    fn log(&mut self, m: Queued, t_s: f64) {
+        match &mut self.queue {
             Some(q) => q.send(m, ns(t_s), &self.ch),
             None => m.log(&self.ch, ns(t_s)),
         }
@@ -414,7 +414,7 @@ impl Recorder {
     /// and logs in place from then on.
     fn drain_queue(&mut self) {
         if let Some(q) = self.queue.take() {
-            if let Err(e) = q.finish() {
+            if let Err(e) = q.finish(&self.ch) {
                 self.error.get_or_insert(e);
             }
         }
@@ -512,26 +512,16 @@ impl Recorder {
             UnitQuaternion::from_euler_angles(0.0, 0.0, base.heading),
         );
         let corner = frame * Translation3::new(-FIELD_BEHIND_M, y_lo, 0.0);
-        // Frenet coordinates of every cell centre, column by column (each
-        // column's road data taken once, at its middle).
-        let mut values = vec![f64::NAN; rows * cols];
-        let mut guess = (s0 - FIELD_BEHIND_M).max(0.0);
-        for c in 0..cols {
-            let lx = -FIELD_BEHIND_M + (c as f64 + 0.5) * cx;
-            let at = |r: usize| {
-                let ly = y_lo + (r as f64 + 0.5) * cy;
-                let w = frame * nalgebra::Point3::new(lx, ly, 0.0);
-                (w.x, w.y)
-            };
-            let cells = column_frenet(road, rows, at, &mut guess);
-            let Some(&(_, s_mid, _)) = cells.get(cells.len() / 2) else {
-                continue;
-            };
-            let step_road = i.problem.step_road(0, s_mid);
-            for (r, s, d) in cells {
-                values[r * cols + c] = i.problem.potential(&step_road, 0, s, d);
-            }
-        }
+        let cell = |r: usize, c: usize| {
+            let (lx, ly) = (
+                -FIELD_BEHIND_M + (c as f64 + 0.5) * cx,
+                y_lo + (r as f64 + 0.5) * cy,
+            );
+            let w = frame * nalgebra::Point3::new(lx, ly, 0.0);
+            (w.x, w.y)
+        };
+        let guess_at = |c: usize| (s0 - FIELD_BEHIND_M + c as f64 * cx).max(0.0);
+        let values = grid_values(i.problem, (rows, cols), cell, guess_at);
         let mut data = Vec::with_capacity(rows * cols * 8);
         for value in values {
             data.extend_from_slice(&(value as f32).to_le_bytes());
@@ -682,6 +672,64 @@ fn instance_message(i: &InstanceFrame<'_>) -> Instance {
         plan: steps,
         zones,
     }
+}
+
+/// The potential at the cells of a `rows` × `cols` grid, row-major, NaN
+/// off Π; `cell(r, c)` is a cell centre's world position, `guess_at(c)`
+/// an arc length near column c. The columns' halves run on two cores:
+/// the grid was a tenth of the loop's own time on the paper's run, and
+/// the loop has the second core to itself between instances. Each half
+/// warms its Frenet guesses from its own start, so the grid does not
+/// depend on the threads' timing.
+fn grid_values(
+    problem: &planner::ltp::problem::Problem<'_>,
+    (rows, cols): (usize, usize),
+    cell: impl Fn(usize, usize) -> (f64, f64) + Sync,
+    guess_at: impl Fn(usize) -> f64 + Sync,
+) -> Vec<f64> {
+    let columns = |range: std::ops::Range<usize>| {
+        let mut guess = guess_at(range.start);
+        range
+            .map(|c| {
+                let cells = column_frenet(problem.road, rows, |r| cell(r, c), &mut guess);
+                field_column(problem, cells)
+            })
+            .collect::<Vec<_>>()
+    };
+    let half = cols / 2;
+    let (near, far) = std::thread::scope(|scope| {
+        let far = std::thread::Builder::new().spawn_scoped(scope, || columns(half..cols));
+        let near = columns(0..half);
+        let far = match far {
+            Ok(h) => h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)),
+            // No thread to be had: the far half here too.
+            Err(_) => columns(half..cols),
+        };
+        (near, far)
+    });
+    let mut values = vec![f64::NAN; rows * cols];
+    for (c, cells) in near.into_iter().chain(far).enumerate() {
+        for (r, value) in cells {
+            values[r * cols + c] = value;
+        }
+    }
+    values
+}
+
+/// The potential (row, value) at a grid column's cells (row, s, d), each
+/// column's road data taken once, at its middle.
+fn field_column(
+    problem: &planner::ltp::problem::Problem<'_>,
+    cells: Vec<(usize, f64, f64)>,
+) -> Vec<(usize, f64)> {
+    let Some(&(_, s_mid, _)) = cells.get(cells.len() / 2) else {
+        return Vec::new();
+    };
+    let step_road = problem.step_road(0, s_mid);
+    cells
+        .into_iter()
+        .map(|(r, s, d)| (r, problem.potential(&step_road, 0, s, d)))
+        .collect()
 }
 
 /// Rows of the potential grid projected onto Π; the rows between are
@@ -844,6 +892,10 @@ impl Observer for Recorder {
             let channel = self.actor_channel(&a.id);
             self.log(Queued::Actor(channel, msg), t);
         }
+        // A live viewer gets every frame whole, when it is paced.
+        if let Some(q) = &mut self.queue {
+            q.flush(&self.ch);
+        }
     }
 
     fn on_instance(&mut self, i: &InstanceFrame<'_>) {
@@ -982,6 +1034,60 @@ impl Drop for Recorder {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The grid computed in two halves on two threads is the grid of one
+    /// pass over every column with one running guess (as it was computed
+    /// before), on the curved paper road around a lead and an oncoming
+    /// car, to round-off of the projections' tolerance.
+    #[test]
+    fn the_grid_on_two_threads_is_the_grid_of_one_pass() {
+        use planner::ltp::{EgoInput, Ltp};
+        let road = Road::paper_curved();
+        let ltp = Ltp::new(planner::PlannerConfig::default()).unwrap();
+        let actors = [
+            planner::tvapf::Actor::new("L1", 180.0, -2.0, 5.0, roads::Direction::Same),
+            planner::tvapf::Actor::new("O1", 320.0, 2.0, 9.0, roads::Direction::Opposite),
+        ];
+        let ego = EgoInput::new([140.0, -2.0, 0.0, 10.0]);
+        let problem = ltp.problem(&road, &ego, &actors).unwrap();
+        let (rows, cols) = (56, 220);
+        let s0 = 140.0;
+        let cell = |r: usize, c: usize| {
+            let p = road
+                .path
+                .to_cartesian(s0 - 20.0 + c as f64 + 0.5, -7.0 + 0.25 * r as f64)
+                .unwrap();
+            (p.x, p.y)
+        };
+        let guess_at = |c: usize| s0 - 20.0 + c as f64;
+        let two = grid_values(&problem, (rows, cols), cell, guess_at);
+        let mut guess = guess_at(0);
+        let mut one = vec![f64::NAN; rows * cols];
+        for c in 0..cols {
+            let cells = column_frenet(&road, rows, |r| cell(r, c), &mut guess);
+            for (r, v) in field_column(&problem, cells) {
+                one[r * cols + c] = v;
+            }
+        }
+        let mut peak: f64 = 0.0;
+        for (a, b) in two.iter().zip(&one) {
+            assert_eq!(a.is_nan(), b.is_nan());
+            if !a.is_nan() {
+                assert!((a - b).abs() <= 1e-6 * (1.0 + b.abs()), "{a} vs {b}");
+                peak = peak.max(*b);
+            }
+        }
+        // The grid holds the actors' fields, not only the road's.
+        let bare = ltp.problem(&road, &ego, &[]).unwrap();
+        let road_peak = grid_values(&bare, (rows, cols), cell, guess_at)
+            .into_iter()
+            .filter(|v| !v.is_nan())
+            .fold(0.0, f64::max);
+        assert!(
+            peak > 1.5 * road_peak,
+            "peak {peak}, the road's {road_peak}"
+        );
+    }
 
     /// A column of the potential grid across the curved paper road, from
     /// 3 m beyond one paved edge to 3 m beyond the other and past Π's end:

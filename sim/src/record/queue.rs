@@ -5,7 +5,9 @@
 //! messages in the order it made them, through one bounded queue, so the
 //! file holds the same messages in the same order as when they were logged
 //! in place, and a slow writer holds the loop back instead of letting the
-//! queue grow.
+//! queue grow. Messages go over in batches (a frame's at least): one
+//! hand-over a message, each waking the writer, cost the loop as much as
+//! building the frames.
 
 use std::sync::mpsc::{sync_channel, SyncSender};
 use std::sync::Arc;
@@ -18,6 +20,8 @@ use super::messages::{ActorState, EgoState, Instance};
 
 /// Messages the queue holds at most before the loop waits for the writer.
 const DEPTH: usize = 4096;
+/// Messages a batch holds at most.
+const BATCH: usize = 64;
 
 /// The fixed topics' channels (an actor's is made when it is first seen).
 pub(super) struct Channels {
@@ -58,35 +62,59 @@ impl Queued {
 
 /// The writer thread and the loop's end of its queue.
 pub(super) struct LogQueue {
-    tx: SyncSender<(Queued, u64)>,
+    tx: SyncSender<Vec<(Queued, u64)>>,
+    /// The batch being filled.
+    pending: Vec<(Queued, u64)>,
     worker: JoinHandle<()>,
 }
 
 impl LogQueue {
     pub(super) fn start(ch: Arc<Channels>) -> std::io::Result<Self> {
-        let (tx, rx) = sync_channel::<(Queued, u64)>(DEPTH);
+        let (tx, rx) = sync_channel::<Vec<(Queued, u64)>>(DEPTH / BATCH);
         let worker = std::thread::Builder::new()
             .name("tvapf-record".into())
             .spawn(move || {
-                for (m, t_ns) in rx {
-                    m.log(&ch, t_ns);
+                for batch in rx {
+                    for (m, t_ns) in batch {
+                        m.log(&ch, t_ns);
+                    }
                 }
             })?;
-        Ok(Self { tx, worker })
+        Ok(Self {
+            tx,
+            pending: Vec::with_capacity(BATCH),
+            worker,
+        })
     }
 
-    /// Hands `m` to the writer; logs it in place if the writer is gone
-    /// (it only ends when the queue is closed, or by a panic in the SDK).
-    pub(super) fn send(&self, m: Queued, t_ns: u64, ch: &Channels) {
-        if let Err(e) = self.tx.send((m, t_ns)) {
-            let (m, t_ns) = e.0;
-            m.log(ch, t_ns);
+    /// Queues `m`; hands the batch over once it is full.
+    pub(super) fn send(&mut self, m: Queued, t_ns: u64, ch: &Channels) {
+        self.pending.push((m, t_ns));
+        if self.pending.len() >= BATCH {
+            self.flush(ch);
         }
     }
 
-    /// Closes the queue and waits until the writer has logged everything
-    /// in it; an error when the writer panicked.
-    pub(super) fn finish(self) -> Result<(), String> {
+    /// Hands the queued messages to the writer; logs them in place if the
+    /// writer is gone (it only ends when the queue is closed, or by a
+    /// panic in the SDK).
+    pub(super) fn flush(&mut self, ch: &Channels) {
+        if self.pending.is_empty() {
+            return;
+        }
+        let batch = std::mem::replace(&mut self.pending, Vec::with_capacity(BATCH));
+        if let Err(e) = self.tx.send(batch) {
+            for (m, t_ns) in e.0 {
+                m.log(ch, t_ns);
+            }
+        }
+    }
+
+    /// Hands over what is queued, closes the queue and waits until the
+    /// writer has logged everything in it; an error when the writer
+    /// panicked.
+    pub(super) fn finish(mut self, ch: &Channels) -> Result<(), String> {
+        self.flush(ch);
         drop(self.tx);
         self.worker
             .join()
