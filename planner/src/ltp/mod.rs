@@ -22,6 +22,7 @@ pub(crate) mod qp_clarabel;
 pub mod sqp;
 mod stage;
 
+use std::sync::atomic::{AtomicUsize, Ordering as AtomicOrdering};
 use std::time::Instant;
 
 use roads::{Direction, Road};
@@ -327,7 +328,8 @@ impl Ltp {
         let pass_closed = self.config.skip_closed_passes
             && target.is_some_and(|t| pass_gate::closed_gate(pb, t.lead).is_some());
         let passes = || target.map_or(Vec::new(), |t| hypotheses::pass_guesses(pb, t));
-        let heavy = |h: &Hypothesis| *h == Hypothesis::Overtake;
+        let heavy =
+            |h: &Hypothesis| matches!(h, Hypothesis::Overtake | Hypothesis::CloseInOvertake);
         let threads = self.config.threads;
         if !pass_closed {
             return (
@@ -457,9 +459,14 @@ impl Ltp {
     }
 }
 
-/// Solves every guess, on up to `threads` threads; a guess that `heavy`
-/// picks (usually the slowest solve) gets a thread of its own and the
-/// others share the rest.
+/// Solves every guess on up to `threads` threads, the caller's among
+/// them: each thread takes the next unsolved guess when it is done, the
+/// guesses `heavy` picks (the slowest solves, usually) handed out first,
+/// so that a long solve does not start last. With two overtakes and a
+/// keep-lane on two threads, the fixed split of before gave one thread
+/// both of the others' work behind the paper's van (slow_lead's overtaking
+/// instances, 12–15 ms). Every solve starts cold, so which thread solves a
+/// guess does not change its result.
 fn solve_all<G: Copy + Send + Sync>(
     pb: &Problem,
     guesses: Vec<(G, Trajectory)>,
@@ -469,45 +476,33 @@ fn solve_all<G: Copy + Send + Sync>(
     let pairs = qp::relevant_pairs(pb);
     let solver = pb.config.qp_solver;
     let n = pb.steps();
-    let threads = threads.clamp(1, guesses.len().max(1));
-    if threads == 1 {
+    let mut order: Vec<usize> = (0..guesses.len()).collect();
+    order.sort_by_key(|&k| !heavy(&guesses[k].0));
+    let next = AtomicUsize::new(0);
+    let work = |pairs| {
         let mut qp = qp::QpModel::new(n, pairs, solver);
-        return guesses
-            .into_iter()
-            .map(|(h, g)| (h, sqp::solve(pb, g, &mut qp)))
-            .collect();
-    }
-    let mut buckets: Vec<Vec<(usize, G, Trajectory)>> = (0..threads).map(|_| Vec::new()).collect();
-    let has_heavy = guesses.iter().any(|(h, _)| heavy(h));
-    for (k, (h, g)) in guesses.into_iter().enumerate() {
-        let bucket = match (has_heavy, heavy(&h)) {
-            (true, true) => 0,
-            (true, false) => 1 + k % (threads - 1),
-            (false, _) => k % threads,
-        };
-        buckets[bucket].push((k, h, g));
-    }
-    let mut out: Vec<(usize, G, sqp::SolveResult)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = buckets
-            .into_iter()
-            .map(|bucket| {
+        let mut solved = Vec::new();
+        while let Some(&k) = order.get(next.fetch_add(1, AtomicOrdering::Relaxed)) {
+            solved.push((k, sqp::solve(pb, guesses[k].1.clone(), &mut qp)));
+        }
+        solved
+    };
+    let threads = threads.clamp(1, guesses.len().max(1));
+    let mut out = std::thread::scope(|scope| {
+        let helpers: Vec<_> = (1..threads)
+            .map(|_| {
                 let pairs = pairs.clone();
-                scope.spawn(move || {
-                    let mut qp = qp::QpModel::new(n, pairs, solver);
-                    bucket
-                        .into_iter()
-                        .map(|(k, h, g)| (k, h, sqp::solve(pb, g, &mut qp)))
-                        .collect::<Vec<_>>()
-                })
+                scope.spawn(|| work(pairs))
             })
             .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("solver thread"))
-            .collect()
+        let mut out = work(pairs.clone());
+        for h in helpers {
+            out.extend(h.join().expect("solver thread"));
+        }
+        out
     });
-    out.sort_by_key(|(k, _, _)| *k);
-    out.into_iter().map(|(_, h, r)| (h, r)).collect()
+    out.sort_by_key(|(k, _)| *k);
+    out.into_iter().map(|(k, r)| (guesses[k].0, r)).collect()
 }
 
 /// Reads the decision off a plan.
@@ -569,6 +564,40 @@ fn admissible_prev_accel(ego: &EgoInput, dt_s: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Which thread solves which guess does not change the plan: each
+    /// solve starts cold. Behind the paper's van with and without the
+    /// oncoming car and the phantom (two to three guesses, the overtakes
+    /// handed out first), one thread and two give the same plan, bit for
+    /// bit, and the same report for every hypothesis.
+    #[test]
+    fn the_plan_does_not_depend_on_the_solver_threads() {
+        for name in [
+            "paper_lead_only.json",
+            "paper_lead_and_oncoming.json",
+            "paper_phantom.json",
+        ] {
+            let l = ocp_qp::fixtures::load(name);
+            let plan = |threads| {
+                let config = PlannerConfig {
+                    threads,
+                    ..l.config.clone()
+                };
+                let mut ltp = Ltp::new(config).unwrap();
+                ltp.plan(&l.road, &l.ego, &l.actors, l.time_s).unwrap()
+            };
+            let (one, two) = (plan(1), plan(2));
+            assert!(one.hypotheses.len() >= 2, "{name}");
+            assert_eq!(one.winner, two.winner, "{name}");
+            assert_eq!(one.cost.to_bits(), two.cost.to_bits(), "{name}");
+            assert_eq!(one.trajectory.xi, two.trajectory.xi, "{name}");
+            for (a, b) in one.hypotheses.iter().zip(&two.hypotheses) {
+                assert_eq!(a.hypothesis, b.hypothesis, "{name}");
+                assert_eq!(a.stats.cost.to_bits(), b.stats.cost.to_bits(), "{name}");
+                assert_eq!(a.stats.qp_iterations, b.stats.qp_iterations, "{name}");
+            }
+        }
+    }
 
     #[test]
     fn fallback_continues_the_last_feasible_plan_to_a_stop() {
