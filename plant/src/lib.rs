@@ -23,7 +23,7 @@ use rapier3d::parry::query;
 use rapier3d::parry::shape::Cuboid;
 use rapier3d::prelude::{
     ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, QueryFilter, QueryPipelineMut,
-    Ray, RigidBodyBuilder, RigidBodyHandle,
+    Ray, RigidBodyBuilder, RigidBodyHandle, RigidBodySet,
 };
 
 pub use actuators::{Command, LongitudinalActuator, SpeedLoopGains, SteeringActuator};
@@ -125,6 +125,42 @@ struct PlantVehicle {
     state: VehicleState,
     /// Taken out of the world ([`Plant::remove_vehicle`]): its body is gone.
     removed: bool,
+}
+
+/// [`Plant::state`] of `v` from its body, actuators and wheels.
+fn measure(v: &PlantVehicle, bodies: &RigidBodySet) -> VehicleState {
+    let body = &bodies[v.body];
+    let iso = convert::isometry(body.position());
+    let (roll, pitch, _) = iso.rotation.euler_angles();
+    let forward = iso.rotation * Vector3::x();
+    let yaw = forward.y.atan2(forward.x);
+    let heading = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+    let left = Vector3::new(-yaw.sin(), yaw.cos(), 0.0);
+    let rear_axle = iso * Point3::origin();
+    // Forward speed of the body at the height of its centre of mass:
+    // the rear-axle ground point would add the pitch motion of the
+    // suspension to it.
+    let vel = Vector3::from(convert::from_vec3(body.linvel()));
+    let omega = Vector3::from(convert::from_vec3(body.angvel()));
+    VehicleState {
+        x: rear_axle.x,
+        y: rear_axle.y,
+        z: rear_axle.z,
+        yaw_rad: yaw,
+        pitch_rad: -pitch,
+        roll_rad: roll,
+        speed_mps: vel.dot(&heading),
+        steer_rad: v.steering.angle_rad,
+        yaw_rate_rps: omega.z,
+        accel_long_mps2: v.accel.dot(&heading),
+        accel_lat_mps2: v.accel.dot(&left),
+        wheels_in_contact: v
+            .controller
+            .wheels()
+            .iter()
+            .filter(|w| w.raycast_info().is_in_contact)
+            .count(),
+    }
 }
 
 /// Slope of the road under a car [rad, uphill positive], from the contact
@@ -386,7 +422,7 @@ impl Plant {
             removed: false,
         });
         let id = VehicleId(self.vehicles.len() - 1);
-        self.vehicles[id.0].state = self.measure(id.0);
+        self.vehicles[id.0].state = measure(&self.vehicles[id.0], &self.physics.bodies);
         Ok(id)
     }
 
@@ -496,54 +532,13 @@ impl Plant {
             let vel = Vector3::from(convert::from_vec3(self.physics.bodies[v.body].linvel()));
             v.accel = (vel - v.last_velocity) / dt;
             v.last_velocity = vel;
-        }
-        for k in 0..self.vehicles.len() {
-            if !self.vehicles[k].removed {
-                self.vehicles[k].state = self.measure(k);
-            }
+            v.state = measure(v, &self.physics.bodies);
         }
     }
 
     /// What the vehicle's sensors read now.
     pub fn state(&self, id: VehicleId) -> VehicleState {
         self.present(id).state
-    }
-
-    /// [`Plant::state`] from the body, the actuators and the wheels.
-    fn measure(&self, k: usize) -> VehicleState {
-        let v = &self.vehicles[k];
-        let body = &self.physics.bodies[v.body];
-        let iso = convert::isometry(body.position());
-        let (roll, pitch, _) = iso.rotation.euler_angles();
-        let forward = iso.rotation * Vector3::x();
-        let yaw = forward.y.atan2(forward.x);
-        let heading = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
-        let left = Vector3::new(-yaw.sin(), yaw.cos(), 0.0);
-        let rear_axle = iso * Point3::origin();
-        // Forward speed of the body at the height of its centre of mass:
-        // the rear-axle ground point would add the pitch motion of the
-        // suspension to it.
-        let vel = Vector3::from(convert::from_vec3(body.linvel()));
-        let omega = Vector3::from(convert::from_vec3(body.angvel()));
-        VehicleState {
-            x: rear_axle.x,
-            y: rear_axle.y,
-            z: rear_axle.z,
-            yaw_rad: yaw,
-            pitch_rad: -pitch,
-            roll_rad: roll,
-            speed_mps: vel.dot(&heading),
-            steer_rad: v.steering.angle_rad,
-            yaw_rate_rps: omega.z,
-            accel_long_mps2: v.accel.dot(&heading),
-            accel_lat_mps2: v.accel.dot(&left),
-            wheels_in_contact: v
-                .controller
-                .wheels()
-                .iter()
-                .filter(|w| w.raycast_info().is_in_contact)
-                .count(),
-        }
     }
 
     /// Pose of the vehicle's footprint box centre, and its half extents

@@ -495,7 +495,7 @@ fn solve_all<G: Copy + Send + Sync>(
                 scope.spawn(|| work(pairs))
             })
             .collect();
-        let mut out = work(pairs.clone());
+        let mut out = work(pairs);
         for h in helpers {
             out.extend(h.join().expect("solver thread"));
         }
