@@ -145,6 +145,10 @@ pub struct PlannerConfig {
     /// out is shorter than the radial one (`ltp/constraints.rs`,
     /// `zone_row`). False keeps the radial plane, the plain linearisation.
     pub oncoming_side_planes: bool,
+    /// Before an instance falls back, solve the rescue hypotheses
+    /// (`ltp/rescue.rs`: the in-lane stop with more patience, a slower
+    /// pass). False falls back as soon as every hypothesis is infeasible.
+    pub rescue: bool,
     pub sqp_step_tol: f64,
     pub sqp_gain_tol: f64,
     pub feasibility_tol: f64,
@@ -203,6 +207,7 @@ impl Default for PlannerConfig {
             sqp_max_iter: 25,
             sqp_relaxed_streak: 4,
             skip_closed_passes: true,
+            rescue: true,
             oncoming_side_planes: true,
             sqp_step_tol: 5e-3,
             sqp_gain_tol: 1e-3,

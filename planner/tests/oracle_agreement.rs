@@ -17,11 +17,10 @@ use roads::Road;
 const COST_TOL: f64 = 0.01;
 
 /// The share of cases that must agree. Issue 17 asks for 99 %; today's
-/// figure is 97.3 % over 300 cases and 98.3 % over the default 120 (the
-/// misses are distinct local minima 1–3 % apart, one overtake the SQP
-/// leaves 0.23 m inside the lead's zone, three instances only a swerve
-/// keeps feasible: README, "The oracle"). The bound is today's, so a
-/// regression fails.
+/// figure is 98.7 % over 300 cases and 98.3 % over the default 120 (the
+/// misses are distinct local minima 1.3–2.8 % apart: README, "The
+/// oracle"). The bound is today's on the default cases, so a regression
+/// fails.
 const MIN_AGREEMENT: f64 = 0.98;
 
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {

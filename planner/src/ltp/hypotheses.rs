@@ -33,6 +33,13 @@ pub enum Hypothesis {
     /// Close in on the lead first (its rear beyond the worst-case window
     /// follows its prediction), then overtake as [`Hypothesis::Overtake`].
     CloseInOvertake,
+    /// The least infeasible keep-lane or previous-plan solve, continued
+    /// from its last iterate with more patience; solved only when no other
+    /// hypothesis is feasible (`rescue.rs`).
+    PatientRetry,
+    /// Pull out at once and pass at three quarters of the reference speed;
+    /// solved only when no other hypothesis is feasible (`rescue.rs`).
+    SlowOvertake,
     /// A scripted guess of the exhaustive reference mode
     /// (`ltp::exhaustive`; its report names the script).
     Scripted,
@@ -74,6 +81,8 @@ enum Lateral {
         lead: usize,
         d_pass: f64,
         close_in: bool,
+        /// Speed cap on the reference speed [m/s].
+        v_cap: f64,
     },
     Scripted(Script),
 }
@@ -228,13 +237,15 @@ fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: Option<Shifted<'_>>) ->
                     lead,
                     d_pass,
                     close_in,
+                    v_cap,
                 } => {
                     let (d_home, leader) = home();
                     out |= !close_in || pull_out_now(pb, &x, leader);
                     passed |= out && past(lead, j, x[S]);
+                    let v = r.v_ref.min(v_cap);
                     match (out, passed) {
-                        (true, false) => ((d_pass, None), r.v_ref),
-                        _ => ((d_home, leader), r.v_ref),
+                        (true, false) => ((d_pass, None), v),
+                        _ => ((d_home, leader), v),
                     }
                 }
                 Lateral::Scripted(script) => {
@@ -327,6 +338,7 @@ pub(crate) fn pass_guesses(pb: &Problem, target: PassTarget) -> Vec<(Hypothesis,
         lead: target.lead,
         d_pass: target.d_pass_m,
         close_in,
+        v_cap: f64::INFINITY,
     };
     let now = rollout_policy(pb, lateral(false), None);
     let later = rollout_policy(pb, lateral(true), None);
@@ -382,4 +394,17 @@ pub(crate) fn ahead_in_lane(pb: &Problem, home: &roads::LaneSpan) -> Vec<usize> 
         .collect();
     ahead.sort_by(|a, b| a.1.total_cmp(&b.1));
     ahead.into_iter().map(|(k, _)| k).collect()
+}
+
+/// The rescue stage's slower pass (`rescue.rs`): pull out at once and pass
+/// `target`'s lead at `fraction` of the reference speed.
+pub(crate) fn slow_pass_guess(pb: &Problem, target: PassTarget, fraction: f64) -> Trajectory {
+    let v_ref = pb.step_road(0, pb.x0[S]).v_ref;
+    let lateral = Lateral::PassThenHome {
+        lead: target.lead,
+        d_pass: target.d_pass_m,
+        close_in: false,
+        v_cap: fraction * v_ref,
+    };
+    rollout_policy(pb, lateral, None)
 }

@@ -19,6 +19,7 @@ mod pass_gate;
 pub mod problem;
 pub mod qp;
 pub(crate) mod qp_clarabel;
+mod rescue;
 pub mod sqp;
 mod stage;
 
@@ -295,8 +296,18 @@ impl Ltp {
     ) -> Result<Plan, PlanError> {
         let start = Instant::now();
         let (actors, commit_events) = self.posed(time_s, actors);
-        let pb = self.problem(road, ego, &actors)?;
-        let (results, pass_closed) = self.solve_hypotheses(&pb, time_s);
+        // Declared before the problem, which borrows it in a rescue.
+        let rescue_config;
+        let mut pb = self.problem(road, ego, &actors)?;
+        let (mut results, pass_closed) = self.solve_hypotheses(&pb, time_s);
+        if self.config.rescue && all_infeasible(&results) {
+            rescue_config = rescue::config(&self.config);
+            pb.config = &rescue_config;
+            let rescued = rescue::solve(&pb, &results);
+            results.extend(rescued);
+            // The fallback reads the planner's own parameters.
+            pb.config = &self.config;
+        }
         let mut plan = self.best_of(&pb, time_s, results);
         plan.pass_closed = pass_closed;
         if self.config.commit_sets {
@@ -338,10 +349,7 @@ impl Ltp {
             );
         }
         let mut results = solve_all(pb, guesses, threads, heavy);
-        if results
-            .iter()
-            .all(|(_, r)| r.stats.status == SolveStatus::Infeasible)
-        {
+        if all_infeasible(&results) {
             results.extend(solve_all(pb, passes(), threads, heavy));
         }
         (results, true)
@@ -503,6 +511,19 @@ fn solve_all<G: Copy + Send + Sync>(
     });
     out.sort_by_key(|(k, _)| *k);
     out.into_iter().map(|(k, r)| (guesses[k].0, r)).collect()
+}
+
+/// Whether no solve of `results` is feasible (the instance would fall
+/// back).
+fn all_infeasible(results: &[(Hypothesis, sqp::SolveResult)]) -> bool {
+    results
+        .iter()
+        .all(|(_, r)| r.stats.status == SolveStatus::Infeasible)
+}
+
+/// Whether a hypothesis stays in the ego's lane.
+fn stay_hypothesis(h: &Hypothesis) -> bool {
+    matches!(h, Hypothesis::PreviousPlan | Hypothesis::KeepLane)
 }
 
 /// Reads the decision off a plan.
