@@ -270,7 +270,10 @@ impl ReferencePath {
 
     /// Curvature κ(s) [1/m].
     pub fn curvature(&self, s: f64) -> f64 {
-        self.sample(s).curvature
+        // The planner asks for κ at every step of every rollout: no
+        // position or heading (an atan2) it would discard.
+        let (knot, u) = self.param_at(s.clamp(0.0, self.length));
+        curvature_from(&self.x.eval_in(knot, u), &self.y.eval_in(knot, u)).0
     }
 
     /// Largest |κ| over the path, sampled at every table node and midway
@@ -604,7 +607,14 @@ mod tests {
             );
             let fd_heading = (c.heading - a.heading) / (2.0 * h);
             assert!((fd_heading - b.curvature).abs() < 1e-7);
+            // The planner's shortcut, which skips the position and heading.
+            assert_eq!(p.curvature(s), b.curvature);
         }
+        assert_eq!(p.curvature(-1.0), p.sample(0.0).curvature);
+        assert_eq!(
+            p.curvature(p.length() + 1.0),
+            p.sample(p.length()).curvature
+        );
     }
 
     /// Points along x with gaps from 1 mm to 30 m, so that buckets hold

@@ -136,20 +136,15 @@ impl<'a> Problem<'a> {
             .find(|l| !blocked(l))
             .map_or(home.d_left, |l| l.d_left);
         let half_w = 0.5 * self.ego.width_m + self.config.road_edge_margin_m;
+        let curvature = self.road.path.curvature(s);
         StepRoad {
             edges,
             d_keep: keep,
             d_home: home.centre(),
-            v_ref: reference_speed_at(
-                self.road,
-                self.config,
-                &self.limits,
-                s,
-                home.speed_limit_mps,
-            ),
+            v_ref: reference_speed(self.config, &self.limits, curvature, home.speed_limit_mps),
             d_min: edges.d_right + half_w,
             d_max: edges.d_left - half_w,
-            curvature: self.road.path.curvature(s),
+            curvature,
         }
     }
 
@@ -246,7 +241,16 @@ pub fn reference_speed_at(
     s: f64,
     limit_mps: f64,
 ) -> f64 {
-    let kappa = road.path.curvature(s);
+    reference_speed(config, limits, road.path.curvature(s), limit_mps)
+}
+
+/// [`reference_speed_at`] on a curvature `kappa` [1/m] already known. [m/s]
+fn reference_speed(
+    config: &PlannerConfig,
+    limits: &KinematicLimits,
+    kappa: f64,
+    limit_mps: f64,
+) -> f64 {
     apf::reference_speed(
         config.desired_speed_mps,
         limit_mps.min(limits.speed_max_mps),
