@@ -17,6 +17,14 @@
 //!   stays 0.035 m inside a zone; at three quarters of it the pass fits
 //!   (lead_oncoming/232, 26 iterations). [`Hypothesis::SlowOvertake`].
 //!
+//! Both are near misses: the regular solve they resume or slow down ended
+//! within [`NEAR_MISS`] of feasible (/272: 0.13, /276: 0.03, /232's
+//! overtake: 0.035). Far from it, the rescue found nothing on any instance
+//! tried (`paper_fallback.json`'s keep-lane: 0.31; the out-of-bounds
+//! sweep's fallbacks, 0.5–18) and only doubled the time of instances that
+//! fall back anyway (out_of_bounds c0085 at 26.2 s: 190 → 380 ms), so
+//! those are not rescued.
+//!
 //! The regular stage keeps its early exits: lifting them for every
 //! hypothesis made the median instance 60 % slower for no decision that
 //! changed, while here they are lifted only where the alternative is
@@ -39,6 +47,10 @@ const MAX_ITER: usize = 40;
 /// The slower pass's speed cap, as a fraction of the reference speed.
 const SLOW_PASS_FRACTION: f64 = 0.75;
 
+/// The largest violation of a regular solve that the stage takes up: its
+/// largest row violation (metres on the zones and the terminal set).
+const NEAR_MISS: f64 = 0.2;
+
 /// The planner's configuration with the rescue stage's SQP limits.
 pub(crate) fn config(c: &PlannerConfig) -> PlannerConfig {
     PlannerConfig {
@@ -58,14 +70,11 @@ pub(crate) fn solve(
         .iter()
         .all(|(_, r)| r.stats.status == SolveStatus::Infeasible));
     let mut guesses = Vec::new();
-    let stay = regular
-        .iter()
-        .filter(|(h, _)| stay_hypothesis(h))
-        .min_by(|a, b| a.1.stats.max_violation.total_cmp(&b.1.stats.max_violation));
-    if let Some((_, r)) = stay {
+    if let Some(r) = near_miss(regular, stay_hypothesis) {
         guesses.push((Hypothesis::PatientRetry, r.trajectory.clone()));
     }
-    if let Some(t) = hypotheses::pass_target(pb) {
+    let target = hypotheses::pass_target(pb);
+    if let (Some(t), Some(_)) = (target, near_miss(regular, pass_hypothesis)) {
         guesses.push((
             Hypothesis::SlowOvertake,
             hypotheses::slow_pass_guess(pb, t, SLOW_PASS_FRACTION),
@@ -74,6 +83,25 @@ pub(crate) fn solve(
     solve_all(pb, guesses, pb.config.threads, |h| {
         *h == Hypothesis::SlowOvertake
     })
+}
+
+/// The least infeasible of the `regular` solves of hypotheses `which`
+/// holds, if it ended within [`NEAR_MISS`].
+fn near_miss(
+    regular: &[(Hypothesis, SolveResult)],
+    which: fn(&Hypothesis) -> bool,
+) -> Option<&SolveResult> {
+    regular
+        .iter()
+        .filter(|(h, _)| which(h))
+        .map(|(_, r)| r)
+        .min_by(|a, b| a.stats.max_violation.total_cmp(&b.stats.max_violation))
+        .filter(|r| r.stats.max_violation <= NEAR_MISS)
+}
+
+/// Whether a hypothesis passes the lead at the reference speed.
+fn pass_hypothesis(h: &Hypothesis) -> bool {
+    matches!(h, Hypothesis::Overtake | Hypothesis::CloseInOvertake)
 }
 
 #[cfg(test)]
@@ -132,24 +160,48 @@ mod tests {
         assert!((with.cost - 159.2).abs() < 1.0, "cost {}", with.cost);
     }
 
-    /// The stage runs only where the instance would fall back: not behind
-    /// the paper's van (feasible hypotheses), and where nothing is
-    /// feasible (the lead alongside, an oncoming car 50 m ahead) it is
-    /// solved, finds nothing, and the instance still falls back.
+    /// The stage runs only where the instance would fall back and a
+    /// regular solve nearly made it: not behind the paper's van (feasible
+    /// hypotheses), nor where the lead is alongside and an oncoming car
+    /// 50 m ahead (the keep-lane solve 0.31 infeasible: it falls back).
     #[test]
-    fn the_stage_runs_only_before_a_fallback_and_cannot_invent_a_plan() {
-        let feasible = plan("paper_lead_and_oncoming.json", true);
-        assert!(feasible.is_feasible());
-        let regular = solved(&feasible);
-        assert!(!regular.contains(&Hypothesis::PatientRetry));
-        assert!(!regular.contains(&Hypothesis::SlowOvertake));
+    fn the_stage_runs_only_on_a_near_miss_before_a_fallback() {
+        for name in ["paper_lead_and_oncoming.json", "paper_fallback.json"] {
+            let p = plan(name, true);
+            let regular = solved(&p);
+            assert!(!regular.contains(&Hypothesis::PatientRetry), "{name}");
+            assert!(!regular.contains(&Hypothesis::SlowOvertake), "{name}");
+        }
+        assert!(plan("paper_lead_and_oncoming.json", true).is_feasible());
         let hopeless = plan("paper_fallback.json", true);
         assert_eq!(hopeless.status, PlanStatus::Fallback);
-        assert!(solved(&hopeless).contains(&Hypothesis::PatientRetry));
-        assert!(hopeless
-            .hypotheses
+        let keep = &hopeless.hypotheses[0].stats;
+        assert!(keep.max_violation > NEAR_MISS, "{}", keep.max_violation);
+    }
+
+    /// A rescue solve cannot invent a plan: continued from a near miss
+    /// that stays infeasible, it ends infeasible (the near-miss bound
+    /// lifted on `paper_fallback.json`).
+    #[test]
+    fn a_rescue_solve_cannot_invent_a_plan() {
+        let l = fixtures::load("paper_fallback.json");
+        let ltp = Ltp::new(l.config.clone()).unwrap();
+        let rescue_config = config(&l.config);
+        let mut pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
+        let guesses = hypotheses::initial_guesses(&pb, None);
+        let mut regular = solve_all(&pb, guesses, 1, |_| false);
+        assert!(regular
             .iter()
-            .all(|h| h.stats.status == SolveStatus::Infeasible));
+            .all(|(_, r)| r.stats.status == SolveStatus::Infeasible));
+        for (_, r) in &mut regular {
+            r.stats.max_violation = 0.0;
+        }
+        pb.config = &rescue_config;
+        let rescued = solve(&pb, &regular);
+        assert!(rescued.iter().any(|(h, _)| *h == Hypothesis::PatientRetry));
+        assert!(rescued
+            .iter()
+            .all(|(_, r)| r.stats.status == SolveStatus::Infeasible));
     }
 
     fn with_tol() -> f64 {
