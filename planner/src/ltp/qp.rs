@@ -10,6 +10,7 @@ use super::problem::{Problem, RoadData, Trajectory};
 use super::qp_clarabel::ClarabelQp;
 use super::stage::{S, V};
 pub use crate::config::QpSolver;
+use clarabel::solver::SolverStatus;
 
 /// The (actor, step) pairs whose TVAPF constraint can become active: those
 /// where the actor's zone (with the superellipse's reach beyond its
@@ -59,9 +60,11 @@ pub struct QpModel {
     pub(crate) fallbacks: u32,
 }
 
-/// What the QP gives back: the step, or that no solver found one.
+/// What the QP gives back: the step, that its hard rows have no common
+/// point (Clarabel's certificate), or that no solver found either.
 pub(crate) enum QpOutcome {
     Step(QpStep),
+    Infeasible,
     Failed,
 }
 
@@ -126,6 +129,12 @@ impl QpModel {
             .get_or_insert_with(|| ClarabelQp::new(&self.ocp));
         let mut r = clarabel.solve(&self.ocp);
         self.last_iterations += clarabel.last_iterations;
+        if matches!(r, Err(SolverStatus::PrimalInfeasible)) {
+            // A certificate, not a numerical failure: the robust settings
+            // certify it again (out_of_bounds c0085 at 26.2 s: all twelve
+            // such QPs, 13–14 more iterations each).
+            return QpOutcome::Infeasible;
+        }
         if r.is_err() {
             // Rare, and only after both fast solvers failed: Clarabel
             // with its own conditioning.
@@ -137,6 +146,7 @@ impl QpModel {
         }
         match r {
             Ok(step) => QpOutcome::Step(step),
+            Err(SolverStatus::PrimalInfeasible) => QpOutcome::Infeasible,
             Err(_) => QpOutcome::Failed,
         }
     }

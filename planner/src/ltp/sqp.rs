@@ -78,6 +78,11 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
         iterations += 1;
         let step = match qp.solve(pb, &t, &rd, mu, warm) {
             QpOutcome::Step(s) => s,
+            // The proximal weight changes the objective only: no μ makes
+            // the hard rows consistent (a lead that broke its bounds
+            // inside the terminal set's reach: six QPs of 80 ms in a row
+            // before, out_of_bounds c0085 at 26.2 s).
+            QpOutcome::Infeasible => break,
             QpOutcome::Failed => {
                 mu *= 10.0;
                 if mu > 1e4 {
@@ -347,6 +352,28 @@ mod tests {
 
     /// The problem of the paper's instance behind the lead, and its first
     /// hypothesis's guess.
+    /// out_of_bounds c0085 at 26.2 s (a lead that broke its bounds): the
+    /// first QP of each hypothesis has no point that meets its hard rows,
+    /// which Clarabel certifies; the solve stops there, infeasible, where
+    /// it raised the proximal weight five times over QPs no weight makes
+    /// feasible (80–90 ms a hypothesis instead of 10).
+    #[test]
+    fn a_certified_infeasible_qp_ends_the_solve() {
+        with_problem("out_of_bounds_hard_rows_infeasible.json", |pb| {
+            for (h, guess) in initial_guesses(pb, None) {
+                let mut qp = QpModel::for_problem(pb);
+                let r = solve(pb, guess, &mut qp);
+                assert_eq!(r.stats.status, SolveStatus::Infeasible, "{h:?}");
+                assert_eq!(r.stats.iterations, 1, "{h:?}: {:?}", r.stats);
+                assert_eq!((r.stats.qp_solves, r.stats.qp_fallbacks), (1, 1), "{h:?}");
+                // No proximal weight makes it feasible.
+                let rd = pb.road_data(&r.trajectory);
+                let heavy = qp.solve(pb, &r.trajectory, &rd, 1e5, false);
+                assert!(matches!(heavy, QpOutcome::Infeasible), "{h:?}");
+            }
+        });
+    }
+
     fn behind_the_lead(f: impl FnOnce(&Problem, Hypothesis, Trajectory)) {
         with_problem("paper_lead_only.json", |pb| {
             let (h, guess) = initial_guesses(pb, None).swap_remove(0);
