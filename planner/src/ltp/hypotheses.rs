@@ -45,6 +45,19 @@ pub enum Hypothesis {
     Scripted,
 }
 
+impl Hypothesis {
+    /// Whether it stays in the ego's lane (the regular stay guesses).
+    pub(crate) fn stays(&self) -> bool {
+        matches!(self, Hypothesis::PreviousPlan | Hypothesis::KeepLane)
+    }
+
+    /// Whether it passes the lead at the reference speed (the regular
+    /// pass guesses).
+    pub(crate) fn passes(&self) -> bool {
+        matches!(self, Hypothesis::Overtake | Hypothesis::CloseInOvertake)
+    }
+}
+
 /// A scripted guide policy (the exhaustive mode's grid): stay in the home
 /// lane until `out_at_s`, drive in the lane centred at `d_pass_m` until
 /// `back`, then return; never faster than `speed_mps`.

@@ -339,8 +339,7 @@ impl Ltp {
         let pass_closed = self.config.skip_closed_passes
             && target.is_some_and(|t| pass_gate::closed_gate(pb, t.lead).is_some());
         let passes = || target.map_or(Vec::new(), |t| hypotheses::pass_guesses(pb, t));
-        let heavy =
-            |h: &Hypothesis| matches!(h, Hypothesis::Overtake | Hypothesis::CloseInOvertake);
+        let heavy = Hypothesis::passes;
         let threads = self.config.threads;
         if !pass_closed {
             return (
@@ -519,11 +518,6 @@ fn all_infeasible(results: &[(Hypothesis, sqp::SolveResult)]) -> bool {
     results
         .iter()
         .all(|(_, r)| r.stats.status == SolveStatus::Infeasible)
-}
-
-/// Whether a hypothesis stays in the ego's lane.
-fn stay_hypothesis(h: &Hypothesis) -> bool {
-    matches!(h, Hypothesis::PreviousPlan | Hypothesis::KeepLane)
 }
 
 /// Reads the decision off a plan.

@@ -34,8 +34,8 @@
 
 use super::hypotheses::{self, Hypothesis};
 use super::problem::Problem;
-use super::sqp::{SolveResult, SolveStatus};
-use super::{solve_all, stay_hypothesis};
+use super::sqp::SolveResult;
+use super::{all_infeasible, solve_all};
 use crate::config::PlannerConfig;
 
 /// Relaxed QPs in a row a rescue solve may take (the oracle's).
@@ -66,15 +66,13 @@ pub(crate) fn solve(
     pb: &Problem,
     regular: &[(Hypothesis, SolveResult)],
 ) -> Vec<(Hypothesis, SolveResult)> {
-    debug_assert!(regular
-        .iter()
-        .all(|(_, r)| r.stats.status == SolveStatus::Infeasible));
+    debug_assert!(all_infeasible(regular));
     let mut guesses = Vec::new();
-    if let Some(r) = near_miss(regular, stay_hypothesis) {
+    if let Some(r) = near_miss(regular, Hypothesis::stays) {
         guesses.push((Hypothesis::PatientRetry, r.trajectory.clone()));
     }
     let target = hypotheses::pass_target(pb);
-    if let (Some(t), Some(_)) = (target, near_miss(regular, pass_hypothesis)) {
+    if let (Some(t), Some(_)) = (target, near_miss(regular, Hypothesis::passes)) {
         guesses.push((
             Hypothesis::SlowOvertake,
             hypotheses::slow_pass_guess(pb, t, SLOW_PASS_FRACTION),
@@ -99,14 +97,10 @@ fn near_miss(
         .filter(|r| r.stats.max_violation <= NEAR_MISS)
 }
 
-/// Whether a hypothesis passes the lead at the reference speed.
-fn pass_hypothesis(h: &Hypothesis) -> bool {
-    matches!(h, Hypothesis::Overtake | Hypothesis::CloseInOvertake)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ltp::sqp::SolveStatus;
     use crate::ltp::{ocp_qp::fixtures, Ltp, Maneuver, Plan, PlanStatus};
 
     /// Plans a shipped instance with the rescue stage on or off.
