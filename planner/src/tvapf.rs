@@ -141,12 +141,11 @@ impl Stretch for LaneStretch<'_> {
         if self.straight {
             return (LANE_HEADING_MAX_RAD.cos(), 1.0);
         }
-        let len = self.road.length();
-        let (a, b) = (s_lo.clamp(0.0, len), s_hi.clamp(0.0, len));
-        let n = ((b - a) / 1.0).ceil().max(1.0) as usize;
+        // 1/(1 − κd) grows with κd: its extremes over the lane are at the
+        // extremes of κ and the lane's edges.
+        let (k_lo, k_hi) = self.road.path.curvature_range(s_lo, s_hi);
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for k in 0..=n {
-            let kappa = self.road.path.curvature(a + (b - a) * k as f64 / n as f64);
+        for kappa in [k_lo, k_hi] {
             for d in self.d {
                 let f = 1.0 / (1.0 - kappa * d).max(0.1);
                 lo = lo.min(f);

@@ -8,6 +8,10 @@ use crate::spline::{Cubic, CubicSpline, EndCondition, SplineEval};
 /// Longest arc of the arc-length table [m]: short enough that 8-point
 /// Gauss–Legendre integrates |r'| to round-off on any piece.
 const MAX_PIECE_M: f64 = 2.0;
+/// Spacing of the curvature table that [`ReferencePath::curvature_range`]
+/// reads [m]: half the 1 m at which the TVAPF's lane stretch sampled κ
+/// before the table, at no cost per query.
+const KAPPA_GRID_M: f64 = 0.5;
 /// Two consecutive input points closer than this are duplicates [m].
 const MIN_POINT_SPACING_M: f64 = 1e-6;
 
@@ -134,6 +138,8 @@ pub struct ReferencePath {
     pub(crate) node_tangents: Vec<[f64; 2]>,
     /// Boxes over the pieces between `nodes`, for that search.
     pub(crate) index: PathIndex,
+    /// κ at every [`KAPPA_GRID_M`] from s = 0, and at L.
+    kappa_grid: Vec<f64>,
 }
 
 impl ReferencePath {
@@ -239,6 +245,7 @@ impl ReferencePath {
             nodes: Vec::new(),
             node_tangents: Vec::new(),
             index: PathIndex::default(),
+            kappa_grid: Vec::new(),
         };
         path.nodes = path
             .pieces
@@ -248,6 +255,10 @@ impl ReferencePath {
             .collect();
         path.node_tangents = path.nodes.iter().map(PathSample::tangent).collect();
         path.index = PathIndex::new(&path.nodes);
+        let cells = (s / KAPPA_GRID_M).ceil() as usize;
+        path.kappa_grid = (0..=cells)
+            .map(|i| path.curvature((i as f64 * KAPPA_GRID_M).min(s)))
+            .collect();
         path
     }
 
@@ -274,6 +285,26 @@ impl ReferencePath {
         // position or heading (an atan2) it would discard.
         let (knot, u) = self.param_at(s.clamp(0.0, self.length));
         curvature_from(&self.x.eval_in(knot, u), &self.y.eval_in(knot, u)).0
+    }
+
+    /// Least and greatest κ over [s_lo, s_hi] (clamped into [0, L]) [1/m],
+    /// from the table of κ every [`KAPPA_GRID_M`], at the table's points
+    /// from the last at or before s_lo to the first at or after s_hi. The
+    /// reachable sets ask for it at every step of every actor (3 of every
+    /// 4 instructions of their propagation when it sampled κ itself).
+    pub fn curvature_range(&self, s_lo: f64, s_hi: f64) -> (f64, f64) {
+        let last = self.kappa_grid.len() - 1;
+        let cell = |s: f64| s.clamp(0.0, self.length) / KAPPA_GRID_M;
+        let (i0, i1) = (cell(s_lo.min(s_hi)), cell(s_lo.max(s_hi)));
+        let (i0, i1) = (
+            (i0.floor() as usize).min(last),
+            (i1.ceil() as usize).min(last),
+        );
+        self.kappa_grid[i0..=i1]
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &k| {
+                (lo.min(k), hi.max(k))
+            })
     }
 
     /// Largest |κ| over the path, sampled at every table node and midway
@@ -615,6 +646,39 @@ mod tests {
             p.curvature(p.length() + 1.0),
             p.sample(p.length()).curvature
         );
+    }
+
+    /// The table's range over [a, b] is the least and greatest κ at its
+    /// points bracketing [a, b], in either order of the ends; it holds
+    /// κ(a) and κ(b) to within what κ changes over half a cell (the
+    /// sine's |dκ/ds| < 1.6e-4 /m²); and ends off Π or NaN clamp, not
+    /// panic.
+    #[test]
+    fn the_curvature_range_brackets_the_interval() {
+        let p = ReferencePath::from_points(&sine_points()).unwrap();
+        let h = KAPPA_GRID_M;
+        for k in 0..300 {
+            let a = p.length() * k as f64 / 311.0;
+            let b = (a + 0.37 * k as f64 % 23.0).min(p.length());
+            let (lo, hi) = p.curvature_range(a, b);
+            assert_eq!((lo, hi), p.curvature_range(b, a));
+            let (i0, i1) = ((a / h).floor() as usize, (b / h).ceil() as usize);
+            let grid = (i0..=i1).map(|i| p.curvature((i as f64 * h).min(p.length())));
+            let (glo, ghi) = grid.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), k| {
+                (l.min(k), u.max(k))
+            });
+            assert_eq!((lo, hi), (glo, ghi), "[{a}, {b}]");
+            for s in [a, b] {
+                let kappa = p.curvature(s);
+                assert!(kappa >= lo - 1e-4 && kappa <= hi + 1e-4, "κ({s}) = {kappa}");
+            }
+        }
+        let ends = p.curvature_range(p.length(), p.length());
+        assert_eq!(ends, p.curvature_range(p.length() + 5.0, 1e9));
+        let kappa_end = p.curvature(p.length());
+        assert!(ends.0 <= kappa_end && kappa_end <= ends.1);
+        let (lo, hi) = p.curvature_range(f64::NAN, -3.0);
+        assert_eq!((lo, hi), (p.curvature(0.0), p.curvature(0.0)));
     }
 
     /// Points along x with gaps from 1 mm to 30 m, so that buckets hold
