@@ -107,6 +107,15 @@ impl EgoStack {
         [r.s, r.d, ego.psi_rad, ego.state.speed_mps]
     }
 
+    /// ξ as the LTP takes it. At a standstill the plant's speed jitters
+    /// about zero (−3.6e-5 m/s behind a stopped lead): the LTP's model,
+    /// and an exported instance (`tvapf plan` rejects v < 0), have v ≥ 0,
+    /// as perception gives the actors.
+    fn planner_state(ego: &VehicleView) -> [f64; 4] {
+        let [s, d, psi, v] = Self::frenet(ego);
+        [s, d, psi, v.max(0.0)]
+    }
+
     fn input(&self, t_s: f64, ego: &VehicleView) -> EgoInput {
         let stop = self.ltp.config.stop_decel_mps2;
         // The yaw rate the plan in force commands now, the LTP's λ₋.
@@ -115,7 +124,7 @@ impl EgoStack {
             .active(t_s)
             .map_or(0.0, |p| frenet_at(p, t_s, stop).1[1]);
         EgoInput {
-            state: Self::frenet(ego),
+            state: Self::planner_state(ego),
             last_input: [self.control.input[0], omega],
             shape: self.shape,
             limits: self.spec.limits,
@@ -281,5 +290,33 @@ impl EgoStack {
             steer_rad: out.steer_command_rad,
         };
         Some((command, out))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_ltp_sees_a_standstill_not_a_speed_below_zero() {
+        let view = |speed_mps| VehicleView {
+            id: "ego".into(),
+            state: plant::VehicleState {
+                speed_mps,
+                ..Default::default()
+            },
+            footprint: nalgebra::Isometry3::identity(),
+            half_extents_m: [2.25, 0.9, 0.75],
+            rear: Some(roads::FrenetPoint { s: 268.2, d: -2.0 }),
+            centre: Some(roads::FrenetPoint { s: 269.6, d: -2.0 }),
+            psi_rad: -1e-3,
+            direction: roads::Direction::Same,
+        };
+        assert_eq!(
+            EgoStack::planner_state(&view(-3.6e-5)),
+            [268.2, -2.0, -1e-3, 0.0]
+        );
+        assert_eq!(EgoStack::planner_state(&view(4.0))[3], 4.0);
+        assert_eq!(EgoStack::frenet(&view(-3.6e-5))[3], -3.6e-5);
     }
 }
