@@ -100,7 +100,6 @@ fn near_miss(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ltp::sqp::SolveStatus;
     use crate::ltp::{ocp_qp::fixtures, Ltp, Maneuver, Plan, PlanStatus};
 
     /// Plans a shipped instance with the rescue stage on or off.
@@ -184,18 +183,14 @@ mod tests {
         let mut pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
         let guesses = hypotheses::initial_guesses(&pb, None);
         let mut regular = solve_all(&pb, guesses, 1, |_| false);
-        assert!(regular
-            .iter()
-            .all(|(_, r)| r.stats.status == SolveStatus::Infeasible));
+        assert!(all_infeasible(&regular));
         for (_, r) in &mut regular {
             r.stats.max_violation = 0.0;
         }
         pb.config = &rescue_config;
         let rescued = solve(&pb, &regular);
         assert!(rescued.iter().any(|(h, _)| *h == Hypothesis::PatientRetry));
-        assert!(rescued
-            .iter()
-            .all(|(_, r)| r.stats.status == SolveStatus::Infeasible));
+        assert!(all_infeasible(&rescued));
     }
 
     fn with_tol() -> f64 {

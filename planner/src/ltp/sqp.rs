@@ -350,8 +350,6 @@ mod tests {
         });
     }
 
-    /// The problem of the paper's instance behind the lead, and its first
-    /// hypothesis's guess.
     /// out_of_bounds c0085 at 26.2 s (a lead that broke its bounds): the
     /// first QP of each hypothesis has no point that meets its hard rows,
     /// which Clarabel certifies; the solve stops there, infeasible, where
@@ -374,6 +372,8 @@ mod tests {
         });
     }
 
+    /// The problem of the paper's instance behind the lead, and its first
+    /// hypothesis's guess.
     fn behind_the_lead(f: impl FnOnce(&Problem, Hypothesis, Trajectory)) {
         with_problem("paper_lead_only.json", |pb| {
             let (h, guess) = initial_guesses(pb, None).swap_remove(0);
