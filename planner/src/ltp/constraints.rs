@@ -95,13 +95,34 @@ pub(crate) fn lateral_accel_bound(p: &StagePoint) -> Option<Constraint> {
     ))
 }
 
-/// ξ_j ∈ A_ξ at j ≥ 1: 0 ≤ ν ≤ ν_max, and the reference point within the
-/// road's hard lateral bounds.
-pub(crate) fn state_bounds(p: &StagePoint) -> [Constraint; 2] {
+/// ξ_j ∈ A_ξ at j ≥ 1: 0 ≤ ν ≤ ν_max, and the footprint within the
+/// road's hard lateral bounds: the reference point (the rear axle), and
+/// the axis at both bumpers, d − r·sin ψ and d + f·sin ψ. The bounds
+/// already keep half the width off the edges, and a corner lies at most
+/// w/2·cos ψ ≤ w/2 beside its bumper's point, so the two bumper rows hold
+/// every corner on the road, exactly at ψ = 0. On the axle alone, a
+/// keep-lane plan that swung its heading to lose arc length (ds/dt =
+/// ν cos ψ/(1 − κd)) sat at d_min with ψ = −0.16 rad and its front corner
+/// 0.46 m beyond the edge (sweeps/close_behind_lead.toml, c0051 at
+/// 1.0 s). The axle's row is implied by the bumpers' (it lies between
+/// them) and stays for the SQP's first phase, which leaves the bumper
+/// rows out ([`StagePoint::bumper_rows`]: their bounds are then
+/// infinite, and the QP drops such a row).
+pub(crate) fn state_bounds(p: &StagePoint) -> [Constraint; 4] {
     let z = &p.z;
+    let (sin, cos) = z[PSI].sin_cos();
+    let (lo, hi) = if p.bumper_rows {
+        (p.road.d_min, p.road.d_max)
+    } else {
+        (f64::NEG_INFINITY, f64::INFINITY)
+    };
+    let bumper =
+        |l: f64| Constraint::new(z[D] + l * sin, &[(D, 1.0), (PSI, l * cos)], lo, hi, false);
     [
         Constraint::new(z[V], &[(V, 1.0)], 0.0, p.pb.limits.speed_max_mps, false),
         Constraint::new(z[D], &[(D, 1.0)], p.road.d_min, p.road.d_max, false),
+        bumper(-p.pb.ego.rear_m),
+        bumper(p.pb.ego.front_m),
     ]
 }
 
@@ -406,6 +427,7 @@ mod tests {
                 road: &road,
                 j: pb.steps(),
                 z,
+                bumper_rows: true,
             };
             terminal(&p, &set)
                 .iter()

@@ -71,6 +71,11 @@ pub struct RoadData {
     pub terminal: TerminalSet,
     /// `None` when the worst-case window spans the horizon.
     pub window: Option<WindowStop>,
+    /// Whether the bumper rows hold the footprint's axis within the hard
+    /// lateral bounds ([`super::constraints::state_bounds`]). Always on in
+    /// the FHOCP; the SQP turns them off for its first phase only
+    /// (`sqp.rs`).
+    pub bumper_rows: bool,
 }
 
 /// Everything one instance needs, fixed while it is solved.
@@ -204,6 +209,7 @@ impl<'a> Problem<'a> {
             steps,
             terminal: self.terminal_set(&t.xi[self.steps()]),
             window: self.window_stop(t),
+            bumper_rows: true,
         }
     }
 

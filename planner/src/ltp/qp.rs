@@ -124,9 +124,7 @@ impl QpModel {
             }
             self.fallbacks += 1;
         }
-        let clarabel = self
-            .clarabel
-            .get_or_insert_with(|| ClarabelQp::new(&self.ocp));
+        let clarabel = fitted(&mut self.clarabel, &self.ocp, ClarabelQp::new);
         let mut r = clarabel.solve(&self.ocp);
         self.last_iterations += clarabel.last_iterations;
         if matches!(r, Err(SolverStatus::PrimalInfeasible)) {
@@ -138,9 +136,7 @@ impl QpModel {
         if r.is_err() {
             // Rare, and only after both fast solvers failed: Clarabel
             // with its own conditioning.
-            let robust = self
-                .robust
-                .get_or_insert_with(|| ClarabelQp::robust(&self.ocp));
+            let robust = fitted(&mut self.robust, &self.ocp, ClarabelQp::robust);
             r = robust.solve(&self.ocp);
             self.last_iterations += robust.last_iterations;
         }
@@ -150,6 +146,18 @@ impl QpModel {
             Err(_) => QpOutcome::Failed,
         }
     }
+}
+
+/// The Clarabel model in `slot`, built anew for `qp` unless it fits.
+fn fitted<'a>(
+    slot: &'a mut Option<ClarabelQp>,
+    qp: &OcpQp,
+    build: fn(&OcpQp) -> ClarabelQp,
+) -> &'a mut ClarabelQp {
+    if !slot.as_ref().is_some_and(|m| m.fits(qp)) {
+        *slot = Some(build(qp));
+    }
+    slot.as_mut().expect("just built")
 }
 
 #[cfg(test)]

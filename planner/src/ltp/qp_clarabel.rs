@@ -111,6 +111,16 @@ fn cost(qp: &OcpQp, mut emit: impl FnMut(usize, usize, f64), mut lin: impl FnMut
     }
 }
 
+/// Which sides of each row are finite, and whether it is soft: what the
+/// patterns depend on besides the horizon (the SQP's second phase turns
+/// rows with infinite bounds finite: `sqp.rs`).
+fn row_kinds(qp: &OcpQp) -> impl Iterator<Item = u8> + '_ {
+    qp.stages
+        .iter()
+        .flat_map(|s| &s.rows)
+        .map(|r| r.lo.is_finite() as u8 | (r.hi.is_finite() as u8) << 1 | (r.soft as u8) << 2)
+}
+
 fn soft_sides(qp: &OcpQp) -> usize {
     qp.stages
         .iter()
@@ -133,6 +143,8 @@ pub(crate) struct ClarabelQp {
     b: Vec<f64>,
     cones: Vec<SupportedConeT<f64>>,
     solver: Option<DefaultSolver<f64>>,
+    /// [`row_kinds`] of the structure the patterns were built for.
+    kinds: Vec<u8>,
     settings: DefaultSettings<f64>,
     /// Whether "almost solved" (Clarabel's reduced tolerances) counts as
     /// a failure.
@@ -228,13 +240,20 @@ impl ClarabelQp {
                 SupportedConeT::NonnegativeConeT(rows - n_eq),
             ],
             solver: None,
+            kinds: row_kinds(qp).collect(),
             settings,
             strict,
             last_iterations: 0,
         }
     }
 
-    /// Solves `qp`, which must have the structure this model was built for.
+    /// Whether `qp` has the structure this model was built for.
+    pub(crate) fn fits(&self, qp: &OcpQp) -> bool {
+        qp.steps() == self.n && row_kinds(qp).eq(self.kinds.iter().copied())
+    }
+
+    /// Solves `qp`, which must have the structure this model was built for
+    /// ([`ClarabelQp::fits`]).
     pub(crate) fn solve(&mut self, qp: &OcpQp) -> Result<QpStep, SolverStatus> {
         self.p.values.iter_mut().for_each(|v| *v = 0.0);
         self.q.iter_mut().for_each(|v| *v = 0.0);

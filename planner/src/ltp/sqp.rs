@@ -55,12 +55,27 @@ const MU_MIN: f64 = 0.1;
 const SMALL_INFEASIBLE_STEPS: usize = 2;
 
 /// Solves the FHOCP from the initial inputs of `init` (re-rolled out).
+///
+/// In two phases: first without the bumper rows
+/// ([`RoadData::bumper_rows`]), then, if the plan it converged to puts a
+/// bumper beyond the road's hard bounds, with them, from that plan. Most
+/// plans keep their bumpers far inside (the heading is small), and with
+/// the rows from the start the SQP's infeasible iterates took other
+/// paths: an overtake whose iterates swung out to the edge before
+/// their return ended infeasible (the oracle test's lead_only/293), and
+/// two more cases converged 3–4 % dearer (296 → 293 of 300). The result
+/// is always measured on the whole FHOCP.
 pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     let start = Instant::now();
     let c = pb.config;
     let dt = c.dt_s;
     let mut t = Trajectory::rollout(pb.x0, init.lam, dt);
-    let mut rd = pb.road_data(&t);
+    let mut bumper_rows = false;
+    let road_data = |t: &Trajectory, bumper_rows: bool| RoadData {
+        bumper_rows,
+        ..pb.road_data(t)
+    };
+    let mut rd = road_data(&t, bumper_rows);
     let (mut phi, mut violation) = merit(pb, &t, &rd);
     let mut mu = MU_MIN;
     let mut iterations = 0;
@@ -144,7 +159,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
             }
             alpha *= 0.5;
         }
-        match accepted {
+        let settled = match accepted {
             Some((cand, p)) => {
                 let gain = phi - p;
                 t = cand;
@@ -158,7 +173,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
                 // waived moved with the trajectory, and the oracle test
                 // (tests/oracle_agreement.rs) found 15 % of its instances
                 // 1–5 % dearer than the oracle's and some overtakes missed.
-                rd = pb.road_data(&t);
+                rd = road_data(&t, bumper_rows);
                 (phi, violation) = merit(pb, &t, &rd);
                 mu = (mu / 3.0).max(MU_MIN);
                 // A small step ends the solve as converged only on a
@@ -169,27 +184,39 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
                 // solve as infeasible.
                 let small =
                     alpha * norm < c.sqp_step_tol || gain < c.sqp_gain_tol * phi.abs().max(1.0);
-                if small && violation <= c.feasibility_tol {
-                    converged = true;
-                    break;
-                }
-                if small {
+                let settled = small && violation <= c.feasibility_tol;
+                if small && !settled {
                     small_infeasible += 1;
                     if small_infeasible > SMALL_INFEASIBLE_STEPS {
                         break;
                     }
                 }
+                settled
             }
             None => {
-                if norm < c.sqp_step_tol && violation <= c.feasibility_tol {
-                    converged = true;
-                    break;
+                let settled = norm < c.sqp_step_tol && violation <= c.feasibility_tol;
+                if !settled {
+                    mu *= 10.0;
+                    if mu > 1e4 {
+                        break;
+                    }
                 }
-                mu *= 10.0;
-                if mu > 1e4 {
-                    break;
-                }
+                settled
             }
+        };
+        if settled {
+            // The first phase's plan, measured with the bumper rows: it
+            // either is the FHOCP's too, or the second phase starts here.
+            if !bumper_rows {
+                bumper_rows = true;
+                rd.bumper_rows = true;
+                (phi, violation) = merit(pb, &t, &rd);
+            }
+            if violation <= c.feasibility_tol {
+                converged = true;
+                break;
+            }
+            (warm, relaxed_streak, small_infeasible) = (false, 0, 0);
         }
     }
     let rd = pb.road_data(&t);
@@ -233,7 +260,10 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
 /// (such a step can leave a local minimum behind the lead).
 fn score(pb: &Problem, cand: &Trajectory, rd: &mut RoadData, violation: f64) -> f64 {
     if violation > pb.config.feasibility_tol {
-        let trial = pb.stops_on(cand, std::mem::take(&mut rd.steps));
+        let trial = RoadData {
+            bumper_rows: rd.bumper_rows,
+            ..pb.stops_on(cand, std::mem::take(&mut rd.steps))
+        };
         let p = merit(pb, cand, &trial).0;
         rd.steps = trial.steps;
         p
@@ -285,8 +315,10 @@ fn stopping_correction(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ltp::constraints;
     use crate::ltp::hypotheses::{initial_guesses, Hypothesis};
     use crate::ltp::ocp_qp::fixtures::load;
+    use crate::ltp::stage::StagePoint;
     use crate::ltp::Ltp;
 
     /// The correction tightens each stopping row by exactly what its
@@ -369,6 +401,37 @@ mod tests {
                 let heavy = qp.solve(pb, &r.trajectory, &rd, 1e5, false);
                 assert!(matches!(heavy, QpOutcome::Infeasible), "{h:?}");
             }
+        });
+    }
+
+    /// Where Table 1's −0.9 m/s² barely stops the ego behind a 3 m/s lead
+    /// (sweeps/close_behind_lead.toml, near c0051 at 1.0 s), the keep-lane
+    /// plan swings its heading to lose arc length. Its first phase ends at
+    /// d_min with ψ = −0.16 rad and the front bumper 0.28 m beyond the
+    /// bound; the second phase brings the bumper back onto it, where it
+    /// binds.
+    #[test]
+    fn a_plan_that_weaves_to_brake_keeps_its_bumpers_on_the_road() {
+        with_problem("keep_lane_weaves_to_brake.json", |pb| {
+            let (h, guess) = initial_guesses(pb, None).swap_remove(0);
+            assert_eq!(h, Hypothesis::KeepLane);
+            let r = solve(pb, guess, &mut QpModel::for_problem(pb));
+            assert_eq!(r.stats.status, SolveStatus::Converged, "{:?}", r.stats);
+            let rd = pb.road_data(&r.trajectory);
+            let (mut worst, mut closest) = (f64::NEG_INFINITY, f64::INFINITY);
+            for j in 1..=pb.steps() {
+                let p = StagePoint::new(pb, &rd, &r.trajectory, j);
+                for row in &constraints::state_bounds(&p)[2..] {
+                    let [above, below] = row.excess();
+                    worst = worst.max(above.max(below));
+                    closest = closest.min(-above.max(below));
+                }
+            }
+            assert!(
+                worst <= pb.config.feasibility_tol,
+                "a bumper {worst} m beyond"
+            );
+            assert!(closest < 0.01, "the rows never bind: {closest} m inside");
         });
     }
 

@@ -124,6 +124,8 @@ pub(crate) struct StagePoint<'a> {
     /// z_j: ξ_j, the previous input (at j = 0 the one applied before the
     /// instance, a constant) and λ_j (zero at j = N, which has none).
     pub z: VecZ,
+    /// [`RoadData::bumper_rows`].
+    pub bumper_rows: bool,
 }
 
 impl<'a> StagePoint<'a> {
@@ -140,6 +142,7 @@ impl<'a> StagePoint<'a> {
             road: &rd.steps[j],
             j,
             z,
+            bumper_rows: rd.bumper_rows,
         }
     }
 
@@ -207,6 +210,7 @@ pub(crate) mod fixtures {
             road: &road,
             j,
             z,
+            bumper_rows: true,
         };
         if !p.has_input() {
             p.z.fixed_rows_mut::<NU>(ACC).fill(0.0);
