@@ -8,6 +8,7 @@ use super::ocp_qp::Row;
 use super::problem::{Problem, RoadData, Trajectory};
 use super::stage::{Sparse, StagePoint, ACC, ACC_PREV, D, PSI, S, V, YAW};
 use crate::safe_stop::{stopping_distance, TerminalSet};
+use crate::tvapf::EgoShape;
 
 /// lo ≤ c(z) ≤ hi at a stage (a side may be infinite): c and ∇c at the
 /// iterate. A soft constraint's row in the QP is elastic.
@@ -110,20 +111,26 @@ pub(crate) fn lateral_accel_bound(p: &StagePoint) -> Option<Constraint> {
 /// infinite, and the QP drops such a row).
 pub(crate) fn state_bounds(p: &StagePoint) -> [Constraint; 4] {
     let z = &p.z;
-    let (sin, cos) = z[PSI].sin_cos();
     let (lo, hi) = if p.bumper_rows {
         (p.road.d_min, p.road.d_max)
     } else {
         (f64::NEG_INFINITY, f64::INFINITY)
     };
-    let bumper =
-        |l: f64| Constraint::new(z[D] + l * sin, &[(D, 1.0), (PSI, l * cos)], lo, hi, false);
+    let [rear, front] = bumpers(&p.pb.ego, z[D], z[PSI])
+        .map(|(d, slope)| Constraint::new(d, &[(D, 1.0), (PSI, slope)], lo, hi, false));
     [
         Constraint::new(z[V], &[(V, 1.0)], 0.0, p.pb.limits.speed_max_mps, false),
         Constraint::new(z[D], &[(D, 1.0)], p.road.d_min, p.road.d_max, false),
-        bumper(-p.pb.ego.rear_m),
-        bumper(p.pb.ego.front_m),
+        rear,
+        front,
     ]
+}
+
+/// The footprint's axis at the rear and the front bumper of an ego at
+/// (d, ψ): d − r·sin ψ and d + f·sin ψ [m], each with its derivative in ψ.
+pub(crate) fn bumpers(ego: &EgoShape, d: f64, psi: f64) -> [(f64, f64); 2] {
+    let (sin, cos) = psi.sin_cos();
+    [-ego.rear_m, ego.front_m].map(|l| (d + l * sin, l * cos))
 }
 
 /// O(j) ≤ ε_o (Eqs. 14–15) for actor `i`, as W_o,i ≤ ε_o/n_o in the

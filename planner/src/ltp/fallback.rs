@@ -14,9 +14,10 @@
 //!   (ahead of the actor alongside), then braking;
 //! - `stay`: braking in the lane the ego is in;
 //!
-//! each at comfort braking (Table 1's deceleration and jerk) and then at
-//! the vehicle's emergency deceleration (its URDF's `<brakes
-//! emergency_decel>`). An actor behind the ego in its direction is taken
+//! each at comfort braking (Table 1's deceleration and jerk), then at the
+//! Safe-Stop set's (Eq. 16, the braking the recursive-feasibility argument
+//! provides for), then at the vehicle's emergency deceleration (its URDF's
+//! `<brakes emergency_decel>`). An actor behind the ego in its direction is taken
 //! to react: after the Safe-Stop reaction time τ (Eq. 16) it brakes at its
 //! own class limit, the most its declared bounds let it. So an emergency
 //! stop that a follower braking at its limit would run into is rejected,
@@ -27,6 +28,7 @@
 use serde::Serialize;
 use vehicles::models::{ContinuousModel, FrenetPointMass};
 
+use super::constraints::bumpers;
 use super::problem::{Problem, Trajectory};
 use super::stage::{D, PSI, S, V};
 use super::Plan;
@@ -51,12 +53,30 @@ pub struct CandidateCheck {
     pub peak_decel_mps2: f64,
 }
 
+/// How hard a candidate brakes, the gentlest first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BrakingTier {
+    /// Table 1's deceleration and jerk.
+    Comfort,
+    /// The Safe-Stop set's (Eq. 16: `stop_decel_mps2`, `stop_jerk_mps3`),
+    /// the braking the recursive-feasibility argument provides for: the
+    /// plan's window stop (`safe_stop::WindowStop`) and its terminal set
+    /// are stoppable at it.
+    SafeStop,
+    /// The vehicle's emergency deceleration (its URDF's `<brakes
+    /// emergency_decel>`), at the Safe-Stop jerk.
+    Emergency,
+}
+
 /// How the fallback went.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FallbackReport {
     pub chosen: String,
     pub verified: bool,
-    /// Whether the chosen candidate brakes beyond Table 1 (an emergency).
+    /// How the chosen candidate brakes.
+    pub braking: BrakingTier,
+    /// Whether it brakes at the emergency deceleration.
     pub emergency: bool,
     pub candidates: Vec<CandidateCheck>,
 }
@@ -101,6 +121,15 @@ pub(crate) fn fallback(
         decel: pb.emergency_decel_mps2.max(comfort.decel),
         jerk: c.stop_jerk_mps3,
     };
+    let safe_stop = Braking {
+        decel: (-c.stop_decel_mps2).clamp(comfort.decel, emergency.decel),
+        jerk: c.stop_jerk_mps3,
+    };
+    let braking_of = |tier| match tier {
+        BrakingTier::Comfort => comfort,
+        BrakingTier::SafeStop => safe_stop,
+        BrakingTier::Emergency => emergency,
+    };
     let now = Trajectory {
         xi: vec![pb.x0],
         lam: Vec::new(),
@@ -113,23 +142,31 @@ pub(crate) fn fallback(
         .cross_section(x0[S].clamp(0.0, pb.road.length()))
         .lane_at(x0[D])
         .map_or(x0[D], |l| l.centre());
-    let mut candidates: Vec<(String, Trajectory, bool)> = Vec::new();
+    let mut candidates: Vec<(String, Trajectory, BrakingTier)> = Vec::new();
     if let Some((p, r)) = last_fallback.and_then(|p| Some((p, rest_of(p)?))) {
-        let hard = p.fallback.as_ref().is_some_and(|f| f.emergency);
-        let t = stop_after(
-            pb,
-            r,
-            Steer::Home,
-            Brake::Now,
-            if hard { emergency } else { comfort },
-        );
-        candidates.push(("keep".to_string(), t, hard));
+        let tier = p
+            .fallback
+            .as_ref()
+            .map_or(BrakingTier::Comfort, |f| f.braking);
+        let t = stop_after(pb, r, Steer::Home, Brake::Now, braking_of(tier));
+        candidates.push(("keep".to_string(), t, tier));
     }
-    for (braking, tag) in [(comfort, "comfort"), (emergency, "emergency")] {
-        let hard = tag == "emergency";
+    // The Safe-Stop tier only where it lies strictly between the others.
+    let tiers = [
+        (BrakingTier::Comfort, "comfort"),
+        (BrakingTier::SafeStop, "safe_stop"),
+        (BrakingTier::Emergency, "emergency"),
+    ]
+    .into_iter()
+    .filter(|&(tier, _)| {
+        tier != BrakingTier::SafeStop
+            || (comfort.decel < safe_stop.decel && safe_stop.decel < emergency.decel)
+    });
+    for (tier, tag) in tiers {
+        let braking = braking_of(tier);
         if let Some(r) = &rest {
             let t = stop_after(pb, r.clone(), Steer::Home, Brake::Now, braking);
-            candidates.push((format!("continue_{tag}"), t, hard));
+            candidates.push((format!("continue_{tag}"), t, tier));
         }
         for (name, steer, brake) in [
             ("home_behind", Steer::Home, Brake::Now),
@@ -137,7 +174,7 @@ pub(crate) fn fallback(
             ("stay", Steer::Lane(lane), Brake::Now),
         ] {
             let t = stop_after(pb, now.clone(), steer, brake, braking);
-            candidates.push((format!("{name}_{tag}"), t, hard));
+            candidates.push((format!("{name}_{tag}"), t, tier));
         }
     }
     let longest = candidates
@@ -150,8 +187,13 @@ pub(crate) fn fallback(
         .iter()
         .map(|(name, t, _)| check(pb, &sets, name, t))
         .collect();
+    // Of equal clearances the first, the gentlest braking: `max_by` alone
+    // took the last, so a stopped ego behind a stopped lead (every
+    // candidate the same standstill) counted as braking at the emergency
+    // deceleration, 150 times in a run (close_behind_lead c0121).
     let pick = checks.iter().position(|k| k.verified).unwrap_or_else(|| {
         (0..checks.len())
+            .rev()
             .max_by(|&a, &b| {
                 checks[a]
                     .min_clearance_m
@@ -159,11 +201,12 @@ pub(crate) fn fallback(
             })
             .expect("a candidate")
     });
-    let (name, trajectory, hard) = candidates.swap_remove(pick);
+    let (name, trajectory, tier) = candidates.swap_remove(pick);
     let report = FallbackReport {
         chosen: name,
         verified: checks[pick].verified,
-        emergency: hard,
+        braking: tier,
+        emergency: tier == BrakingTier::Emergency,
         candidates: checks,
     };
     (trajectory, report)
@@ -297,9 +340,10 @@ fn braking_profile(a: &Actor, reaction_s: f64, dt: f64, steps: usize) -> Vec<f64
     out
 }
 
-/// The check of one candidate against `sets` and the road: its lateral
-/// bounds and where it stops being drivable (the ego's front stays short
-/// of the end).
+/// The check of one candidate against `sets` and the road: the FHOCP's
+/// lateral bounds (on the rear axle and both bumpers, as
+/// `constraints::state_bounds`) and where it stops being drivable (the
+/// ego's front stays short of the end).
 fn check(pb: &Problem, sets: &Tvapf, name: &str, t: &Trajectory) -> CandidateCheck {
     // The zones reach past the longest candidate; with no actor, the
     // candidate itself is checked to its end.
@@ -321,10 +365,11 @@ fn check(pb: &Problem, sets: &Tvapf, name: &str, t: &Trajectory) -> CandidateChe
             }
         }
         let r = pb.step_road(j.min(pb.steps()), p[S]);
-        worst = worst
-            .max(p[D] - r.d_max)
-            .max(r.d_min - p[D])
-            .max(p[S] + pb.ego.front_m - pb.drivable_end_m);
+        let [(rear, _), (front, _)] = bumpers(&pb.ego, p[D], p[PSI]);
+        for d in [p[D], rear, front] {
+            worst = worst.max(d - r.d_max).max(r.d_min - d);
+        }
+        worst = worst.max(p[S] + pb.ego.front_m - pb.drivable_end_m);
     }
     let stop =
         t.xi.iter()

@@ -34,7 +34,7 @@ use crate::apf::{lane_centring_k_l, Comfort, StaticField};
 use crate::committed::CommitEvent;
 use crate::config::PlannerConfig;
 use crate::tvapf::{Actor, EgoShape, Tvapf};
-pub use fallback::{CandidateCheck, FallbackReport};
+pub use fallback::{BrakingTier, CandidateCheck, FallbackReport};
 pub use hypotheses::Hypothesis;
 pub use problem::{Input, Problem, State, Trajectory};
 pub use sqp::SolveStatus;
@@ -777,5 +777,60 @@ mod tests {
         let plan = ltp.fallback(&pb, 0.0, Vec::new());
         let report = plan.fallback.as_ref().unwrap();
         assert!(report.candidates.iter().all(|k| k.verified), "{report:?}");
+    }
+
+    /// A stopped car 40 m ahead of an ego at 10 m/s: Table 1's −0.9 m/s²
+    /// needs 56 m, the Safe-Stop set's −4 m/s² (Eq. 16) about 15 m, so the
+    /// fallback brakes at −4, not at the emergency −6 m/s² that is
+    /// verified too.
+    #[test]
+    fn a_fallback_brakes_at_the_safe_stop_deceleration_before_the_emergency_one() {
+        let road = Road::paper();
+        let ltp = Ltp::new(PlannerConfig::default()).unwrap();
+        let ego = EgoInput::new([300.0, -2.0, 0.0, 10.0]);
+        let stopped = Actor::new("S", 345.0, -2.0, 0.0, Direction::Same);
+        let pb = ltp.problem(&road, &ego, &[stopped]).unwrap();
+        let plan = ltp.fallback(&pb, 0.0, Vec::new());
+        let report = plan.fallback.as_ref().unwrap();
+        let verified = |tag: &str| {
+            report
+                .candidates
+                .iter()
+                .any(|k| k.name.ends_with(tag) && k.verified)
+        };
+        assert!(!verified("_comfort"), "{report:?}");
+        assert!(verified("_emergency"), "{report:?}");
+        assert!(report.verified, "{report:?}");
+        assert_eq!(report.braking, BrakingTier::SafeStop, "{report:?}");
+        assert!(!report.emergency);
+        let peak = plan
+            .trajectory
+            .lam
+            .iter()
+            .map(|u| -u[0])
+            .fold(0.0, f64::max);
+        assert!((peak - 4.0).abs() < 1e-9, "peak deceleration {peak}");
+    }
+
+    /// Stopped with a stopped car's zone over it, no candidate is verified
+    /// and every one is the same standstill: the fallback is the gentlest,
+    /// not an emergency stop from rest.
+    #[test]
+    fn an_unverified_fallback_at_a_standstill_is_no_emergency() {
+        let road = Road::paper();
+        let ltp = Ltp::new(PlannerConfig::default()).unwrap();
+        let ego = EgoInput::new([300.0, -2.0, 0.0, 0.0]);
+        let stopped = Actor::new("S", 306.0, -2.0, 0.0, Direction::Same);
+        let pb = ltp.problem(&road, &ego, &[stopped]).unwrap();
+        let plan = ltp.fallback(&pb, 0.0, Vec::new());
+        let report = plan.fallback.as_ref().unwrap();
+        assert!(!report.verified, "{report:?}");
+        let least = |k: &CandidateCheck| k.min_clearance_m;
+        assert!(report
+            .candidates
+            .iter()
+            .all(|k| least(k) == least(&report.candidates[0])));
+        assert_eq!(report.braking, BrakingTier::Comfort, "{report:?}");
+        assert!(!report.emergency);
     }
 }
