@@ -127,3 +127,33 @@ fn close_behind_lead_follows_on_a_rescued_plan_then_overtakes() {
     assert!(s.passed.contains(&"L".to_string()));
     assert!(s.left_lane_s.unwrap() > met(&s, "O0"));
 }
+
+/// Two cases of `sweeps/close_behind_lead.toml` that found gaps, kept as
+/// tests. c0051: behind a 3 m/s lead, a keep-lane plan swings its heading
+/// to brake; with the road bounds on the rear axle only its front corner
+/// left the road (once the fallback braked at −4 m/s²). c0121: the
+/// adversarial lead brakes at its limit; comfort braking fails, and the
+/// fallback brakes at the Safe-Stop set's −4 m/s² (Eq. 16), not at the
+/// emergency −6 m/s²; stopped behind the stopped lead, its fallbacks
+/// counted as emergency ones, 151 of them, while every candidate was the
+/// same standstill.
+#[test]
+fn close_behind_lead_cases_stay_on_the_road_and_brake_at_the_safe_stop_set() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../sweeps/close_behind_lead.toml");
+    let spec = sim::sweep::spec::Spec::load(&path).unwrap();
+    for id in ["c0051", "c0121"] {
+        let case = spec.case_by_id(id).unwrap();
+        let (_, scenario) = sim::sweep::scenario(&spec, &case).unwrap();
+        let s = sim::closed_loop::run(&scenario, false).unwrap();
+        let a = &s.audit;
+        eprintln!(
+            "{id}: safe {} {:?}; fallbacks {} ({} at the emergency deceleration)",
+            a.safe, a.failures, a.plan_safety.fallbacks, a.comfort.emergency_fallbacks
+        );
+        assert!(a.safe, "{id}: {:?}", a.safety_failures);
+        assert_eq!(a.road.departure_steps, 0, "{id}");
+        assert_eq!(a.collisions.contacts, 0, "{id}");
+        assert!(a.plan_safety.fallbacks > 0, "{id}: no fallback to check");
+        assert_eq!(a.comfort.emergency_fallbacks, 0, "{id}");
+    }
+}

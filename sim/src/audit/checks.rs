@@ -243,9 +243,11 @@ fn comfort(a: &Audit, lateral_limit_mps2: f64, margin: f64) -> Vec<Check> {
             "time with the filtered deceleration beyond Table 1's {:.3} m/s² with the margin",
             -l.accel_min_mps2
         ),
+        // Beyond Table 1 is not yet the emergency deceleration: a fallback
+        // at the Safe-Stop set's −4 m/s² counts here too.
         || {
             format!(
-                "{:.1} s of emergency braking ({} emergency fallbacks)",
+                "{:.1} s of braking beyond Table 1 ({} fallbacks at the emergency deceleration)",
                 c.emergency_s, c.emergency_fallbacks
             )
         },
