@@ -105,7 +105,8 @@ pub(crate) fn lateral_accel_bound(p: &StagePoint) -> Option<Constraint> {
 /// keep-lane plan that swung its heading to lose arc length (ds/dt =
 /// ν cos ψ/(1 − κd)) sat at d_min with ψ = −0.16 rad and its front corner
 /// 0.46 m beyond the edge (sweeps/close_behind_lead.toml, c0051 at
-/// 1.0 s). The axle's row is implied by the bumpers' (it lies between
+/// 1.0 s; in `examples/instances/keep_lane_weaves_to_brake.json` the
+/// front bumper 0.28 m beyond the bound). The axle's row is implied by the bumpers' (it lies between
 /// them) and stays for the SQP's first phase, which leaves the bumper
 /// rows out ([`StagePoint::bumper_rows`]: their bounds are then
 /// infinite, and the QP drops such a row).

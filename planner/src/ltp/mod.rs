@@ -723,12 +723,8 @@ mod tests {
         // Half into the oncoming lane, heading left, an oncoming car close:
         // no plan is verified; stopping back in the own lane is less unsafe
         // than stopping where the ego is.
-        let road = Road::paper();
-        let ltp = Ltp::new(PlannerConfig::default()).unwrap();
-        let ego = EgoInput::new([200.0, -0.3, 0.08, 10.0]);
         let oncoming = Actor::new("O", 260.0, 2.0, 12.0, Direction::Opposite);
-        let pb = ltp.problem(&road, &ego, &[oncoming]).unwrap();
-        let plan = ltp.fallback(&pb, 0.0, Vec::new());
+        let plan = fallback_on_the_paper_road([200.0, -0.3, 0.08, 10.0], oncoming);
         assert_eq!(plan.status, PlanStatus::Fallback);
         let last = plan.trajectory.xi.last().unwrap();
         assert!(last[V] < 1e-9, "stopped");
@@ -751,12 +747,8 @@ mod tests {
         // A car 25 m behind at the ego's speed: an emergency stop would be
         // rear-ended by it braking at its limit (0.9 m/s²), and so would a
         // comfort stop; both are checked and the verdict says so.
-        let road = Road::paper();
-        let ltp = Ltp::new(PlannerConfig::default()).unwrap();
-        let ego = EgoInput::new([300.0, -2.0, 0.0, 10.0]);
         let behind = Actor::new("F", 275.0, -2.0, 10.0, Direction::Same);
-        let pb = ltp.problem(&road, &ego, &[behind]).unwrap();
-        let plan = ltp.fallback(&pb, 0.0, Vec::new());
+        let plan = fallback_on_the_paper_road([300.0, -2.0, 0.0, 10.0], behind);
         let report = plan.fallback.as_ref().unwrap();
         let check = |name: &str| {
             report
@@ -773,8 +765,7 @@ mod tests {
         assert!(!report.emergency);
         // Far behind, the emergency stop is safe too.
         let far = Actor::new("F", 150.0, -2.0, 10.0, Direction::Same);
-        let pb = ltp.problem(&road, &ego, &[far]).unwrap();
-        let plan = ltp.fallback(&pb, 0.0, Vec::new());
+        let plan = fallback_on_the_paper_road([300.0, -2.0, 0.0, 10.0], far);
         let report = plan.fallback.as_ref().unwrap();
         assert!(report.candidates.iter().all(|k| k.verified), "{report:?}");
     }
@@ -785,12 +776,8 @@ mod tests {
     /// verified too.
     #[test]
     fn a_fallback_brakes_at_the_safe_stop_deceleration_before_the_emergency_one() {
-        let road = Road::paper();
-        let ltp = Ltp::new(PlannerConfig::default()).unwrap();
-        let ego = EgoInput::new([300.0, -2.0, 0.0, 10.0]);
         let stopped = Actor::new("S", 345.0, -2.0, 0.0, Direction::Same);
-        let pb = ltp.problem(&road, &ego, &[stopped]).unwrap();
-        let plan = ltp.fallback(&pb, 0.0, Vec::new());
+        let plan = fallback_on_the_paper_road([300.0, -2.0, 0.0, 10.0], stopped);
         let report = plan.fallback.as_ref().unwrap();
         let verified = |tag: &str| {
             report
@@ -817,12 +804,8 @@ mod tests {
     /// not an emergency stop from rest.
     #[test]
     fn an_unverified_fallback_at_a_standstill_is_no_emergency() {
-        let road = Road::paper();
-        let ltp = Ltp::new(PlannerConfig::default()).unwrap();
-        let ego = EgoInput::new([300.0, -2.0, 0.0, 0.0]);
         let stopped = Actor::new("S", 306.0, -2.0, 0.0, Direction::Same);
-        let pb = ltp.problem(&road, &ego, &[stopped]).unwrap();
-        let plan = ltp.fallback(&pb, 0.0, Vec::new());
+        let plan = fallback_on_the_paper_road([300.0, -2.0, 0.0, 0.0], stopped);
         let report = plan.fallback.as_ref().unwrap();
         assert!(!report.verified, "{report:?}");
         let least = |k: &CandidateCheck| k.min_clearance_m;
@@ -832,5 +815,14 @@ mod tests {
             .all(|k| least(k) == least(&report.candidates[0])));
         assert_eq!(report.braking, BrakingTier::Comfort, "{report:?}");
         assert!(!report.emergency);
+    }
+
+    /// The fallback of an ego at ξ = [s, d, ψ, ν] on the paper's road with
+    /// one actor, with the default configuration.
+    fn fallback_on_the_paper_road(xi: [f64; 4], actor: Actor) -> Plan {
+        let road = Road::paper();
+        let ltp = Ltp::new(PlannerConfig::default()).unwrap();
+        let pb = ltp.problem(&road, &EgoInput::new(xi), &[actor]).unwrap();
+        ltp.fallback(&pb, 0.0, Vec::new())
     }
 }
