@@ -238,21 +238,29 @@ pub(crate) fn clarabel_reference(qp: &ConeQp) -> Option<Vec<f64>> {
         SupportedConeT::NonnegativeConeT(n_lin),
         SupportedConeT::SecondOrderConeT(qp.cone_rows()),
     ];
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .tol_gap_abs(1e-10)
-        .tol_gap_rel(1e-10)
-        .tol_feas(1e-10)
-        .max_iter(200)
-        .build()
-        .expect("valid settings");
-    let mut solver = DefaultSolver::new(&p, &qp.f, &a, &b, &cones, settings).ok()?;
-    solver.solve();
-    matches!(
-        solver.solution.status,
-        SolverStatus::Solved | SolverStatus::AlmostSolved
-    )
-    .then(|| solver.solution.x.clone())
+    // As the stage-wise reference: looser tolerances where the tight ones
+    // stall (a proptest start, in its regressions file, made no progress at
+    // feasibility 1e-10 or 1e-8 and solved at 1e-6; its inputs still agree
+    // with the dense solution's to `check`'s tolerance).
+    [(1e-10, 1e-10), (1e-8, 1e-8), (1e-7, 1e-6)]
+        .into_iter()
+        .find_map(|(tol, feas)| {
+            let settings = DefaultSettingsBuilder::default()
+                .verbose(false)
+                .tol_gap_abs(tol)
+                .tol_gap_rel(tol)
+                .tol_feas(feas)
+                .max_iter(200)
+                .build()
+                .expect("valid settings");
+            let mut solver = DefaultSolver::new(&p, &qp.f, &a, &b, &cones, settings).ok()?;
+            solver.solve();
+            matches!(
+                solver.solution.status,
+                SolverStatus::Solved | SolverStatus::AlmostSolved
+            )
+            .then(|| solver.solution.x.clone())
+        })
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
