@@ -222,6 +222,13 @@ pub struct Zone {
     /// γ_s, γ_d of Eq. (7) [m].
     pub gamma_s: f64,
     pub gamma_d: f64,
+    /// Half the set's spread δs/2 [m], over which [`Zone::norm`]'s second
+    /// superellipse slides.
+    pub slide_m: f64,
+    /// γ_s of that superellipse: Eq. (7)'s for δs = 0 [m].
+    pub gamma_slide_s: f64,
+    /// Whether it trims the zone's rear ([`ZoneShape::trim_rear`]).
+    pub trim_rear: bool,
 }
 
 /// Value and gradient of a field in (s, d).
@@ -252,27 +259,136 @@ impl Zone {
         }
     }
 
-    /// The superellipse norm h = (u^c + v^c)^{1/c} and its gradient: convex
-    /// and 1-Lipschitz in (u, v), so its tangent plane is a safe, well
-    /// scaled inner approximation of {W_o ≤ ε} = {h ≥ ln(1/ε)^{1/c}}.
+    /// The hard constraint's norm h and its gradient: the larger of
+    /// [`Zone::paper_norm`] and [`Zone::swept_norm`], so the zone h < ρ is
+    /// the intersection of theirs. Both contain the rectangle widened by
+    /// the tracking margins (their level sets pass through its corners),
+    /// so the intersection does too, and it is convex: the tangent plane of
+    /// the larger norm's level set is a safe inner approximation of the
+    /// outside. Eq. (7)'s alone reaches 2^{1/c} of its whole half-length
+    /// beyond the set, with c = 8 4.5 % of the spread: a stopped lead that
+    /// may drive off at 3 m/s spreads ~100 m over 35 s, and its zone's
+    /// rear held an ego stopped 8 m behind it at the horizon's last steps,
+    /// every plan infeasible, for good (sweeps/close_behind_lead.toml, 44
+    /// of 144 cases). The swept one alone is up to 9 % wider across near
+    /// the set's ends, and its linearisation alongside the set faces
+    /// straight across (a keep-lane solve from inside a stopped lead's
+    /// zone swerved to the road's edge).
     pub fn norm(&self, s: f64, d: f64, c: u32) -> Field2 {
-        let u = (s - self.s_c) / self.gamma_s;
-        let v = (d - self.d_o) / self.gamma_d;
-        let m = u.abs().max(v.abs()).max(1e-300);
-        let (un, vn) = (u / m, v / m);
-        let ci = c as i32;
-        let sum = un.powi(ci) + vn.powi(ci);
-        let h = m * sum.powf(1.0 / c as f64);
-        // ∂h/∂u = (u/h)^{c−1}
-        let gu = (u / h).powi(ci - 1);
-        let gv = (v / h).powi(ci - 1);
-        Field2 {
-            value: h,
-            ds: gu / self.gamma_s,
-            dd: gv / self.gamma_d,
+        let paper = self.paper_norm(s, d, c);
+        if !self.trim_rear {
+            return paper;
+        }
+        let swept = self.swept_norm(s, d, c);
+        if paper.value >= swept.value {
+            paper
+        } else {
+            swept
         }
     }
+
+    /// The field whose tangent plane is the LTP's row of h ≥ ρ: Eq. (7)'s
+    /// norm wherever it clears ρ by itself, else [`Zone::norm`]. Either
+    /// piece's tangent plane lies below h (each is convex and at most h),
+    /// so either row keeps the ego out; Eq. (7)'s, where it will do, keeps
+    /// the SQP's path of the untrimmed zone, whose planes face along the
+    /// lead's lane. The swept piece's tighter curve, linearised behind a
+    /// lead the ego is to overtake, turned overtakes into dearer local
+    /// optima (an oracle case: 149.6 → 155.5, the close-in one 259.5).
+    pub fn row_norm(&self, s: f64, d: f64, c: u32, rho: f64) -> Field2 {
+        let paper = self.paper_norm(s, d, c);
+        if paper.value >= rho {
+            paper
+        } else {
+            self.norm(s, d, c)
+        }
+    }
+
+    /// s less the s of the centre about which [`Zone::norm`] is
+    /// homogeneous at (s, d): s_c, or the slide's rear where the swept
+    /// superellipse is the larger [m].
+    pub fn offset_from_centre(&self, s: f64, d: f64, c: u32) -> f64 {
+        if self.trim_rear && self.swept_norm(s, d, c).value > self.paper_norm(s, d, c).value {
+            self.offset_s(s)
+        } else {
+            s - self.s_c
+        }
+    }
+
+    /// Eq. (7)'s superellipse norm h = (u^c + v^c)^{1/c}, u = (s − s_c)/γ_s,
+    /// v = (d − d_o)/γ_d, and its gradient: {W_o ≤ ε} = {h ≥ ln(1/ε)^{1/c}}.
+    pub fn paper_norm(&self, s: f64, d: f64, c: u32) -> Field2 {
+        superellipse_norm(s - self.s_c, d - self.d_o, self.gamma_s, self.gamma_d, c)
+    }
+
+    /// The norm of the spreadless superellipse swept over the set: u from
+    /// the nearest point of s_c ± δs/2 ([`Zone::offset_s`]) over
+    /// γ_slide. Its level set passes through the rectangle's corners too,
+    /// and reaches a fixed 2^{1/c}-fold of the spreadless half-length
+    /// beyond the set. Convex: a superellipse's norm inf-convolved with a
+    /// segment.
+    pub fn swept_norm(&self, s: f64, d: f64, c: u32) -> Field2 {
+        superellipse_norm(
+            self.offset_s(s),
+            d - self.d_o,
+            self.gamma_slide_s,
+            self.gamma_d,
+            c,
+        )
+    }
+
+    /// How far s lies below the rear s_c − δs/2 of the swept
+    /// superellipse's slide, which runs on ahead without end (negative or
+    /// zero) [m].
+    pub fn offset_s(&self, s: f64) -> f64 {
+        (s - self.s_c + self.slide_m).min(0.0)
+    }
+
+    /// The half-width |d − d_o| of the zone h < ρ at s [m], `None` where
+    /// it does not reach s.
+    pub fn half_width_at(&self, s: f64, rho: f64, c: u32) -> Option<f64> {
+        let ci = c as i32;
+        [
+            ((s - self.s_c) / self.gamma_s).abs(),
+            (self.offset_s(s) / self.gamma_slide_s).abs(),
+        ]
+        .into_iter()
+        .take(if self.trim_rear { 2 } else { 1 })
+        .map(|u| (u < rho).then(|| self.gamma_d * (rho.powi(ci) - u.powi(ci)).powf(1.0 / c as f64)))
+        .try_fold(f64::INFINITY, |w, piece| Some(w.min(piece?)))
+    }
 }
+
+/// The superellipse norm h = (u^c + v^c)^{1/c} of (u, v) = (a/γ_a, b/γ_b)
+/// and its gradient in (a, b): convex and 1-Lipschitz in (u, v), so its
+/// tangent plane is a safe, well scaled inner approximation of its
+/// level set's outside.
+fn superellipse_norm(a: f64, b: f64, gamma_a: f64, gamma_b: f64, c: u32) -> Field2 {
+    let u = a / gamma_a;
+    let v = b / gamma_b;
+    let m = u.abs().max(v.abs()).max(1e-300);
+    let (un, vn) = (u / m, v / m);
+    let ci = c as i32;
+    let sum = un.powi(ci) + vn.powi(ci);
+    let h = m * sum.powf(1.0 / c as f64);
+    // ∂h/∂u = (u/h)^{c−1}
+    let gu = (u / h).powi(ci - 1);
+    let gv = (v / h).powi(ci - 1);
+    Field2 {
+        value: h,
+        ds: gu / gamma_a,
+        dd: gv / gamma_b,
+    }
+}
+
+/// Below this speed [m/s] a same-direction actor's zone is trimmed at its
+/// rear ([`ZoneShape::trim_rear`]): an ego behind an actor that may be
+/// stopped must itself stop behind it, and there Eq. (7)'s reach beyond
+/// the set (4.5 % of its ~100 m spread) holds it for good. Behind a
+/// moving actor the ego's plans end far behind the zone's rear, and Eq.
+/// (7)'s zone alone keeps the SQP's paths (and its oracle agreement) as
+/// they were.
+pub const TRIM_BELOW_MPS: f64 = 1.0;
 
 /// How an actor's reachable set becomes its zones (the safety zone of the
 /// module's docs): lateral half-size, the longitudinal half-size beyond
@@ -287,12 +403,16 @@ pub struct ZoneShape {
     /// The tracking margins A_e: γ is set by the rectangle widened by them.
     pub margin_s_m: f64,
     pub margin_d_m: f64,
+    /// Whether [`Zone::norm`]'s swept superellipse trims the zone's rear:
+    /// for same-direction actors, whose rear faces an ego behind them.
+    pub trim_rear: bool,
 }
 
 impl ZoneShape {
     /// The zone of the set [s_min, s_max] at lateral offset `d_o`.
     pub fn zone(&self, s_min: f64, s_max: f64, d_o: f64) -> Zone {
-        let half_s = 0.5 * (s_max - s_min).abs() + self.half_len_m;
+        let slide_m = 0.5 * (s_max - s_min).abs();
+        let half_s = slide_m + self.half_len_m;
         Zone {
             s_c: 0.5 * (s_min + s_max) + self.shift_m,
             d_o,
@@ -300,6 +420,9 @@ impl ZoneShape {
             half_d: self.half_d,
             gamma_s: 2.0 * (half_s + self.margin_s_m) / self.alpha,
             gamma_d: 2.0 * (self.half_d + self.margin_d_m) / self.alpha,
+            slide_m,
+            gamma_slide_s: 2.0 * (self.half_len_m + self.margin_s_m) / self.alpha,
+            trim_rear: self.trim_rear,
         }
     }
 
@@ -419,6 +542,7 @@ impl Tvapf {
                     alpha,
                     margin_s_m: config.tracking_margin_s_m,
                     margin_d_m: config.tracking_margin_d_m,
+                    trim_rear: a.direction == Direction::Same && a.speed_mps < TRIM_BELOW_MPS,
                 };
                 let planned = if v2x || a.phantom || a.direction != Direction::Same {
                     reach.clone()
@@ -529,6 +653,9 @@ mod tests {
             half_d: 3.0,
             gamma_s: 15.0,
             gamma_d: 2.5,
+            slide_m: 6.0,
+            gamma_slide_s: 10.0,
+            trim_rear: true,
         };
         for (s, d) in [(30.0, 0.5), (-5.0, -4.0), (12.0, 1.0)] {
             let f = z.norm(s, d, 8);
@@ -539,6 +666,70 @@ mod tests {
             let w = z.field(s, d, 8);
             let ws = (z.field(s + h, d, 8).value - z.field(s - h, d, 8).value) / (2.0 * h);
             assert!((w.ds - ws).abs() < 1e-6);
+        }
+    }
+
+    /// The trimmed zone keeps the widened rectangle's four corners on its
+    /// threshold at any spread, changes nothing alongside or ahead of the
+    /// set, and reaches the same distance behind the set's rear whatever
+    /// the spread; Eq. (7)'s alone (an oncoming actor's zone) reaches 4.5 %
+    /// of the spread farther.
+    #[test]
+    fn the_trimmed_zone_reaches_a_fixed_distance_behind_the_set() {
+        let config = PlannerConfig::default();
+        let t = Tvapf::new(
+            &[lead()],
+            &EgoShape::default(),
+            &config,
+            &StraightLanes(4.0),
+        );
+        let (ms, md) = (config.tracking_margin_s_m, config.tracking_margin_d_m);
+        let (rho, c) = (t.norm_threshold, config.c);
+        // On the axis, the distance from the rectangle's rear to h = ρ.
+        let reach_behind = |z: &Zone| {
+            let rear = z.s_c - z.half_s;
+            let (mut lo, mut hi) = (rear - 200.0, rear);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if z.norm(mid, z.d_o, c).value >= rho {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            rear - lo
+        };
+        // The paper's lead is too fast to be trimmed (`TRIM_BELOW_MPS`).
+        let untrimmed = t.actors[0].shape;
+        assert!(!untrimmed.trim_rear);
+        let shape = ZoneShape {
+            trim_rear: true,
+            ..untrimmed
+        };
+        let near = reach_behind(&shape.zone(100.0, 100.0, -2.0));
+        for spread in [0.0, 20.0, 100.0] {
+            let z = shape.zone(100.0, 100.0 + spread, -2.0);
+            for (ks, kd) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+                let s = z.s_c + ks * (z.half_s + ms);
+                let d = z.d_o + kd * (z.half_d + md);
+                assert!(
+                    (z.norm(s, d, c).value - rho).abs() < 1e-12,
+                    "spread {spread}"
+                );
+            }
+            for (s, d) in [
+                (z.s_c - z.slide_m, -1.0),
+                (z.s_c, 0.5),
+                (z.s_c + 40.0, -2.0),
+            ] {
+                assert_eq!(z.norm(s, d, c), z.paper_norm(s, d, c));
+            }
+            assert!((reach_behind(&z) - near).abs() < 1e-6, "spread {spread}");
+            let far = reach_behind(&untrimmed.zone(100.0, 100.0 + spread, -2.0));
+            assert!(
+                (far - near - 0.045 * spread).abs() < 0.01 * spread + 1e-6,
+                "{far} {near}"
+            );
         }
     }
 

@@ -157,3 +157,30 @@ fn close_behind_lead_cases_stay_on_the_road_and_brake_at_the_safe_stop_set() {
         assert_eq!(a.comfort.emergency_fallbacks, 0, "{id}");
     }
 }
+
+/// sweeps/close_behind_lead.toml's c0100 and c0121: the adversarial lead
+/// stops ahead of the ego, which stops behind it. Its zone, spread over
+/// ~100 m by the speed it may drive off at, reached 4.5 % of that behind
+/// the lead in Eq. (7)'s shape, over the stopped ego at the horizon's
+/// last steps: every plan was infeasible, and the ego sat in unverified
+/// fallbacks for good, 150 of them in each case. With the zone of a
+/// stopped actor trimmed at its rear (`planner::tvapf::TRIM_BELOW_MPS`)
+/// it waits on plans, and every fallback it takes is verified.
+#[test]
+fn behind_a_lead_that_stops_the_ego_waits_on_plans_not_in_fallbacks() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../sweeps/close_behind_lead.toml");
+    let spec = sim::sweep::spec::Spec::load(&path).unwrap();
+    for id in ["c0100", "c0121"] {
+        let case = spec.case_by_id(id).unwrap();
+        let (_, scenario) = sim::sweep::scenario(&spec, &case).unwrap();
+        let s = sim::closed_loop::run(&scenario, false).unwrap();
+        let ps = &s.audit.plan_safety;
+        eprintln!(
+            "{id}: {} instances, {} fallbacks ({} verified)",
+            s.audit.solvers.ltp_instances, ps.fallbacks, ps.fallbacks_verified
+        );
+        assert!(s.audit.safe, "{id}: {:?}", s.audit.safety_failures);
+        assert_eq!(ps.fallbacks, ps.fallbacks_verified, "{id}");
+        assert!(ps.fallbacks < 10, "{id}: {} fallbacks", ps.fallbacks);
+    }
+}

@@ -138,7 +138,12 @@ pub(crate) fn bumpers(ego: &EgoShape, d: f64, psi: f64) -> [(f64, f64); 2] {
 /// superellipse norm of its zone: h_i(s, d) ≥ ρ, soft.
 pub(crate) fn zone_clearance(p: &StagePoint, i: usize) -> Constraint {
     let tv = &p.pb.tvapf;
-    let h = tv.actors[i].zones[p.j].norm(p.z[S], p.z[D], tv.c);
+    zone_field(p, tv.actors[i].zones[p.j].norm(p.z[S], p.z[D], tv.c))
+}
+
+/// h ≥ ρ for a field h of the zone at the stage's point.
+fn zone_field(p: &StagePoint, h: crate::tvapf::Field2) -> Constraint {
+    let tv = &p.pb.tvapf;
     Constraint::new(
         h.value,
         &[(S, h.ds), (D, h.dd)],
@@ -168,7 +173,13 @@ pub(crate) fn zone_row(p: &StagePoint, i: usize) -> Row {
     let plane = (oncoming && p.pb.config.oncoming_side_planes)
         .then(|| lateral_plane(p, i))
         .flatten();
-    let mut row = plane.unwrap_or_else(|| zone_clearance(p, i)).row();
+    let mut row = plane
+        .unwrap_or_else(|| {
+            let tv = &p.pb.tvapf;
+            let zone = &tv.actors[i].zones[p.j];
+            zone_field(p, zone.row_norm(p.z[S], p.z[D], tv.c, tv.norm_threshold))
+        })
+        .row();
     row.lo = row.lo.max(-1e3);
     row
 }
@@ -176,24 +187,22 @@ pub(crate) fn zone_row(p: &StagePoint, i: usize) -> Row {
 /// For an iterate inside actor `i`'s zone: the tangent plane at the
 /// boundary point straight across it (the same s, on the nearer side that
 /// is within the road's hard bounds), if that point is nearer in metres
-/// than the radial one. As a row it reads ∇h(p)·(z − c) ≥ ρ (Euler's
-/// relation for the homogeneous h gives ∇h(p)·(p − c) = h(p) = ρ), and
-/// by convexity it implies h ≥ ρ wherever it holds.
+/// than the radial one (from the centre of the norm that is the larger
+/// at the iterate, about which it is homogeneous). As a row it reads
+/// ρ + ∇h(b)·(z − b) ≥ ρ at that point b, and by convexity it implies
+/// h ≥ ρ wherever it holds.
 fn lateral_plane(p: &StagePoint, i: usize) -> Option<Constraint> {
     let tv = &p.pb.tvapf;
     let zone = &tv.actors[i].zones[p.j];
     let (s, d) = (p.z[S], p.z[D]);
     let rho = tv.norm_threshold;
     let h = zone.norm(s, d, tv.c).value;
-    let u = (s - zone.s_c) / zone.gamma_s;
-    if !(h > 0.0 && h < rho && u.abs() < rho) {
+    let ds = zone.offset_from_centre(s, d, tv.c);
+    if !(h > 0.0 && h < rho) {
         return None;
     }
-    let c = tv.c as i32;
-    // |v| on the boundary at this u, in metres from d_o.
-    let across_m = (rho.powi(c) - u.abs().powi(c)).powf(1.0 / tv.c as f64) * zone.gamma_d;
-    let (ds, dd) = (s - zone.s_c, d - zone.d_o);
-    let radial_m = (rho / h - 1.0) * ds.hypot(dd);
+    let across_m = zone.half_width_at(s, rho, tv.c)?;
+    let radial_m = (rho / h - 1.0) * ds.hypot(d - zone.d_o);
     let d_edge = [zone.d_o + across_m, zone.d_o - across_m]
         .into_iter()
         .filter(|e| (p.road.d_min..=p.road.d_max).contains(e))
@@ -203,7 +212,7 @@ fn lateral_plane(p: &StagePoint, i: usize) -> Option<Constraint> {
     }
     let g = zone.norm(s, d_edge, tv.c);
     Some(Constraint::new(
-        g.ds * ds + g.dd * dd,
+        rho + g.dd * (d - d_edge),
         &[(S, g.ds), (D, g.dd)],
         rho,
         f64::INFINITY,
@@ -381,6 +390,32 @@ mod tests {
                 let d_edge = p.z[D] + (tv.norm_threshold - c.value) / g[D];
                 assert!((h(p.z[S], d_edge) - tv.norm_threshold).abs() < 1e-9);
                 assert!(d_edge >= p.road.d_min && d_edge <= p.road.d_max);
+            });
+        }
+
+        /// A lead's zone trimmed at its rear (the larger of two superellipse
+        /// norms, `Zone::norm`; the paper's lead is too fast for it, so the
+        /// test trims its zones) is convex: the tangent plane at any iterate
+        /// of its norm, and of the row's (`Zone::row_norm`), lies below the
+        /// norm everywhere, across the kink where the two norms meet too,
+        /// so the row keeps the ego out.
+        #[test]
+        fn the_trimmed_zone_s_linearisation_lies_below_its_norm(
+            j in 1..=70usize, u in uniform8(0.0f64..1.0), probe in uniform8(-3.0f64..3.0)
+        ) {
+            with_point(j, 0, u, |p| {
+                let tv = &p.pb.tvapf;
+                let zone = crate::tvapf::Zone { trim_rear: true, ..tv.actors[0].zones[p.j] };
+                let (s0, d0) = (p.z[S], p.z[D]);
+                let h = |s: f64, d: f64| zone.norm(s, d, tv.c).value;
+                for f in [zone.norm(s0, d0, tv.c), zone.row_norm(s0, d0, tv.c, tv.norm_threshold)] {
+                    let plane = |s: f64, d: f64| f.value + f.ds * (s - s0) + f.dd * (d - d0);
+                    for k in 0..4 {
+                        let s = zone.s_c + probe[2 * k] * zone.half_s;
+                        let d = zone.d_o + probe[2 * k + 1] * zone.half_d;
+                        assert!(plane(s, d) <= h(s, d) + 1e-9, "({s}, {d}): {} > {}", plane(s, d), h(s, d));
+                    }
+                }
             });
         }
     }

@@ -739,7 +739,10 @@ mod tests {
                 ipm.solve(&first).unwrap();
                 let warm = ipm.solve_warm(&second).unwrap();
                 warm_its += ipm.iterations;
-                assert_same_optimum(&second, &warm, &reference, 1e-5, 1e-5);
+                // The accurate settings stop at a mean complementarity of
+                // 1e-7·(1 + ‖g‖∞) over some 2000 sides: an objective gap of
+                // up to ~1e-5 relative (paper_lead_only's: 1.02e-5).
+                assert_same_optimum(&second, &warm, &reference, 2e-5, 1e-5);
             }
         }
         let counts = format!("{pairs} QPs: warm {warm_its} vs cold {cold_its} iterations");

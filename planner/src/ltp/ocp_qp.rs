@@ -620,6 +620,7 @@ mod tests {
                 let qp = filled(pb, t, rd, 0.1);
                 let offset = |r: &Row| if r.lo.is_finite() { r.lo } else { r.hi };
                 let clipped = |r: &Row| r.lo == -1e3 || r.hi == 1e4;
+                let mut kinks = 0;
                 for (j, i) in variables(n) {
                     let h = 1e-5 * SCALE[i];
                     // Below ν = 0 the stopping distance D(ν) of Eq. (16) is
@@ -633,6 +634,7 @@ mod tests {
                         filled(pb, &moved(t, j, i, -h), rd, 0.1),
                     );
                     let mine = entries(n, j, i);
+                    let mut halves = None;
                     for (k, st) in qp.stages.iter().enumerate() {
                         let local = mine.iter().find(|e| e.0 == k).map(|e| e.1);
                         for (r, row) in st.rows.iter().enumerate() {
@@ -644,13 +646,46 @@ mod tests {
                             let coef = local.map_or(0.0, |l| {
                                 row.entries().filter(|e| e.0 == l).map(|e| e.1).sum()
                             });
+                            if close(coef, fd, 1e-6) {
+                                continue;
+                            }
+                            // Behind a same-direction actor, where a zone's
+                            // norm is the narrow swept superellipse's (γ of a
+                            // few metres, power 8), the difference's h² error
+                            // outgrows the tolerance: Richardson's
+                            // extrapolation with ±h/2 removes it. And within
+                            // h of the kink where that norm meets Eq. (7)'s
+                            // the central difference is the mean of the
+                            // pieces' slopes: there the one-sided ones part
+                            // by the jump at any step, where on a smooth row
+                            // they part in proportion to it.
+                            let half = halves.get_or_insert_with(|| {
+                                (
+                                    filled(pb, &moved(t, j, i, 0.5 * h), rd, 0.1),
+                                    filled(pb, &moved(t, j, i, -0.5 * h), rd, 0.1),
+                                )
+                            });
+                            let (hp, hm) = (&half.0.stages[k].rows[r], &half.1.stages[k].rows[r]);
+                            let fd_half = -(offset(hp) - offset(hm)) / h;
+                            if close(coef, (4.0 * fd_half - fd) / 3.0, 1e-6) {
+                                continue;
+                            }
+                            let spread = |p: &Row, m: &Row, step: f64| {
+                                ((offset(p) - offset(row)) - (offset(row) - offset(m))).abs() / step
+                            };
+                            let kink = spread(hp, hm, 0.5 * h) > 0.75 * spread(p, m, h);
                             assert!(
-                                close(coef, fd, 1e-6),
-                                "stage {k} row {r} ∂/∂z_{j}[{i}]: {coef} vs {fd}"
+                                kink,
+                                "stage {k} row {r} ∂/∂z_{j}[{i}]: {coef} vs {fd}, extrapolated {}",
+                                (4.0 * fd_half - fd) / 3.0
                             );
+                            kinks += 1;
                         }
                     }
                 }
+                // A kink is met where an iterate lies within h of it: at
+                // most a few rows.
+                assert!(kinks <= 4, "{kinks} rows at a kink");
             });
         }
     }

@@ -183,13 +183,13 @@ fn gate_closed(pb: &Problem, j: usize, s1: f64, s2: f64, reach: &EgoReach) -> bo
 
 /// The open interval of d that zone `z` forbids (h < ρ) at every s of
 /// [s1, s2], if any.
+///
+/// Each of the two superellipses' half-widths is quasi-concave in s, so
+/// the zone's narrowest over [s1, s2] is at an end.
 fn closed_interval(z: &Zone, s1: f64, s2: f64, rho: f64, c: u32) -> Option<(f64, f64)> {
-    let u = (s1 - z.s_c).abs().max((s2 - z.s_c).abs()) / z.gamma_s;
-    if u >= rho {
-        return None;
-    }
-    let ci = c as i32;
-    let w = z.gamma_d * (rho.powi(ci) - u.powi(ci)).powf(1.0 / c as f64);
+    let w = z
+        .half_width_at(s1, rho, c)?
+        .min(z.half_width_at(s2, rho, c)?);
     Some((z.d_o - w, z.d_o + w))
 }
 

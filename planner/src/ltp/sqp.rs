@@ -435,6 +435,25 @@ mod tests {
         });
     }
 
+    /// Stopped 14 m behind a stopped lead that may drive off at 3 m/s
+    /// (sweeps/close_behind_lead.toml, c0100 at 10 s): with Eq. (7)'s
+    /// zone alone the lead's ~100 m of spread put the zone's rear over the
+    /// ego at the horizon's last steps, and staying stopped was 0.022
+    /// infeasible, at every instance from there on. The zone trimmed at
+    /// its rear (`Zone::norm`) lets it wait.
+    #[test]
+    fn stopped_behind_a_stopped_lead_the_ego_may_wait() {
+        with_problem("stopped_behind_a_lead_that_may_drive_off.json", |pb| {
+            let (h, guess) = initial_guesses(pb, None).swap_remove(0);
+            assert_eq!(h, Hypothesis::KeepLane);
+            let lead = &pb.tvapf.actors[0];
+            assert!(lead.reach.spread(pb.steps()) > 90.0);
+            assert!(lead.shape.trim_rear);
+            let r = solve(pb, guess, &mut QpModel::for_problem(pb));
+            assert_eq!(r.stats.status, SolveStatus::Converged, "{:?}", r.stats);
+        });
+    }
+
     /// The problem of the paper's instance behind the lead, and its first
     /// hypothesis's guess.
     fn behind_the_lead(f: impl FnOnce(&Problem, Hypothesis, Trajectory)) {
