@@ -132,15 +132,7 @@ impl Instance {
             Some(p) => {
                 let spec =
                     vehicles::load_urdf(&base.join(p)).map_err(|e| format!("ego.urdf: {e}"))?;
-                (
-                    EgoShape {
-                        front_m: spec.front_extent_m(),
-                        rear_m: spec.rear_extent_m(),
-                        width_m: spec.footprint.size_m[1],
-                    },
-                    spec.limits,
-                    spec.emergency_decel_mps2,
-                )
+                (EgoShape::of(&spec), spec.limits, spec.emergency_decel_mps2)
             }
             None => (EgoShape::default(), KinematicLimits::paper(), 6.0),
         };

@@ -188,7 +188,7 @@ fn default_width() -> f64 {
     1.8
 }
 
-/// The ego's extents about its rear axle [m].
+/// The ego's extents about its rear axle, and its wheelbase [m].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EgoShape {
     /// From the rear axle to the front bumper.
@@ -196,6 +196,14 @@ pub struct EgoShape {
     /// From the rear axle to the rear bumper.
     pub rear_m: f64,
     pub width_m: f64,
+    /// From the rear axle to the front one: with the steering limit, how
+    /// tightly it can turn.
+    #[serde(default = "default_wheelbase")]
+    pub wheelbase_m: f64,
+}
+
+fn default_wheelbase() -> f64 {
+    2.7
 }
 
 impl Default for EgoShape {
@@ -205,7 +213,26 @@ impl Default for EgoShape {
             front_m: 3.65,
             rear_m: 0.85,
             width_m: 1.8,
+            wheelbase_m: default_wheelbase(),
         }
+    }
+}
+
+impl EgoShape {
+    /// The shape of a vehicle described by its URDF.
+    pub fn of(spec: &vehicles::VehicleSpec) -> Self {
+        Self {
+            front_m: spec.front_extent_m(),
+            rear_m: spec.rear_extent_m(),
+            width_m: spec.footprint.size_m[1],
+            wheelbase_m: spec.wheelbase_m,
+        }
+    }
+
+    /// The largest path curvature its steering allows [1/m]: a yaw rate of
+    /// at most this times the speed (none at a standstill).
+    pub fn curvature_max_per_m(&self, limits: &vehicles::KinematicLimits) -> f64 {
+        limits.steer_max_rad.tan() / self.wheelbase_m
     }
 }
 

@@ -44,6 +44,10 @@ pub struct CandidateCheck {
     pub name: String,
     /// Out of every zone and on the road over its whole duration.
     pub verified: bool,
+    /// The most its rear axle or a bumper lies beyond the FHOCP's lateral
+    /// bounds, or its front past the drivable end, over its duration (0:
+    /// within them) [m].
+    pub off_road_m: f64,
     /// Least separation from any actor's zone rectangle over its duration
     /// (negative: inside) [m].
     pub min_clearance_m: f64,
@@ -187,20 +191,7 @@ pub(crate) fn fallback(
         .iter()
         .map(|(name, t, _)| check(pb, &sets, name, t))
         .collect();
-    // Of equal clearances the first, the gentlest braking: `max_by` alone
-    // took the last, so a stopped ego behind a stopped lead (every
-    // candidate the same standstill) counted as braking at the emergency
-    // deceleration, 150 times in a run (close_behind_lead c0121).
-    let pick = checks.iter().position(|k| k.verified).unwrap_or_else(|| {
-        (0..checks.len())
-            .rev()
-            .max_by(|&a, &b| {
-                checks[a]
-                    .min_clearance_m
-                    .total_cmp(&checks[b].min_clearance_m)
-            })
-            .expect("a candidate")
-    });
+    let pick = pick(&checks, c.road_edge_margin_m);
     let (name, trajectory, tier) = candidates.swap_remove(pick);
     let report = FallbackReport {
         chosen: name,
@@ -210,6 +201,32 @@ pub(crate) fn fallback(
         candidates: checks,
     };
     (trajectory, report)
+}
+
+/// The candidate taken: the first verified one; with none, of those that
+/// stay on the road the one of largest clearance, and only then the rest.
+/// A candidate is on the road within `edge_margin_m` beyond the FHOCP's
+/// bounds: they keep that margin off the edge, and preferring the strict
+/// bounds took −4 m/s² stops over comfortable ones a few centimetres past
+/// them (oncoming_grid_ranges c0012, c0052).
+/// Of equal clearances the first, the gentlest braking: `max_by` alone
+/// took the last, so a stopped ego behind a stopped lead (every candidate
+/// the same standstill) counted as braking at the emergency deceleration,
+/// 150 times in a run (close_behind_lead c0121). By clearance alone the
+/// pick took candidates that drove off the road (out_of_bounds c0093).
+fn pick(checks: &[CandidateCheck], edge_margin_m: f64) -> usize {
+    let on_road = |k: &CandidateCheck| k.off_road_m <= edge_margin_m;
+    checks.iter().position(|k| k.verified).unwrap_or_else(|| {
+        (0..checks.len())
+            .rev()
+            .max_by(|&a, &b| {
+                let (ka, kb) = (&checks[a], &checks[b]);
+                on_road(ka)
+                    .cmp(&on_road(kb))
+                    .then(ka.min_clearance_m.total_cmp(&kb.min_clearance_m))
+            })
+            .expect("a candidate")
+    })
 }
 
 /// The rest of plan `p` from `time_s`, driven from where the ego is: its
@@ -234,12 +251,41 @@ fn rest_from(pb: &Problem, p: &Plan, time_s: f64) -> Option<Trajectory> {
     let mut j = 0;
     while let Some(u) = lam.get(((offset + j as f64 * dt) / dt + 1e-9).floor() as usize) {
         let x = *t.xi.last().expect("a start state");
-        let nx = ContinuousModel::step(&FrenetPointMass, &x.into(), &(*u).into(), dt);
+        let u = drivable(pb, j, x, *u);
+        let nx = ContinuousModel::step(&FrenetPointMass, &x.into(), &u.into(), dt);
         t.xi.push([nx[0], nx[1], nx[2], nx[3].max(0.0)]);
-        t.lam.push(*u);
+        t.lam.push(u);
         j += 1;
     }
     Some(t)
+}
+
+/// Input `u` at state `x` of step `j` as a car can drive it over the step:
+/// braking no further than a standstill within the step (the model's
+/// position would run backwards), and the vehicle's yaw rate ω + κν (ω is
+/// the heading's rate against Π, κ its curvature) within the yaw-rate
+/// limit and, as the car turns only as it rolls, within the steering
+/// limit's curvature times the speed.
+///
+/// The LTP's model turns the heading at any speed (ψ̇ = ω). Candidates that
+/// turned it at a standstill, and replayed plans whose braking ran the
+/// position backwards past a standstill, were checked, and handed to the
+/// controller, as motions no car makes; the controller, which cannot turn
+/// in place, drove off to follow. sweeps/out_of_bounds.toml c0093:
+/// stopped 0.23 rad askew behind a lead that had braked beyond its
+/// bounds, the ego accelerated to 5 m/s in fallbacks and left the road by
+/// 1.4 m.
+fn drivable(pb: &Problem, j: usize, x: [f64; 4], u: [f64; 2]) -> [f64; 2] {
+    let dt = pb.config.dt_s;
+    let v = x[V].max(0.0);
+    let a = if v + u[0] * dt < 0.0 { -v / dt } else { u[0] };
+    let rolled_mps = (v + 0.5 * a * dt).max(0.0);
+    let turn_max = pb
+        .limits
+        .yaw_rate_max_rps
+        .min(pb.ego.curvature_max_per_m(&pb.limits) * rolled_mps);
+    let turn = pb.step_road(j.min(pb.steps()), x[S]).curvature * v;
+    [a, u[1].clamp(-turn_max - turn, turn_max - turn)]
 }
 
 /// Extends `t` by a braking manoeuvre to a standstill (jerk-limited to
@@ -268,16 +314,8 @@ fn stop_after(
         braking_started |= (x[D] - d_home).abs() < 0.5;
         let wanted = if braking_started { -braking.decel } else { 0.0 };
         accel = accel + (wanted - accel).clamp(-braking.jerk * c.dt_s, braking.jerk * c.dt_s);
-        // Never brake through a standstill within the step.
-        let a = if v + accel * c.dt_s < 0.0 {
-            -v / c.dt_s
-        } else {
-            accel
-        };
         let psi_target = (0.4 * (target - x[D]) / v.max(1.0)).clamp(-0.25, 0.25);
-        let omega = ((psi_target - x[PSI]) / 2.0)
-            .clamp(-pb.limits.yaw_rate_max_rps, pb.limits.yaw_rate_max_rps);
-        let u = [a, omega];
+        let u = drivable(pb, j, x, [accel, (psi_target - x[PSI]) / 2.0]);
         let nx = ContinuousModel::step(&model, &x.into(), &u.into(), c.dt_s);
         x = [nx[0], nx[1], nx[2], nx[3].max(0.0)];
         t.lam.push(u);
@@ -352,6 +390,7 @@ fn check(pb: &Problem, sets: &Tvapf, name: &str, t: &Trajectory) -> CandidateChe
         .first()
         .map_or(t.xi.len() - 1, |a| a.zones.len() - 1);
     let mut worst: f64 = 0.0;
+    let mut off_road: f64 = 0.0;
     let mut clearance = f64::INFINITY;
     let last = *t.xi.last().expect("a state");
     for j in 1..=n.max(1) {
@@ -367,19 +406,62 @@ fn check(pb: &Problem, sets: &Tvapf, name: &str, t: &Trajectory) -> CandidateChe
         let r = pb.step_road(j.min(pb.steps()), p[S]);
         let [(rear, _), (front, _)] = bumpers(&pb.ego, p[D], p[PSI]);
         for d in [p[D], rear, front] {
-            worst = worst.max(d - r.d_max).max(r.d_min - d);
+            off_road = off_road.max(d - r.d_max).max(r.d_min - d);
         }
-        worst = worst.max(p[S] + pb.ego.front_m - pb.drivable_end_m);
+        off_road = off_road.max(p[S] + pb.ego.front_m - pb.drivable_end_m);
     }
+    let tol = pb.config.feasibility_tol;
     let stop =
         t.xi.iter()
             .position(|x| x[V] < 1e-6)
             .unwrap_or(t.xi.len() - 1);
     CandidateCheck {
         name: name.to_string(),
-        verified: worst <= pb.config.feasibility_tol,
+        verified: worst.max(off_road) <= tol,
+        off_road_m: off_road,
         min_clearance_m: clearance,
         stop_s: stop as f64 * pb.config.dt_s,
         peak_decel_mps2: t.lam.iter().map(|u| -u[0]).fold(0.0, f64::max),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check(name: &str, verified: bool, off_road_m: f64, clearance_m: f64) -> CandidateCheck {
+        CandidateCheck {
+            name: name.into(),
+            verified,
+            off_road_m,
+            min_clearance_m: clearance_m,
+            stop_s: 0.0,
+            peak_decel_mps2: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_pick_takes_the_first_verified_then_the_road_then_the_clearance() {
+        let verified = [
+            check("a", false, 0.0, 5.0),
+            check("b", true, 0.0, 0.5),
+            check("c", true, 0.0, 1.0),
+        ];
+        assert_eq!(pick(&verified, 0.1), 1);
+        // None verified: the one that stays on the road, though nearer;
+        // within the edge margin past the bounds is on the road.
+        let unverified = [
+            check("off", false, 0.5, 3.0),
+            check("on", false, 0.05, -0.5),
+            check("on_nearer", false, 0.0, -1.0),
+        ];
+        assert_eq!(pick(&unverified, 0.1), 1);
+        // All off the road: by clearance; of equals the first.
+        let off = [
+            check("x", false, 0.5, -1.0),
+            check("y", false, 0.3, 2.0),
+            check("z", false, 0.2, 2.0),
+        ];
+        assert_eq!(pick(&off, 0.1), 1);
     }
 }

@@ -819,6 +819,35 @@ mod tests {
 
     /// The fallback of an ego at ξ = [s, d, ψ, ν] on the paper's road with
     /// one actor, with the default configuration.
+    /// Found by `sweeps/out_of_bounds.toml`, case c0093: stopped behind a
+    /// lead that braked beyond its bounds, turned 0.23 rad to the left,
+    /// the ego's fallbacks steered home by turning its heading at a
+    /// standstill (ψ̇ = ω in the LTP's model, at any speed), 70 steps of
+    /// them. The controller, which can turn only as it rolls, drove off
+    /// to follow, accelerated to 5 m/s in a fallback that braked, and left
+    /// the road 1.4 m at 59 s. Every step of a fallback now turns at most
+    /// as the steering limit allows over the distance it rolls.
+    #[test]
+    fn a_stopped_fallback_does_not_turn_in_place() {
+        let l = ocp_qp::fixtures::load("stopped_turned_in_a_fallback.json");
+        let mut ltp = Ltp::new(l.config.clone()).unwrap();
+        let plan = ltp.plan(&l.road, &l.ego, &l.actors, l.time_s).unwrap();
+        assert_eq!(plan.status, PlanStatus::Fallback);
+        let t = &plan.trajectory;
+        assert!(t.xi[0][V] < 1e-9 && t.xi[0][stage::PSI] > 0.2);
+        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
+        let kappa = pb.ego.curvature_max_per_m(&pb.limits);
+        for (k, (u, x)) in t.lam.iter().zip(&t.xi).enumerate() {
+            let rolled = 0.5 * (x[V] + t.xi[k + 1][V]);
+            // The vehicle's yaw rate: ω is the heading's rate against Π.
+            let yaw = u[1] + pb.step_road(k.min(pb.steps()), x[S]).curvature * x[V];
+            assert!(
+                yaw.abs() <= kappa * rolled + 1e-12,
+                "step {k}: yaw rate {yaw} at {rolled} m/s"
+            );
+        }
+    }
+
     fn fallback_on_the_paper_road(xi: [f64; 4], actor: Actor) -> Plan {
         let road = Road::paper();
         let ltp = Ltp::new(PlannerConfig::default()).unwrap();

@@ -82,11 +82,7 @@ impl EgoStack {
             nmpc_config,
             track,
             schedule,
-            shape: EgoShape {
-                front_m: spec.front_extent_m(),
-                rear_m: spec.rear_extent_m(),
-                width_m: spec.footprint.size_m[1],
-            },
+            shape: EgoShape::of(spec),
             spec: spec.clone(),
             nmpc_period_s,
             control: ControlState::default(),
