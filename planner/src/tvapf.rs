@@ -636,15 +636,15 @@ mod tests {
         Actor::new("L1", 100.0, -2.0, 6.0, Direction::Same)
     }
 
+    /// The field of [`lead`] alone on straight 4 m lanes.
+    fn lead_field(config: &PlannerConfig) -> Tvapf {
+        Tvapf::new(&[lead()], &EgoShape::default(), config, &StraightLanes(4.0))
+    }
+
     #[test]
     fn zone_corners_sit_on_the_threshold() {
         let config = PlannerConfig::default();
-        let t = Tvapf::new(
-            &[lead()],
-            &EgoShape::default(),
-            &config,
-            &StraightLanes(4.0),
-        );
+        let t = lead_field(&config);
         let z = t.actors[0].zones[0];
         // j = 0: no spread; half length = (4.5 + 4.5)/2 + 3 = 7.5 m, half
         // width = 2 + 0.9 + 0.4 = 3.3 m; centre shifted by (0.85 − 3.65)/2.
@@ -704,12 +704,7 @@ mod tests {
     #[test]
     fn the_trimmed_zone_reaches_a_fixed_distance_behind_the_set() {
         let config = PlannerConfig::default();
-        let t = Tvapf::new(
-            &[lead()],
-            &EgoShape::default(),
-            &config,
-            &StraightLanes(4.0),
-        );
+        let t = lead_field(&config);
         let (ms, md) = (config.tracking_margin_s_m, config.tracking_margin_d_m);
         let (rho, c) = (t.norm_threshold, config.c);
         // On the axis, the distance from the rectangle's rear to h = ρ.
@@ -763,12 +758,7 @@ mod tests {
     #[test]
     fn spread_grows_over_the_horizon() {
         let config = PlannerConfig::default();
-        let t = Tvapf::new(
-            &[lead()],
-            &EgoShape::default(),
-            &config,
-            &StraightLanes(4.0),
-        );
+        let t = lead_field(&config);
         let a = &t.actors[0];
         assert!(!a.v2x);
         assert!(a.reach.spread(70) > a.reach.spread(10) + 50.0);
@@ -785,7 +775,7 @@ mod tests {
             worst_case_window_s: 35.0,
             ..config
         };
-        let t = Tvapf::new(&[lead()], &EgoShape::default(), &paper, &StraightLanes(4.0));
+        let t = lead_field(&paper);
         assert_eq!(
             t.actors[0].zones,
             t.actors[0].shape.zones(&t.actors[0].reach, -2.0)

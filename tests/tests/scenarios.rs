@@ -139,12 +139,7 @@ fn close_behind_lead_follows_on_a_rescued_plan_then_overtakes() {
 /// same standstill.
 #[test]
 fn close_behind_lead_cases_stay_on_the_road_and_brake_at_the_safe_stop_set() {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../sweeps/close_behind_lead.toml");
-    let spec = sim::sweep::spec::Spec::load(&path).unwrap();
-    for id in ["c0051", "c0121"] {
-        let case = spec.case_by_id(id).unwrap();
-        let (_, scenario) = sim::sweep::scenario(&spec, &case).unwrap();
-        let s = sim::closed_loop::run(&scenario, false).unwrap();
+    for (id, s) in close_behind_lead_cases(&["c0051", "c0121"]) {
         let a = &s.audit;
         eprintln!(
             "{id}: safe {} {:?}; fallbacks {} ({} at the emergency deceleration)",
@@ -168,12 +163,7 @@ fn close_behind_lead_cases_stay_on_the_road_and_brake_at_the_safe_stop_set() {
 /// it waits on plans, and every fallback it takes is verified.
 #[test]
 fn behind_a_lead_that_stops_the_ego_waits_on_plans_not_in_fallbacks() {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../sweeps/close_behind_lead.toml");
-    let spec = sim::sweep::spec::Spec::load(&path).unwrap();
-    for id in ["c0100", "c0121"] {
-        let case = spec.case_by_id(id).unwrap();
-        let (_, scenario) = sim::sweep::scenario(&spec, &case).unwrap();
-        let s = sim::closed_loop::run(&scenario, false).unwrap();
+    for (id, s) in close_behind_lead_cases(&["c0100", "c0121"]) {
         let ps = &s.audit.plan_safety;
         eprintln!(
             "{id}: {} instances, {} fallbacks ({} verified)",
@@ -183,4 +173,17 @@ fn behind_a_lead_that_stops_the_ego_waits_on_plans_not_in_fallbacks() {
         assert_eq!(ps.fallbacks, ps.fallbacks_verified, "{id}");
         assert!(ps.fallbacks < 10, "{id}: {} fallbacks", ps.fallbacks);
     }
+}
+
+/// The closed-loop runs of these cases of sweeps/close_behind_lead.toml.
+fn close_behind_lead_cases<'a>(
+    ids: &'a [&'a str],
+) -> impl Iterator<Item = (&'a str, sim::summary::RunSummary)> + 'a {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../sweeps/close_behind_lead.toml");
+    let spec = sim::sweep::spec::Spec::load(&path).unwrap();
+    ids.iter().map(move |&id| {
+        let case = spec.case_by_id(id).unwrap();
+        let (_, scenario) = sim::sweep::scenario(&spec, &case).unwrap();
+        (id, sim::closed_loop::run(&scenario, false).unwrap())
+    })
 }
