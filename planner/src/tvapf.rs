@@ -302,7 +302,12 @@ impl Zone {
     /// straight across (a keep-lane solve from inside a stopped lead's
     /// zone swerved to the road's edge).
     pub fn norm(&self, s: f64, d: f64, c: u32) -> Field2 {
-        let paper = self.paper_norm(s, d, c);
+        self.trimmed(self.paper_norm(s, d, c), s, d, c)
+    }
+
+    /// Eq. (7)'s norm `paper` at (s, d), or the swept one where the zone
+    /// is trimmed and that is the larger.
+    fn trimmed(&self, paper: Field2, s: f64, d: f64, c: u32) -> Field2 {
         if !self.trim_rear {
             return paper;
         }
@@ -327,7 +332,7 @@ impl Zone {
         if paper.value >= rho {
             paper
         } else {
-            self.norm(s, d, c)
+            self.trimmed(paper, s, d, c)
         }
     }
 
