@@ -422,6 +422,10 @@ fn superellipse_norm(a: f64, b: f64, gamma_a: f64, gamma_b: f64, c: u32) -> Fiel
 /// they were.
 pub const TRIM_BELOW_MPS: f64 = 1.0;
 
+/// What [`Tvapf::hold_behind`] leaves between the ego and the held zone's
+/// level ρ, in the superellipse norm.
+const HOLD_SPARE: f64 = 1e-3;
+
 /// How an actor's reachable set becomes its zones (the safety zone of the
 /// module's docs): lateral half-size, the longitudinal half-size beyond
 /// the set's spread, the shift from the actor's centre to the ego's rear
@@ -438,6 +442,9 @@ pub struct ZoneShape {
     /// Whether [`Zone::norm`]'s swept superellipse trims the zone's rear:
     /// for same-direction actors, whose rear faces an ego behind them.
     pub trim_rear: bool,
+    /// How far the zone is moved ahead because the ego started inside its
+    /// rear ([`Tvapf::hold_behind`]; 0 otherwise) [m].
+    pub rear_hold_m: f64,
 }
 
 impl ZoneShape {
@@ -446,7 +453,7 @@ impl ZoneShape {
         let slide_m = 0.5 * (s_max - s_min).abs();
         let half_s = slide_m + self.half_len_m;
         Zone {
-            s_c: 0.5 * (s_min + s_max) + self.shift_m,
+            s_c: 0.5 * (s_min + s_max) + self.shift_m + self.rear_hold_m,
             d_o,
             half_s,
             half_d: self.half_d,
@@ -575,6 +582,7 @@ impl Tvapf {
                     margin_s_m: config.tracking_margin_s_m,
                     margin_d_m: config.tracking_margin_d_m,
                     trim_rear: a.direction == Direction::Same && a.speed_mps < TRIM_BELOW_MPS,
+                    rear_hold_m: 0.0,
                 };
                 let planned = if v2x || a.phantom || a.direction != Direction::Same {
                     reach.clone()
@@ -615,6 +623,57 @@ impl Tvapf {
         }
     }
 
+    /// Moves the zones of the stopped actors ([`ZoneShape::trim_rear`])
+    /// whose rear holds an ego at (s, d) ahead, just far enough that the
+    /// ego may stay where it is (h ≥ ρ at every step, with a little to
+    /// spare), by at most `max_m`.
+    ///
+    /// An ego that stopped inside such a zone (its emergency stop behind a
+    /// lead that braked, within the tracking margins of the zone's rear)
+    /// has no plan: it cannot back out, and the stopped actor's rear does
+    /// not move away, so every instance fell back, unverified, for as long
+    /// as the actor stood (sweeps/close_behind_lead.toml c0075, c0079 and
+    /// c0083, 200 fallbacks each; c0075 stood 0.57 m inside the rectangle,
+    /// 2.43 m behind the lead's bumper). Held, the zone
+    /// keeps the ego from getting any nearer than it is, and it still
+    /// holds the actor's footprint, widened by the tracking margins A_e
+    /// (Assumption 1), while `max_m` is at most σ_s. The audit checks the
+    /// executed ego against the same held zones.
+    pub fn hold_behind(&mut self, (s, d): (f64, f64), max_m: f64) {
+        let (c, rho) = (self.c, self.norm_threshold);
+        let target = rho + HOLD_SPARE;
+        for a in self.actors.iter_mut().filter(|a| a.shape.trim_rear) {
+            // The lowest h at the ego over the steps, with the zones moved
+            // ahead by m (a zone ahead of the ego's centre only).
+            let lowest = |m: f64| {
+                a.zones[1..]
+                    .iter()
+                    .map(|z| Zone {
+                        s_c: z.s_c + m,
+                        ..*z
+                    })
+                    .filter(|z| s < z.s_c)
+                    .map(|z| z.norm(s, d, c).value)
+                    .fold(f64::INFINITY, f64::min)
+            };
+            if lowest(0.0) >= rho || lowest(max_m) < target {
+                continue;
+            }
+            // h rises with the hold at a point behind the zone's centre.
+            let (mut lo, mut hi) = (0.0, max_m);
+            while hi - lo > 1e-4 {
+                let mid = 0.5 * (lo + hi);
+                if lowest(mid) >= target {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            a.shape.rear_hold_m += hi;
+            a.zones.iter_mut().for_each(|z| z.s_c += hi);
+        }
+    }
+
     /// O(j) of Eq. (14) at (s, d).
     pub fn total(&self, j: usize, s: f64, d: f64) -> f64 {
         self.actors
@@ -644,6 +703,69 @@ mod tests {
     /// The field of [`lead`] alone on straight 4 m lanes.
     fn lead_field(config: &PlannerConfig) -> Tvapf {
         Tvapf::new(&[lead()], &EgoShape::default(), config, &StraightLanes(4.0))
+    }
+
+    /// A stopped lead at s = 100 m, the ego behind it `gap_m` inside the
+    /// rear of its rectangle, and the field held there.
+    fn held_behind_stopped(gap_m: f64, max_m: f64) -> (Tvapf, Tvapf, (f64, f64)) {
+        let config = PlannerConfig::default();
+        let stopped = Actor::new("L1", 100.0, -2.0, 0.0, Direction::Same);
+        let t = Tvapf::new(
+            &[stopped],
+            &EgoShape::default(),
+            &config,
+            &StraightLanes(4.0),
+        );
+        let z = t.actors[0].zones[0];
+        let ego = (z.s_c - z.half_s + gap_m, -2.0);
+        let mut held = t.clone();
+        held.hold_behind(ego, max_m);
+        (t, held, ego)
+    }
+
+    /// The least h at `ego` over the steps 1..=N.
+    fn lowest_norm(t: &Tvapf, (s, d): (f64, f64)) -> f64 {
+        t.actors[0].zones[1..]
+            .iter()
+            .map(|z| z.norm(s, d, t.c).value)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// An ego stopped inside a stopped lead's rear: the zones move ahead
+    /// just enough that it may stay, never past σ_s, and not at all for an
+    /// ego outside or a moving lead.
+    #[test]
+    fn a_stopped_lead_s_zone_is_held_ahead_of_an_ego_inside_its_rear() {
+        let sigma = PlannerConfig::default().sigma_s_m;
+        let (t, held, ego) = held_behind_stopped(0.57, sigma);
+        assert!(t.actors[0].shape.trim_rear);
+        assert!(lowest_norm(&t, ego) < t.norm_threshold);
+        let m = held.actors[0].shape.rear_hold_m;
+        // The rectangle's 0.57 m and the reach of A_e behind it.
+        assert!(m > 0.57 + 0.4 && m < sigma, "{m}");
+        let spare = lowest_norm(&held, ego) - held.norm_threshold;
+        assert!(spare > 0.0 && spare < 2.0 * HOLD_SPARE, "{spare}");
+        // Every zone moved by the same hold, as the shape builds it.
+        let a = &held.actors[0];
+        for (j, (z, z0)) in a.zones.iter().zip(&t.actors[0].zones).enumerate() {
+            assert!((z.s_c - z0.s_c - m).abs() < 1e-12);
+            assert_eq!(
+                *z,
+                a.shape.zone(a.planned.s_min[j], a.planned.s_max[j], z.d_o)
+            );
+        }
+        // Already clear, or too deep for σ_s: nothing moves.
+        let (t, held, _) = held_behind_stopped(-5.0, sigma);
+        assert_eq!(held, t);
+        let (t, held, _) = held_behind_stopped(0.57, 0.5);
+        assert_eq!(held, t);
+        // A moving lead's zone is not held (its rear moves away).
+        let config = PlannerConfig::default();
+        let t = lead_field(&config);
+        let z = t.actors[0].zones[0];
+        let mut held = t.clone();
+        held.hold_behind((z.s_c - z.half_s + 0.5, -2.0), sigma);
+        assert_eq!(held, t);
     }
 
     #[test]

@@ -175,6 +175,30 @@ fn behind_a_lead_that_stops_the_ego_waits_on_plans_not_in_fallbacks() {
     }
 }
 
+/// sweeps/close_behind_lead.toml's c0075: from 10 m/s, 4.8 m behind the
+/// adversarial lead, the ego's emergency stop ends 2.43 m behind its
+/// bumper, 0.57 m inside the rear of its zone's rectangle (σ_s = 3 m), and
+/// the lead stays stopped. Every instance after that fell back unverified (200 in all).
+/// With the stopped lead's zone held where the ego stands
+/// (`planner::tvapf::Tvapf::hold_behind`) it waits on plans: the only
+/// fallbacks are those of the emergency stop, and the executed plans are
+/// checked against the held zones without an entry.
+#[test]
+fn stopped_inside_a_stopped_lead_s_margin_the_ego_waits_on_plans() {
+    for (id, s) in close_behind_lead_cases(&["c0075"]) {
+        let ps = &s.audit.plan_safety;
+        eprintln!(
+            "{id}: {} instances, {} fallbacks ({} verified), {} zone checks",
+            s.audit.solvers.ltp_instances, ps.fallbacks, ps.fallbacks_verified, ps.zone_checks
+        );
+        assert!(s.audit.safe, "{id}: {:?}", s.audit.safety_failures);
+        assert!(ps.fallbacks <= 20, "{id}: {} fallbacks", ps.fallbacks);
+        assert!(s.audit.solvers.ltp_instances > ps.fallbacks + 5, "{id}");
+        assert!(ps.zone_checks > 100, "{id}: {} zone checks", ps.zone_checks);
+        assert!(ps.zone_entries.is_empty(), "{id}");
+    }
+}
+
 /// The closed-loop runs of these cases of sweeps/close_behind_lead.toml.
 fn close_behind_lead_cases<'a>(
     ids: &'a [&'a str],

@@ -350,6 +350,7 @@ fn long_sets(pb: &Problem, steps: usize) -> Tvapf {
         }
         f.zones = f.shape.zones(&f.reach, a.d);
     }
+    sets.hold_behind((pb.x0[S], pb.x0[D]), pb.config.sigma_s_m);
     sets
 }
 

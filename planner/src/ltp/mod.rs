@@ -233,7 +233,8 @@ impl Ltp {
                 return Err(PlanError::NonFiniteActor(a.id.clone()));
             }
         }
-        let tvapf = Tvapf::new(actors, &ego.shape, c, road);
+        let mut tvapf = Tvapf::new(actors, &ego.shape, c, road);
+        tvapf.hold_behind((ego.state[S], ego.state[D]), c.sigma_s_m);
         let cs = road.cross_section(ego.state[S]);
         let home = cs
             .rightmost_lane(Direction::Same, |_| true)
@@ -845,6 +846,30 @@ mod tests {
                 yaw.abs() <= kappa * rolled + 1e-12,
                 "step {k}: yaw rate {yaw} at {rolled} m/s"
             );
+        }
+    }
+
+    /// Found by `sweeps/close_behind_lead.toml`, c0075 at 20 s: the ego's
+    /// emergency stop behind the adversarial lead left it 2.43 m behind the
+    /// stopped lead's bumper: 0.57 m inside the rear of its zone's
+    /// rectangle, which reaches σ_s = 3 m behind the bumper. It cannot
+    /// back out and the lead's rear stays, so every instance fell back,
+    /// unverified, 200 of them until the run ended. With the zone held
+    /// where the ego stands (`Tvapf::hold_behind`) it waits on a plan that
+    /// gets no nearer.
+    #[test]
+    fn stopped_inside_a_stopped_lead_s_rear_margin_the_ego_waits_on_a_plan() {
+        let l = ocp_qp::fixtures::load("stopped_inside_the_rear_margin_of_a_stopped_lead.json");
+        let mut ltp = Ltp::new(l.config.clone()).unwrap();
+        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
+        let hold = pb.tvapf.actors[0].shape.rear_hold_m;
+        assert!(hold > 0.57 && hold <= l.config.sigma_s_m, "{hold}");
+        let plan = ltp.plan(&l.road, &l.ego, &l.actors, l.time_s).unwrap();
+        assert!(plan.is_feasible(), "{:?}", plan.status);
+        assert_eq!(plan.maneuver, Maneuver::Follow);
+        let s0 = l.ego.state[S];
+        for x in &plan.trajectory.xi {
+            assert!(x[S] < s0 + 0.01, "{} from {s0}", x[S]);
         }
     }
 
