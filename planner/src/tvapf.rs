@@ -626,23 +626,31 @@ impl Tvapf {
     /// Moves the zones of the stopped actors ([`ZoneShape::trim_rear`])
     /// whose rear holds an ego at (s, d) ahead, just far enough that the
     /// ego may stay where it is (h ≥ ρ at every step, with a little to
-    /// spare), by at most `max_m`.
+    /// spare); only for an ego that stands at least the tracking margin
+    /// A_e behind the actor (the rectangle's rear is σ_s = `sigma_s_m`
+    /// behind contact).
     ///
     /// An ego that stopped inside such a zone (its emergency stop behind a
-    /// lead that braked, within the tracking margins of the zone's rear)
-    /// has no plan: it cannot back out, and the stopped actor's rear does
-    /// not move away, so every instance fell back, unverified, for as long
-    /// as the actor stood (sweeps/close_behind_lead.toml c0075, c0079 and
-    /// c0083, 200 fallbacks each; c0075 stood 0.57 m inside the rectangle,
-    /// 2.43 m behind the lead's bumper). Held, the zone
-    /// keeps the ego from getting any nearer than it is, and it still
-    /// holds the actor's footprint, widened by the tracking margins A_e
-    /// (Assumption 1), while `max_m` is at most σ_s. The audit checks the
-    /// executed ego against the same held zones.
-    pub fn hold_behind(&mut self, (s, d): (f64, f64), max_m: f64) {
+    /// lead that braked) has no plan: it cannot back out, and the stopped
+    /// actor's rear does not move away, so every instance fell back,
+    /// unverified, for as long as the actor stood
+    /// (sweeps/close_behind_lead.toml c0075, c0079 and c0083, 200
+    /// fallbacks each; c0075 stood 0.57 m inside the rectangle, 2.43 m
+    /// behind the lead's bumper). Held, the zone keeps the ego from getting
+    /// any nearer than it is. Its level ρ then passes through the ego's
+    /// point, at least A_e from contact; c = 8 keeps that level flat
+    /// across the footprint's width (3.5 mm nearer at its corners on the
+    /// paper's road), so an ego within A_e of the held plan (Assumption 1)
+    /// does not touch the actor. The audit checks the executed ego against
+    /// the same held zones.
+    pub fn hold_behind(&mut self, (s, d): (f64, f64), sigma_s_m: f64) {
         let (c, rho) = (self.c, self.norm_threshold);
         let target = rho + HOLD_SPARE;
         for a in self.actors.iter_mut().filter(|a| a.shape.trim_rear) {
+            let contact = a.zones[1..]
+                .iter()
+                .map(|z| z.s_c - z.half_s + sigma_s_m)
+                .fold(f64::INFINITY, f64::min);
             // The lowest h at the ego over the steps, with the zones moved
             // ahead by m (a zone ahead of the ego's centre only).
             let lowest = |m: f64| {
@@ -656,7 +664,9 @@ impl Tvapf {
                     .map(|z| z.norm(s, d, c).value)
                     .fold(f64::INFINITY, f64::min)
             };
-            if lowest(0.0) >= rho || lowest(max_m) < target {
+            // More than any ego A_e behind contact needs.
+            let max_m = sigma_s_m + a.shape.half_len_m;
+            if s > contact - a.shape.margin_s_m || lowest(0.0) >= rho || lowest(max_m) < target {
                 continue;
             }
             // h rises with the hold at a point behind the zone's centre.
@@ -705,9 +715,10 @@ mod tests {
         Tvapf::new(&[lead()], &EgoShape::default(), config, &StraightLanes(4.0))
     }
 
-    /// A stopped lead at s = 100 m, the ego behind it `gap_m` inside the
-    /// rear of its rectangle, and the field held there.
-    fn held_behind_stopped(gap_m: f64, max_m: f64) -> (Tvapf, Tvapf, (f64, f64)) {
+    /// A stopped lead at s = 100 m, the ego behind it `depth_m` inside the
+    /// rear of its rectangle, and the field held there with σ_s =
+    /// `sigma_s_m`.
+    fn held_behind_stopped(depth_m: f64, sigma_s_m: f64) -> (Tvapf, Tvapf, (f64, f64)) {
         let config = PlannerConfig::default();
         let stopped = Actor::new("L1", 100.0, -2.0, 0.0, Direction::Same);
         let t = Tvapf::new(
@@ -717,9 +728,9 @@ mod tests {
             &StraightLanes(4.0),
         );
         let z = t.actors[0].zones[0];
-        let ego = (z.s_c - z.half_s + gap_m, -2.0);
+        let ego = (z.s_c - z.half_s + depth_m, -2.0);
         let mut held = t.clone();
-        held.hold_behind(ego, max_m);
+        held.hold_behind(ego, sigma_s_m);
         (t, held, ego)
     }
 
@@ -732,8 +743,8 @@ mod tests {
     }
 
     /// An ego stopped inside a stopped lead's rear: the zones move ahead
-    /// just enough that it may stay, never past σ_s, and not at all for an
-    /// ego outside or a moving lead.
+    /// just enough that it may stay, and not at all for an ego outside,
+    /// one nearer than A_e to contact, or behind a moving lead.
     #[test]
     fn a_stopped_lead_s_zone_is_held_ahead_of_an_ego_inside_its_rear() {
         let sigma = PlannerConfig::default().sigma_s_m;
@@ -741,8 +752,10 @@ mod tests {
         assert!(t.actors[0].shape.trim_rear);
         assert!(lowest_norm(&t, ego) < t.norm_threshold);
         let m = held.actors[0].shape.rear_hold_m;
-        // The rectangle's 0.57 m and the reach of A_e behind it.
-        assert!(m > 0.57 + 0.4 && m < sigma, "{m}");
+        // The rectangle's 0.57 m and the level's reach behind it on its
+        // axis, 2^(1/8)·(7.5 m + A_e) − 7.5 m (and the spare, 8 mm).
+        let reach = 2f64.powf(1.0 / 8.0) * (7.5 + 0.5) - 7.5;
+        assert!((m - 0.57 - reach).abs() < 0.01, "{m}");
         let spare = lowest_norm(&held, ego) - held.norm_threshold;
         assert!(spare > 0.0 && spare < 2.0 * HOLD_SPARE, "{spare}");
         // Every zone moved by the same hold, as the shape builds it.
@@ -754,11 +767,17 @@ mod tests {
                 a.shape.zone(a.planned.s_min[j], a.planned.s_max[j], z.d_o)
             );
         }
-        // Already clear, or too deep for σ_s: nothing moves.
+        // Already clear, or nearer than A_e to contact: nothing moves.
         let (t, held, _) = held_behind_stopped(-5.0, sigma);
         assert_eq!(held, t);
-        let (t, held, _) = held_behind_stopped(0.57, 0.5);
+        let a_e = t.actors[0].shape.margin_s_m;
+        let (t, held, _) = held_behind_stopped(sigma - a_e + 0.01, sigma);
         assert_eq!(held, t);
+        // A_e from contact: held, its level on the ego's line.
+        let (_, held, ego) = held_behind_stopped(sigma - a_e - 0.01, sigma);
+        let m = held.actors[0].shape.rear_hold_m;
+        assert!(m > sigma, "{m}");
+        assert!(lowest_norm(&held, ego) >= held.norm_threshold);
         // A moving lead's zone is not held (its rear moves away).
         let config = PlannerConfig::default();
         let t = lead_field(&config);

@@ -178,14 +178,18 @@ fn behind_a_lead_that_stops_the_ego_waits_on_plans_not_in_fallbacks() {
 /// sweeps/close_behind_lead.toml's c0075: from 10 m/s, 4.8 m behind the
 /// adversarial lead, the ego's emergency stop ends 2.43 m behind its
 /// bumper, 0.57 m inside the rear of its zone's rectangle (σ_s = 3 m), and
-/// the lead stays stopped. Every instance after that fell back unverified (200 in all).
-/// With the stopped lead's zone held where the ego stands
-/// (`planner::tvapf::Tvapf::hold_behind`) it waits on plans: the only
-/// fallbacks are those of the emergency stop, and the executed plans are
-/// checked against the held zones without an entry.
+/// the lead stays stopped. Every instance after that fell back unverified
+/// (200 in all). sweeps/stopped_close_behind.toml's c0001: creeping at
+/// 1.5 m/s, the ego stops 0.85 m from a stopped lead's bumper (200 as
+/// well, also under a hold capped at σ_s). With the stopped lead's zone
+/// held where the ego stands (`planner::tvapf::Tvapf::hold_behind`) it
+/// waits on plans: the only fallbacks are those while it brakes, and the
+/// executed plans are checked against the held zones without an entry.
 #[test]
 fn stopped_inside_a_stopped_lead_s_margin_the_ego_waits_on_plans() {
-    for (id, s) in close_behind_lead_cases(&["c0075"]) {
+    let runs =
+        close_behind_lead_cases(&["c0075"]).chain(sweep_cases("stopped_close_behind", &["c0001"]));
+    for (id, s) in runs {
         let ps = &s.audit.plan_safety;
         eprintln!(
             "{id}: {} instances, {} fallbacks ({} verified), {} zone checks",
@@ -203,7 +207,15 @@ fn stopped_inside_a_stopped_lead_s_margin_the_ego_waits_on_plans() {
 fn close_behind_lead_cases<'a>(
     ids: &'a [&'a str],
 ) -> impl Iterator<Item = (&'a str, sim::summary::RunSummary)> + 'a {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../sweeps/close_behind_lead.toml");
+    sweep_cases("close_behind_lead", ids)
+}
+
+/// The closed-loop runs of these cases of sweeps/`spec`.toml.
+fn sweep_cases<'a>(
+    spec: &str,
+    ids: &'a [&'a str],
+) -> impl Iterator<Item = (&'a str, sim::summary::RunSummary)> + 'a {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../sweeps/{spec}.toml"));
     let spec = sim::sweep::spec::Spec::load(&path).unwrap();
     ids.iter().map(move |&id| {
         let case = spec.case_by_id(id).unwrap();

@@ -863,7 +863,7 @@ mod tests {
         let mut ltp = Ltp::new(l.config.clone()).unwrap();
         let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
         let hold = pb.tvapf.actors[0].shape.rear_hold_m;
-        assert!(hold > 0.57 && hold <= l.config.sigma_s_m, "{hold}");
+        assert!(hold > 0.57 && hold < 2.0, "{hold}");
         let plan = ltp.plan(&l.road, &l.ego, &l.actors, l.time_s).unwrap();
         assert!(plan.is_feasible(), "{:?}", plan.status);
         assert_eq!(plan.maneuver, Maneuver::Follow);
