@@ -52,10 +52,30 @@ impl Constraint {
 /// its bounds; the vehicle's yaw rate ω + κ(s)·ν, not only ω, within ±ω_max,
 /// so curves count; the jerk α − α₋ within [j_min, j_max]·T_s (ω's rate is
 /// a comfort cost only).
-pub(crate) fn input_bounds(p: &StagePoint) -> [Constraint; 3] {
+///
+/// And the yaw rate within what the steering allows at the step's speed:
+/// |ω + κν| ≤ κ_max·ν, κ_max = tan δ_max / L
+/// ([`EgoShape::curvature_max_per_m`]), two one-sided rows that bind below
+/// ω_max/κ_max (0.46 m/s for the sedan). The point-mass model of Eq. (12)
+/// turns the heading at any speed; plans stopped behind a stopped lead
+/// turned it in place (15 of 63 converged plans of five close_behind_lead
+/// cases, by up to 0.020 rad/s), which the controller can only follow by
+/// driving (a fallback that did drove off the road, out_of_bounds c0093).
+/// The rows are inert (infinite bounds, left out of the QP) where the
+/// iterate is faster than twice that speed, where the yaw-rate row
+/// implies them: present at every speed, they moved two overtakes of the
+/// oracle test to dearer local minima (lead_only/261 and /285, at 8–11
+/// m/s, where they never bind; 296 → 294 of 300).
+pub(crate) fn input_bounds(p: &StagePoint) -> [Constraint; 5] {
     let (l, z) = (&p.pb.limits, &p.z);
     let dt = p.pb.config.dt_s;
     let kappa = p.road.curvature;
+    let steer = p.pb.ego.curvature_max_per_m(l);
+    let bound = if z[V] < 2.0 * l.yaw_rate_max_rps / steer {
+        0.0
+    } else {
+        f64::INFINITY
+    };
     [
         Constraint::new(
             z[ACC],
@@ -76,6 +96,20 @@ pub(crate) fn input_bounds(p: &StagePoint) -> [Constraint; 3] {
             &[(ACC, 1.0), (ACC_PREV, -1.0)],
             l.jerk_min_mps3 * dt,
             l.jerk_max_mps3 * dt,
+            false,
+        ),
+        Constraint::new(
+            z[YAW] + (kappa - steer) * z[V],
+            &[(YAW, 1.0), (V, kappa - steer)],
+            f64::NEG_INFINITY,
+            bound,
+            false,
+        ),
+        Constraint::new(
+            z[YAW] + (kappa + steer) * z[V],
+            &[(YAW, 1.0), (V, kappa + steer)],
+            -bound,
+            f64::INFINITY,
             false,
         ),
     ]

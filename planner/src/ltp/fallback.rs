@@ -251,41 +251,13 @@ fn rest_from(pb: &Problem, p: &Plan, time_s: f64) -> Option<Trajectory> {
     let mut j = 0;
     while let Some(u) = lam.get(((offset + j as f64 * dt) / dt + 1e-9).floor() as usize) {
         let x = *t.xi.last().expect("a start state");
-        let u = drivable(pb, j, x, *u);
+        let u = pb.drivable(j, x, *u);
         let nx = ContinuousModel::step(&FrenetPointMass, &x.into(), &u.into(), dt);
         t.xi.push([nx[0], nx[1], nx[2], nx[3].max(0.0)]);
         t.lam.push(u);
         j += 1;
     }
     Some(t)
-}
-
-/// Input `u` at state `x` of step `j` as a car can drive it over the step:
-/// braking no further than a standstill within the step (the model's
-/// position would run backwards), and the vehicle's yaw rate ω + κν (ω is
-/// the heading's rate against Π, κ its curvature) within the yaw-rate
-/// limit and, as the car turns only as it rolls, within the steering
-/// limit's curvature times the speed.
-///
-/// The LTP's model turns the heading at any speed (ψ̇ = ω). Candidates that
-/// turned it at a standstill, and replayed plans whose braking ran the
-/// position backwards past a standstill, were checked, and handed to the
-/// controller, as motions no car makes; the controller, which cannot turn
-/// in place, drove off to follow. sweeps/out_of_bounds.toml c0093:
-/// stopped 0.23 rad askew behind a lead that had braked beyond its
-/// bounds, the ego accelerated to 5 m/s in fallbacks and left the road by
-/// 1.4 m.
-fn drivable(pb: &Problem, j: usize, x: [f64; 4], u: [f64; 2]) -> [f64; 2] {
-    let dt = pb.config.dt_s;
-    let v = x[V].max(0.0);
-    let a = if v + u[0] * dt < 0.0 { -v / dt } else { u[0] };
-    let rolled_mps = (v + 0.5 * a * dt).max(0.0);
-    let turn_max = pb
-        .limits
-        .yaw_rate_max_rps
-        .min(pb.ego.curvature_max_per_m(&pb.limits) * rolled_mps);
-    let turn = pb.step_road(j.min(pb.steps()), x[S]).curvature * v;
-    [a, u[1].clamp(-turn_max - turn, turn_max - turn)]
 }
 
 /// Extends `t` by a braking manoeuvre to a standstill (jerk-limited to
@@ -315,7 +287,7 @@ fn stop_after(
         let wanted = if braking_started { -braking.decel } else { 0.0 };
         accel = accel + (wanted - accel).clamp(-braking.jerk * c.dt_s, braking.jerk * c.dt_s);
         let psi_target = (0.4 * (target - x[D]) / v.max(1.0)).clamp(-0.25, 0.25);
-        let u = drivable(pb, j, x, [accel, (psi_target - x[PSI]) / 2.0]);
+        let u = pb.drivable(j, x, [accel, (psi_target - x[PSI]) / 2.0]);
         let nx = ContinuousModel::step(&model, &x.into(), &u.into(), c.dt_s);
         x = [nx[0], nx[1], nx[2], nx[3].max(0.0)];
         t.lam.push(u);

@@ -147,13 +147,14 @@ fn within_bounds(pb: &Problem, kappa: f64, x: &State, prev: &Input, u: Input) ->
         prev[0] + l.jerk_min_mps3 * dt,
         prev[0] + l.jerk_max_mps3 * dt,
     );
-    let turn = kappa * x[V].max(0.0);
-    let omega = u[1]
-        .clamp(-l.yaw_rate_max_rps - turn, l.yaw_rate_max_rps - turn)
-        .clamp(
-            prev[1] - c.yaw_accel_max_rps2 * dt,
-            prev[1] + c.yaw_accel_max_rps2 * dt,
-        );
+    let v = x[V].max(0.0);
+    let turn = kappa * v;
+    // The steering's curvature too (`constraints::input_bounds`).
+    let yaw_max = l.yaw_rate_max_rps.min(pb.ego.curvature_max_per_m(l) * v);
+    let omega = u[1].clamp(-yaw_max - turn, yaw_max - turn).clamp(
+        prev[1] - c.yaw_accel_max_rps2 * dt,
+        prev[1] + c.yaw_accel_max_rps2 * dt,
+    );
     [accel, omega]
 }
 
@@ -278,6 +279,11 @@ fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: Option<Shifted<'_>>) ->
             };
             policy(pb, j, &x, &prev, (d_target, v_target), leader)
         };
+        // No braking past a standstill (the guess's own rollout would run
+        // backwards, and the SQP's iterates with it: a plan that waits
+        // behind a stopped lead kept the heading they had swung, 0.065 rad
+        // at 0 m/s), no turning faster than the car rolls.
+        let u = pb.drivable(j, x, u);
         let next = vehicles::models::ContinuousModel::step(&model, &x.into(), &u.into(), dt);
         x = [next[S], next[D], next[PSI], next[V].max(0.0)];
         lam.push(u);
@@ -420,4 +426,41 @@ pub(crate) fn slow_pass_guess(pb: &Problem, target: PassTarget, fraction: f64) -
         v_cap: fraction * v_ref,
     };
     rollout_policy(pb, lateral, None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ltp::ocp_qp::fixtures::load;
+    use crate::ltp::Ltp;
+
+    /// Every guess is driven as a car can (`Problem::drivable`): behind a
+    /// stopped lead the keep-lane guess braked past a standstill, 3.1 m/s
+    /// backwards by the horizon's end, and the waiting plan the SQP reached
+    /// from it kept a heading swung in place.
+    #[test]
+    fn the_guesses_neither_run_backwards_nor_turn_in_place() {
+        for name in [
+            "stopped_inside_the_rear_margin_of_a_stopped_lead.json",
+            "stopped_behind_a_lead_that_may_drive_off.json",
+            "paper_lead_and_oncoming.json",
+        ] {
+            let l = load(name);
+            let ltp = Ltp::new(l.config.clone()).unwrap();
+            let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
+            let kappa_max = pb.ego.curvature_max_per_m(&pb.limits);
+            for (h, t) in initial_guesses(&pb, None) {
+                for (k, (u, x)) in t.lam.iter().zip(&t.xi).enumerate() {
+                    let next = t.xi[k + 1][V];
+                    assert!(next >= -1e-12, "{name} {h:?} step {k}: {next} m/s");
+                    let yaw = u[1] + pb.step_road(k, x[S]).curvature * x[V];
+                    let rolled = 0.5 * (x[V] + next);
+                    assert!(
+                        yaw.abs() <= kappa_max * rolled + 1e-12,
+                        "{name} {h:?} step {k}: yaw rate {yaw} at {rolled} m/s"
+                    );
+                }
+            }
+        }
+    }
 }

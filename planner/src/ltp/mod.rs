@@ -861,15 +861,49 @@ mod tests {
     fn stopped_inside_a_stopped_lead_s_rear_margin_the_ego_waits_on_a_plan() {
         let l = ocp_qp::fixtures::load("stopped_inside_the_rear_margin_of_a_stopped_lead.json");
         let mut ltp = Ltp::new(l.config.clone()).unwrap();
+        let plan = ltp.plan(&l.road, &l.ego, &l.actors, l.time_s).unwrap();
         let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
         let hold = pb.tvapf.actors[0].shape.rear_hold_m;
         assert!(hold > 0.57 && hold < 2.0, "{hold}");
-        let plan = ltp.plan(&l.road, &l.ego, &l.actors, l.time_s).unwrap();
         assert!(plan.is_feasible(), "{:?}", plan.status);
         assert_eq!(plan.maneuver, Maneuver::Follow);
         let s0 = l.ego.state[S];
         for x in &plan.trajectory.xi {
             assert!(x[S] < s0 + 0.01, "{} from {s0}", x[S]);
+        }
+        // Nor does it turn in place while it waits.
+        assert_turns_as_it_rolls(&pb, &plan.trajectory);
+    }
+
+    /// Found by sweeps/stopped_close_behind.toml, c0025 at 7.4 s: the lead
+    /// drives off (2.1 m/s, 9.3 m ahead), the ego still stands where its
+    /// stop behind it ended, and its overtake turned the heading in place
+    /// at the full yaw rate, 0.27 rad in 3.5 s at 0 m/s, before it rolled. The FHOCP bounds |ω + κν| by the
+    /// steering's curvature times ν (`constraints::input_bounds`): the plan
+    /// rolls off as it turns.
+    #[test]
+    fn a_plan_from_a_standstill_turns_only_as_it_rolls() {
+        let l = ocp_qp::fixtures::load("pull_out_from_a_standstill.json");
+        let mut ltp = Ltp::new(l.config.clone()).unwrap();
+        let plan = ltp.plan(&l.road, &l.ego, &l.actors, l.time_s).unwrap();
+        assert_eq!(plan.maneuver, Maneuver::Overtake);
+        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
+        assert!(pb.x0[V] < 0.01);
+        assert_turns_as_it_rolls(&pb, &plan.trajectory);
+    }
+
+    /// Every step's yaw rate ω + κν within the steering's curvature times
+    /// the step's speed (to the feasibility tolerance).
+    fn assert_turns_as_it_rolls(pb: &Problem, t: &Trajectory) {
+        let kappa_max = pb.ego.curvature_max_per_m(&pb.limits);
+        for (k, (u, x)) in t.lam.iter().zip(&t.xi).enumerate() {
+            let yaw = u[1] + pb.step_road(k.min(pb.steps()), x[S]).curvature * x[V];
+            let bound = kappa_max * x[V] + pb.config.feasibility_tol;
+            assert!(
+                yaw.abs() <= bound,
+                "step {k}: yaw rate {yaw} at {} m/s",
+                x[V]
+            );
         }
     }
 

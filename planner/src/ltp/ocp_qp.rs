@@ -610,7 +610,8 @@ mod tests {
         /// over QPs filled at iterates moved in each variable, the road
         /// data frozen; a row that does not list a variable does not move
         /// with it. (The rows clipped to keep the QP's numbers in range are
-        /// left out, and ν_N where the iterate's is not positive.)
+        /// left out, the inert ones, and ν_N where the iterate's is not
+        /// positive.)
         #[test]
         fn the_qp_rows_are_the_constraints_linearised(
             instance in 0..4usize, noise in vec((-0.5f64..0.5, -0.03f64..0.03), 70)
@@ -620,6 +621,8 @@ mod tests {
                 let qp = filled(pb, t, rd, 0.1);
                 let offset = |r: &Row| if r.lo.is_finite() { r.lo } else { r.hi };
                 let clipped = |r: &Row| r.lo == -1e3 || r.hi == 1e4;
+                // An inert row (both bounds infinite, left out of the QP).
+                let inert = |r: &Row| !r.lo.is_finite() && !r.hi.is_finite();
                 let mut kinks = 0;
                 for (j, i) in variables(n) {
                     let h = 1e-5 * SCALE[i];
@@ -639,7 +642,7 @@ mod tests {
                         let local = mine.iter().find(|e| e.0 == k).map(|e| e.1);
                         for (r, row) in st.rows.iter().enumerate() {
                             let (p, m) = (&plus.stages[k].rows[r], &minus.stages[k].rows[r]);
-                            if [row, p, m].into_iter().any(clipped) {
+                            if [row, p, m].into_iter().any(|r| clipped(r) || inert(r)) {
                                 continue;
                             }
                             let fd = -(offset(p) - offset(m)) / (2.0 * h);

@@ -8,7 +8,7 @@ use roads::{Direction, LaneKind, Road};
 use vehicles::models::{ContinuousModel, FrenetPointMass};
 use vehicles::KinematicLimits;
 
-use super::stage::{D, S};
+use super::stage::{D, S, V};
 use crate::apf::{self, Comfort, StaticField};
 use crate::config::PlannerConfig;
 use crate::safe_stop::{TerminalSet, WindowStop};
@@ -151,6 +151,35 @@ impl<'a> Problem<'a> {
             d_max: edges.d_left - half_w,
             curvature,
         }
+    }
+
+    /// Input `u` at state `x` of step `j` as a car can drive it over the step:
+    /// braking no further than a standstill within the step (the model's
+    /// position would run backwards), and the vehicle's yaw rate ω + κν (ω is
+    /// the heading's rate against Π, κ its curvature) within the yaw-rate
+    /// limit and, as the car turns only as it rolls, within the steering
+    /// limit's curvature times the speed.
+    ///
+    /// The LTP's model turns the heading at any speed (ψ̇ = ω). Candidates that
+    /// turned it at a standstill, and replayed plans whose braking ran the
+    /// position backwards past a standstill, were checked, and handed to the
+    /// controller, as motions no car makes; the controller, which cannot turn
+    /// in place, drove off to follow. sweeps/out_of_bounds.toml c0093:
+    /// stopped 0.23 rad askew behind a lead that had braked beyond its
+    /// bounds, the ego accelerated to 5 m/s in fallbacks and left the road by
+    /// 1.4 m. The SQP's initial guesses are driven so too
+    /// (`hypotheses.rs`).
+    pub(crate) fn drivable(&self, j: usize, x: State, u: Input) -> Input {
+        let dt = self.config.dt_s;
+        let v = x[V].max(0.0);
+        let a = if v + u[0] * dt < 0.0 { -v / dt } else { u[0] };
+        let rolled_mps = (v + 0.5 * a * dt).max(0.0);
+        let turn_max = self
+            .limits
+            .yaw_rate_max_rps
+            .min(self.ego.curvature_max_per_m(&self.limits) * rolled_mps);
+        let turn = self.step_road(j.min(self.steps()), x[S]).curvature * v;
+        [a, u[1].clamp(-turn_max - turn, turn_max - turn)]
     }
 
     /// The potential the planner sees at step `j` at (s, d): the static
