@@ -251,7 +251,7 @@ fn rest_from(pb: &Problem, p: &Plan, time_s: f64) -> Option<Trajectory> {
     let mut j = 0;
     while let Some(u) = lam.get(((offset + j as f64 * dt) / dt + 1e-9).floor() as usize) {
         let x = *t.xi.last().expect("a start state");
-        let u = pb.drivable(j, x, *u);
+        let u = pb.drivable(x, *u);
         let nx = ContinuousModel::step(&FrenetPointMass, &x.into(), &u.into(), dt);
         t.xi.push([nx[0], nx[1], nx[2], nx[3].max(0.0)]);
         t.lam.push(u);
@@ -287,7 +287,7 @@ fn stop_after(
         let wanted = if braking_started { -braking.decel } else { 0.0 };
         accel = accel + (wanted - accel).clamp(-braking.jerk * c.dt_s, braking.jerk * c.dt_s);
         let psi_target = (0.4 * (target - x[D]) / v.max(1.0)).clamp(-0.25, 0.25);
-        let u = pb.drivable(j, x, [accel, (psi_target - x[PSI]) / 2.0]);
+        let u = pb.drivable(x, [accel, (psi_target - x[PSI]) / 2.0]);
         let nx = ContinuousModel::step(&model, &x.into(), &u.into(), c.dt_s);
         x = [nx[0], nx[1], nx[2], nx[3].max(0.0)];
         t.lam.push(u);

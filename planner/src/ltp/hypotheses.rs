@@ -283,7 +283,7 @@ fn rollout_policy(pb: &Problem, lateral: Lateral, fixed: Option<Shifted<'_>>) ->
         // backwards, and the SQP's iterates with it: a plan that waits
         // behind a stopped lead kept the heading they had swung, 0.065 rad
         // at 0 m/s), no turning faster than the car rolls.
-        let u = pb.drivable(j, x, u);
+        let u = pb.drivable(x, u);
         let next = vehicles::models::ContinuousModel::step(&model, &x.into(), &u.into(), dt);
         x = [next[S], next[D], next[PSI], next[V].max(0.0)];
         lam.push(u);

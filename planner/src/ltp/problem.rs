@@ -153,7 +153,7 @@ impl<'a> Problem<'a> {
         }
     }
 
-    /// Input `u` at state `x` of step `j` as a car can drive it over the step:
+    /// Input `u` at state `x` as a car can drive it over a step:
     /// braking no further than a standstill within the step (the model's
     /// position would run backwards), and the vehicle's yaw rate ω + κν (ω is
     /// the heading's rate against Π, κ its curvature) within the yaw-rate
@@ -169,7 +169,7 @@ impl<'a> Problem<'a> {
     /// bounds, the ego accelerated to 5 m/s in fallbacks and left the road by
     /// 1.4 m. The SQP's initial guesses are driven so too
     /// (`hypotheses.rs`).
-    pub(crate) fn drivable(&self, j: usize, x: State, u: Input) -> Input {
+    pub(crate) fn drivable(&self, x: State, u: Input) -> Input {
         let dt = self.config.dt_s;
         let v = x[V].max(0.0);
         let a = if v + u[0] * dt < 0.0 { -v / dt } else { u[0] };
@@ -178,7 +178,11 @@ impl<'a> Problem<'a> {
             .limits
             .yaw_rate_max_rps
             .min(self.ego.curvature_max_per_m(&self.limits) * rolled_mps);
-        let turn = self.step_road(j.min(self.steps()), x[S]).curvature * v;
+        let turn = self
+            .road
+            .path
+            .curvature(x[S].clamp(0.0, self.road.length()))
+            * v;
         [a, u[1].clamp(-turn_max - turn, turn_max - turn)]
     }
 
