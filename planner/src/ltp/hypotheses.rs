@@ -453,7 +453,7 @@ mod tests {
                 for (k, (u, x)) in t.lam.iter().zip(&t.xi).enumerate() {
                     let next = t.xi[k + 1][V];
                     assert!(next >= -1e-12, "{name} {h:?} step {k}: {next} m/s");
-                    let yaw = u[1] + pb.step_road(k, x[S]).curvature * x[V];
+                    let yaw = u[1] + pb.path_turn_rps(*x);
                     let rolled = 0.5 * (x[V] + next);
                     assert!(
                         yaw.abs() <= kappa_max * rolled + 1e-12,

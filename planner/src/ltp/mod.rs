@@ -830,9 +830,7 @@ mod tests {
     /// as the steering limit allows over the distance it rolls.
     #[test]
     fn a_stopped_fallback_does_not_turn_in_place() {
-        let l = ocp_qp::fixtures::load("stopped_turned_in_a_fallback.json");
-        let mut ltp = Ltp::new(l.config.clone()).unwrap();
-        let plan = ltp.plan(&l.road, &l.ego, &l.actors, l.time_s).unwrap();
+        let (l, ltp, plan) = planned("stopped_turned_in_a_fallback.json");
         assert_eq!(plan.status, PlanStatus::Fallback);
         let t = &plan.trajectory;
         assert!(t.xi[0][V] < 1e-9 && t.xi[0][stage::PSI] > 0.2);
@@ -841,7 +839,7 @@ mod tests {
         for (k, (u, x)) in t.lam.iter().zip(&t.xi).enumerate() {
             let rolled = 0.5 * (x[V] + t.xi[k + 1][V]);
             // The vehicle's yaw rate: ω is the heading's rate against Π.
-            let yaw = u[1] + pb.step_road(k.min(pb.steps()), x[S]).curvature * x[V];
+            let yaw = u[1] + pb.path_turn_rps(*x);
             assert!(
                 yaw.abs() <= kappa * rolled + 1e-12,
                 "step {k}: yaw rate {yaw} at {rolled} m/s"
@@ -859,9 +857,7 @@ mod tests {
     /// gets no nearer.
     #[test]
     fn stopped_inside_a_stopped_lead_s_rear_margin_the_ego_waits_on_a_plan() {
-        let l = ocp_qp::fixtures::load("stopped_inside_the_rear_margin_of_a_stopped_lead.json");
-        let mut ltp = Ltp::new(l.config.clone()).unwrap();
-        let plan = ltp.plan(&l.road, &l.ego, &l.actors, l.time_s).unwrap();
+        let (l, ltp, plan) = planned("stopped_inside_the_rear_margin_of_a_stopped_lead.json");
         let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
         let hold = pb.tvapf.actors[0].shape.rear_hold_m;
         assert!(hold > 0.57 && hold < 2.0, "{hold}");
@@ -878,14 +874,12 @@ mod tests {
     /// Found by sweeps/stopped_close_behind.toml, c0025 at 7.4 s: the lead
     /// drives off (2.1 m/s, 9.3 m ahead), the ego still stands where its
     /// stop behind it ended, and its overtake turned the heading in place
-    /// at the full yaw rate, 0.27 rad in 3.5 s at 0 m/s, before it rolled. The FHOCP bounds |ω + κν| by the
-    /// steering's curvature times ν (`constraints::input_bounds`): the plan
-    /// rolls off as it turns.
+    /// at the full yaw rate, 0.27 rad in 3.5 s at 0 m/s, before it rolled.
+    /// The FHOCP bounds |ω + κν| by the steering's curvature times ν
+    /// (`constraints::input_bounds`): the plan rolls off as it turns.
     #[test]
     fn a_plan_from_a_standstill_turns_only_as_it_rolls() {
-        let l = ocp_qp::fixtures::load("pull_out_from_a_standstill.json");
-        let mut ltp = Ltp::new(l.config.clone()).unwrap();
-        let plan = ltp.plan(&l.road, &l.ego, &l.actors, l.time_s).unwrap();
+        let (l, ltp, plan) = planned("pull_out_from_a_standstill.json");
         assert_eq!(plan.maneuver, Maneuver::Overtake);
         let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
         assert!(pb.x0[V] < 0.01);
@@ -897,7 +891,7 @@ mod tests {
     fn assert_turns_as_it_rolls(pb: &Problem, t: &Trajectory) {
         let kappa_max = pb.ego.curvature_max_per_m(&pb.limits);
         for (k, (u, x)) in t.lam.iter().zip(&t.xi).enumerate() {
-            let yaw = u[1] + pb.step_road(k.min(pb.steps()), x[S]).curvature * x[V];
+            let yaw = u[1] + pb.path_turn_rps(*x);
             let bound = kappa_max * x[V] + pb.config.feasibility_tol;
             assert!(
                 yaw.abs() <= bound,
@@ -905,6 +899,15 @@ mod tests {
                 x[V]
             );
         }
+    }
+
+    /// A shipped instance, its planner and the plan of its instance, from a
+    /// fresh planner.
+    fn planned(name: &str) -> (crate::instance::Loaded, Ltp, Plan) {
+        let l = ocp_qp::fixtures::load(name);
+        let mut ltp = Ltp::new(l.config.clone()).unwrap();
+        let plan = ltp.plan(&l.road, &l.ego, &l.actors, l.time_s).unwrap();
+        (l, ltp, plan)
     }
 
     fn fallback_on_the_paper_road(xi: [f64; 4], actor: Actor) -> Plan {

@@ -178,12 +178,18 @@ impl<'a> Problem<'a> {
             .limits
             .yaw_rate_max_rps
             .min(self.ego.curvature_max_per_m(&self.limits) * rolled_mps);
-        let turn = self
-            .road
+        let turn = self.path_turn_rps(x);
+        [a, u[1].clamp(-turn_max - turn, turn_max - turn)]
+    }
+
+    /// κν at state `x`: the yaw rate of following Π at its speed, which the
+    /// vehicle's yaw rate ω + κν adds to ω (the heading's rate against Π)
+    /// [rad/s].
+    pub(crate) fn path_turn_rps(&self, x: State) -> f64 {
+        self.road
             .path
             .curvature(x[S].clamp(0.0, self.road.length()))
-            * v;
-        [a, u[1].clamp(-turn_max - turn, turn_max - turn)]
+            * x[V].max(0.0)
     }
 
     /// The potential the planner sees at step `j` at (s, d): the static
