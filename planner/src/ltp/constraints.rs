@@ -5,7 +5,7 @@
 //! linearises them into the QP's rows.
 
 use super::ocp_qp::Row;
-use super::problem::{Problem, RoadData, Trajectory};
+use super::problem::{Pin, Problem, RoadData, Trajectory};
 use super::stage::{Sparse, StagePoint, ACC, ACC_PREV, D, PSI, S, V, YAW};
 use crate::safe_stop::{stopping_distance, TerminalSet};
 use crate::tvapf::EgoShape;
@@ -295,6 +295,11 @@ pub(crate) fn stoppable_row(p: &StagePoint, s_limit: f64) -> Row {
     row
 }
 
+/// A re-solve's [`Pin`] at its step (soft).
+pub(crate) fn pinned(p: &StagePoint, pin: &Pin) -> Constraint {
+    Constraint::new(p.z[S], &[(S, 1.0)], pin.lo_m, pin.hi_m, true)
+}
+
 /// The rows of [`terminal`]: ν ≥ 0 is stage N's speed row already.
 pub(crate) fn terminal_rows(p: &StagePoint, set: &TerminalSet) -> [Row; 4] {
     let mut rows = terminal(p, set).map(|c| c.row());
@@ -343,6 +348,10 @@ impl Problem<'_> {
                 .excess()
                 .into_iter()
                 .for_each(&mut add);
+        }
+        for pin in &rd.pins {
+            let p = StagePoint::new(self, rd, t, pin.step);
+            pinned(&p, pin).excess().into_iter().for_each(&mut add);
         }
         let p = StagePoint::new(self, rd, t, n);
         let terminal = terminal(&p, &rd.terminal);

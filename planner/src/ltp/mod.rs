@@ -14,6 +14,7 @@ pub mod exhaustive;
 mod fallback;
 pub mod hypotheses;
 pub(crate) mod ipm;
+mod lane_switch;
 pub(crate) mod ocp_qp;
 mod pass_gate;
 pub mod problem;
@@ -491,7 +492,8 @@ fn solve_all<G: Copy + Send + Sync>(
         let mut qp = qp::QpModel::new(n, pairs, solver);
         let mut solved = Vec::new();
         while let Some(&k) = order.get(next.fetch_add(1, AtomicOrdering::Relaxed)) {
-            solved.push((k, sqp::solve(pb, guesses[k].1.clone(), &mut qp)));
+            let r = sqp::solve(pb, guesses[k].1.clone(), &mut qp);
+            solved.push((k, lane_switch::polish(pb, r, &mut qp)));
         }
         solved
     };

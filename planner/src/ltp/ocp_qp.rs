@@ -236,6 +236,8 @@ impl OcpQp {
             if j == n {
                 rows.extend(constraints::terminal_rows(&p, &rd.terminal));
             }
+            let pins = rd.pins.iter().filter(|pin| pin.step == j);
+            rows.extend(pins.map(|pin| constraints::pinned(&p, pin).row()));
         }
     }
 }

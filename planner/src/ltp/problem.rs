@@ -76,6 +76,20 @@ pub struct RoadData {
     /// the FHOCP; the SQP turns them off for its first phase only
     /// (`sqp.rs`).
     pub bumper_rows: bool,
+    /// Steps whose arc length a re-solve holds on one side of a free-lane
+    /// switch (`lane_switch.rs`); none in the FHOCP itself.
+    pub pins: Vec<Pin>,
+}
+
+/// lo_m ≤ s ≤ hi_m at `step` (one side may be infinite): an extra, soft
+/// row of a re-solve, not a constraint of the FHOCP.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pin {
+    pub step: usize,
+    /// [m]
+    pub lo_m: f64,
+    /// [m]
+    pub hi_m: f64,
 }
 
 /// Everything one instance needs, fixed while it is solved.
@@ -249,6 +263,7 @@ impl<'a> Problem<'a> {
             terminal: self.terminal_set(&t.xi[self.steps()]),
             window: self.window_stop(t),
             bumper_rows: true,
+            pins: Vec::new(),
         }
     }
 

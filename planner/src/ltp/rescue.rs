@@ -141,7 +141,9 @@ mod tests {
 
     /// lead_oncoming/232: 74 m behind a lead 9.6 m/s slower, nothing stops
     /// in the lane and the overtake at the reference speed stays inside a
-    /// zone; the slower pass is feasible (the oracle's winner, 159.2).
+    /// zone; the slower pass is feasible, and no dearer than the oracle's
+    /// winner before the re-solves across free-lane switches (159.2; with
+    /// them 151.9, `lane_switch.rs`).
     #[test]
     fn an_ego_too_fast_to_stop_in_its_lane_passes_slower_instead_of_falling_back() {
         let name = "oracle_lead_oncoming_232.json";
@@ -150,7 +152,7 @@ mod tests {
         assert!(with.is_feasible(), "{:?}", with.status);
         assert_eq!(with.winner, Some(Hypothesis::SlowOvertake));
         assert_eq!(with.maneuver, Maneuver::Overtake);
-        assert!((with.cost - 159.2).abs() < 1.0, "cost {}", with.cost);
+        assert!(with.cost < 159.2 + 1.0, "cost {}", with.cost);
     }
 
     /// The stage runs only where the instance would fall back and a

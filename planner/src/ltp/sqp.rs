@@ -7,7 +7,7 @@
 
 use std::time::Instant;
 
-use super::problem::{Problem, RoadData, Trajectory};
+use super::problem::{Pin, Problem, RoadData, Trajectory};
 use super::qp::{QpModel, QpOutcome};
 use super::stage::V;
 use crate::safe_stop::stopping_distance;
@@ -66,6 +66,19 @@ const SMALL_INFEASIBLE_STEPS: usize = 2;
 /// two more cases converged 3–4 % dearer (296 → 293 of 300). The result
 /// is always measured on the whole FHOCP.
 pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
+    solve_pinned(pb, init, qp, &[], pb.config.sqp_max_iter)
+}
+
+/// [`solve`] with the extra rows `pins` (`lane_switch.rs`) and at most
+/// `max_iter` iterations; the result is measured on the FHOCP without the
+/// pins.
+pub fn solve_pinned(
+    pb: &Problem,
+    init: Trajectory,
+    qp: &mut QpModel,
+    pins: &[Pin],
+    max_iter: usize,
+) -> SolveResult {
     let start = Instant::now();
     let c = pb.config;
     let dt = c.dt_s;
@@ -73,6 +86,7 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     let mut bumper_rows = false;
     let road_data = |t: &Trajectory, bumper_rows: bool| RoadData {
         bumper_rows,
+        pins: pins.to_vec(),
         ..pb.road_data(t)
     };
     let mut rd = road_data(&t, bumper_rows);
@@ -89,8 +103,22 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     // unless this one needed its slacks (an infeasible linearisation's
     // multipliers sit at the slack penalty and mislead the next).
     let mut warm = false;
-    while iterations < c.sqp_max_iter {
+    let mut cycle = CycleGuard::default();
+    while iterations < max_iter {
         iterations += 1;
+        if let Some(best) = cycle.watch(&t, phi, violation <= c.feasibility_tol, c.sqp_gain_tol) {
+            // Settled at the cycle's best iterate: as below, the first
+            // phase's plan goes on with the bumper rows.
+            t = best;
+            bumper_rows = true;
+            rd = road_data(&t, bumper_rows);
+            (phi, violation) = merit(pb, &t, &rd);
+            if violation <= c.feasibility_tol {
+                converged = true;
+                break;
+            }
+            (warm, relaxed_streak, small_infeasible) = (false, 0, 0);
+        }
         let step = match qp.solve(pb, &t, &rd, mu, warm) {
             QpOutcome::Step(s) => s,
             // The proximal weight changes the objective only: no μ makes
@@ -241,6 +269,67 @@ pub fn solve(pb: &Problem, init: Trajectory, qp: &mut QpModel) -> SolveResult {
     }
 }
 
+/// Feasible iterates that bring no gain over the best one before them,
+/// after an excursion through infeasible ones, that end a solve.
+const CYCLE_RETURNS: usize = 2;
+
+/// Watches the feasible iterates of a solve for a cycle. From a feasible
+/// iterate a step is scored on the iterate's road data (`score`), so it
+/// can cross a discrete choice of the data (which actor bounds the
+/// terminal set, where the window's stop is) into an iterate that its own
+/// data finds infeasible; the next step comes back. A keep-lane solve
+/// behind a 5 m/s lead on scenarios/curved_opendrive.toml's road went
+/// feasible (merit 4519.4) → 0.96 infeasible → feasible (4519.4) until its
+/// 25 iterations ran out, 27 ms. A feasible iterate back from such an
+/// excursion that gains less than the gain test's tolerance on the best
+/// feasible one before it is a return; [`CYCLE_RETURNS`] of them with no
+/// gain in between end the solve at the best feasible iterate, settled in
+/// the gain test's sense over the cycle. (Excursions after which the
+/// feasible iterates go on descending below the best are not cycles: an
+/// overtake on the same instance reached 243 from 275 after one.)
+#[derive(Default)]
+struct CycleGuard {
+    best: Option<(f64, Trajectory)>,
+    returns: usize,
+    /// Whether the previous iterate was infeasible.
+    away: bool,
+}
+
+impl CycleGuard {
+    /// Records iterate `t` of merit `phi`; the best feasible iterate once
+    /// the cycle is found (the guard then starts over).
+    fn watch(
+        &mut self,
+        t: &Trajectory,
+        phi: f64,
+        feasible: bool,
+        gain_tol: f64,
+    ) -> Option<Trajectory> {
+        let back = std::mem::replace(&mut self.away, !feasible);
+        if !feasible {
+            return None;
+        }
+        match &self.best {
+            Some((best, _)) if phi < best - gain_tol * best.abs().max(1.0) => {
+                self.returns = 0;
+            }
+            Some(_) if back => {
+                self.returns += 1;
+                if self.returns >= CYCLE_RETURNS {
+                    let best = self.best.take().map(|(_, t)| t);
+                    *self = Self::default();
+                    return best;
+                }
+            }
+            _ => {}
+        }
+        if self.best.as_ref().is_none_or(|(best, _)| phi < *best) {
+            self.best = Some((phi, t.clone()));
+        }
+        None
+    }
+}
+
 /// The merit of a line-search trial point `cand` from an iterate with
 /// road data `rd` and violation `violation`.
 ///
@@ -262,10 +351,11 @@ fn score(pb: &Problem, cand: &Trajectory, rd: &mut RoadData, violation: f64) -> 
     if violation > pb.config.feasibility_tol {
         let trial = RoadData {
             bumper_rows: rd.bumper_rows,
+            pins: std::mem::take(&mut rd.pins),
             ..pb.stops_on(cand, std::mem::take(&mut rd.steps))
         };
         let p = merit(pb, cand, &trial).0;
-        rd.steps = trial.steps;
+        (rd.steps, rd.pins) = (trial.steps, trial.pins);
         p
     } else {
         merit(pb, cand, rd).0
@@ -320,6 +410,71 @@ mod tests {
     use crate::ltp::ocp_qp::fixtures::load;
     use crate::ltp::stage::StagePoint;
     use crate::ltp::Ltp;
+
+    fn at(s: f64) -> Trajectory {
+        Trajectory {
+            xi: vec![[s, 0.0, 0.0, 0.0]],
+            lam: Vec::new(),
+        }
+    }
+
+    /// A guard that has watched iterates k = 0, 1, … of merits and
+    /// feasibility `seen` (iterate k at s = k), none ending a cycle.
+    fn fed(seen: &[(f64, bool)]) -> CycleGuard {
+        let mut guard = CycleGuard::default();
+        for (k, &(phi, feasible)) in seen.iter().enumerate() {
+            let ended = guard.watch(&at(k as f64), phi, feasible, 1e-3);
+            assert!(ended.is_none(), "{k}");
+        }
+        guard
+    }
+
+    /// Feasible iterates that come back from an infeasible one no better
+    /// than the best before: the second ends the solve at the best.
+    #[test]
+    fn a_cycle_through_infeasible_iterates_ends_at_the_best_feasible_one() {
+        let mut guard = fed(&[
+            (4519.8, true),
+            (13888.0, false),
+            (4518.2, true),
+            (13995.0, false),
+        ]);
+        let best = guard.watch(&at(4.0), 4519.5, true, 1e-3).unwrap();
+        assert_eq!(best.xi[0][0], 2.0);
+    }
+
+    /// After an excursion the feasible iterates may go on down: the
+    /// overtake of the same instance, 275 → infeasible → 341, 302, 243.
+    /// Going below the best is headway, not a cycle.
+    #[test]
+    fn feasible_iterates_that_descend_below_the_best_are_no_cycle() {
+        fed(&[
+            (275.3, true),
+            (74316.0, false),
+            (549.6, false),
+            (341.3, true),
+            (302.5, true),
+            (243.0, true),
+            (183158.0, false),
+            (250.0, true),
+            (244.0, true),
+        ]);
+    }
+
+    /// The instance of scenarios/curved_opendrive.toml at 5 s where the
+    /// keep-lane solve cycled for its 25 iterations and ended infeasible
+    /// (27 ms): it settles, feasible.
+    #[test]
+    fn a_keep_lane_solve_cycling_through_a_switch_of_its_road_data_settles() {
+        let l = load("keep_lane_cycling_on_a_curve.json");
+        let ltp = Ltp::new(l.config.clone()).unwrap();
+        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
+        let (h, guess) = initial_guesses(&pb, None).swap_remove(0);
+        assert_eq!(h, Hypothesis::KeepLane);
+        let r = solve(&pb, guess, &mut QpModel::for_problem(&pb));
+        assert_eq!(r.stats.status, SolveStatus::Converged, "{:?}", r.stats);
+        assert!(r.stats.iterations <= 15, "{:?}", r.stats);
+    }
 
     /// The correction tightens each stopping row by exactly what its
     /// linearisation missed, D(ν₁) − D(ν₀) − D′(ν₀)(ν₁ − ν₀), which D's
