@@ -28,7 +28,7 @@ use super::sqp::{self, SolveResult, SolveStats, SolveStatus};
 use super::stage::{D, S};
 
 /// How far from a step's arc length a free-lane switch is looked for [m].
-pub(crate) const REACH_M: f64 = 1.0;
+const REACH_M: f64 = 1.0;
 
 /// How far past the switch a pin holds its step [m].
 const PAST_M: f64 = 0.01;
@@ -61,7 +61,7 @@ pub(crate) fn polish(pb: &Problem, result: SolveResult, qp: &mut QpModel) -> Sol
     }
     let pins = pins(pb, &result.trajectory);
     let saving: f64 = pins.iter().map(|(_, gain)| gain).sum();
-    if saving < MIN_SAVING * result.stats.cost.abs() {
+    if pins.is_empty() || saving < MIN_SAVING * result.stats.cost.abs() {
         return result;
     }
     let mut tries: Vec<Vec<Pin>> = vec![pins.iter().map(|(p, _)| *p).collect()];
@@ -72,7 +72,7 @@ pub(crate) fn polish(pb: &Problem, result: SolveResult, qp: &mut QpModel) -> Sol
     }
     let mut best = result;
     let mut spent = best.stats;
-    for set in tries.iter().filter(|set| !set.is_empty()).take(MAX_TRIES) {
+    for set in tries.iter().take(MAX_TRIES) {
         let again = sqp::solve_pinned(pb, best.trajectory.clone(), qp, set, MAX_ITER);
         add_work(&mut spent, &again.stats);
         let better =
@@ -103,7 +103,7 @@ fn add_work(total: &mut SolveStats, more: &SolveStats) {
 /// The pins of trajectory `t`, each with its saving: each step with a
 /// free-lane switch within [`REACH_M`] of its arc length, behind or ahead,
 /// whose lateral field at its d is cheaper on the switch's other side.
-pub(crate) fn pins(pb: &Problem, t: &Trajectory) -> Vec<(Pin, f64)> {
+fn pins(pb: &Problem, t: &Trajectory) -> Vec<(Pin, f64)> {
     let mut out = Vec::new();
     for j in 1..=pb.steps() {
         let (s, d) = (t.xi[j][S], t.xi[j][D]);
@@ -164,66 +164,59 @@ fn switch_between(pb: &Problem, j: usize, mut near: f64, mut far: f64, d_keep: f
 mod tests {
     use super::*;
     use crate::ltp::hypotheses::{initial_guesses, Hypothesis};
-    use crate::ltp::ocp_qp::fixtures::load;
-    use crate::ltp::Ltp;
+    use crate::ltp::ocp_qp::fixtures::with_problem;
 
     /// The oracle test's lead_only/177: the overtake converges with step
     /// 45 0.5 m past the lead zone's front end, at 547.2; held behind it,
     /// the same overtake costs what the oracle's does (540.4).
     #[test]
     fn an_overtake_a_step_past_the_lead_zone_is_solved_again_behind_it() {
-        let l = load("overtake_one_step_past_the_lead_zone.json");
-        let ltp = Ltp::new(l.config.clone()).unwrap();
-        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
-        let (_, guess) = initial_guesses(&pb, None)
-            .into_iter()
-            .find(|(h, _)| *h == Hypothesis::Overtake)
-            .unwrap();
-        let mut qp = QpModel::for_problem(&pb);
-        let plain = sqp::solve(&pb, guess, &mut qp);
-        assert_eq!(plain.stats.status, SolveStatus::Converged);
-        assert!(plain.stats.cost > 545.0, "{}", plain.stats.cost);
+        with_problem("overtake_one_step_past_the_lead_zone.json", |pb| {
+            let (_, guess) = initial_guesses(pb, None)
+                .into_iter()
+                .find(|(h, _)| *h == Hypothesis::Overtake)
+                .unwrap();
+            let mut qp = QpModel::for_problem(pb);
+            let plain = sqp::solve(pb, guess, &mut qp);
+            assert_eq!(plain.stats.status, SolveStatus::Converged);
+            assert!(plain.stats.cost > 545.0, "{}", plain.stats.cost);
 
-        let found = pins(&pb, &plain.trajectory);
-        assert!(
-            found
-                .iter()
-                .any(|(p, _)| p.step == 45 && p.hi_m.is_finite()),
-            "{found:?}"
-        );
-        for (p, gain) in &found {
-            // Each pin holds its step just beyond a switch of the test.
-            let switch = if p.hi_m.is_finite() {
-                p.hi_m + PAST_M
-            } else {
-                p.lo_m - PAST_M
-            };
-            let keep = |s: f64| pb.step_road(p.step, s).d_keep;
-            assert_ne!(keep(switch - 1e-3), keep(switch + 1e-3), "{p:?}");
-            assert!(*gain >= MIN_GAIN);
-        }
+            let found = pins(pb, &plain.trajectory);
+            let at_45 = |(p, _): &(Pin, f64)| p.step == 45 && p.hi_m.is_finite();
+            assert!(found.iter().any(at_45), "{found:?}");
+            for (p, gain) in &found {
+                // Each pin holds its step just beyond a switch of the test.
+                let switch = if p.hi_m.is_finite() {
+                    p.hi_m + PAST_M
+                } else {
+                    p.lo_m - PAST_M
+                };
+                let keep = |s: f64| pb.step_road(p.step, s).d_keep;
+                assert_ne!(keep(switch - 1e-3), keep(switch + 1e-3), "{p:?}");
+                assert!(*gain >= MIN_GAIN);
+            }
 
-        let polished = polish(&pb, plain.clone(), &mut qp);
-        assert_eq!(polished.stats.status, SolveStatus::Converged);
-        assert!(polished.stats.cost < 540.5, "{}", polished.stats.cost);
-        let t = &polished.trajectory;
-        assert!(pb.violation(t, &pb.road_data(t)).0 <= pb.config.feasibility_tol);
-        // The work of both solves is counted.
-        assert!(polished.stats.iterations > plain.stats.iterations);
+            let polished = polish(pb, plain.clone(), &mut qp);
+            assert_eq!(polished.stats.status, SolveStatus::Converged);
+            assert!(polished.stats.cost < 540.5, "{}", polished.stats.cost);
+            let t = &polished.trajectory;
+            assert!(pb.violation(t, &pb.road_data(t)).0 <= pb.config.feasibility_tol);
+            // The work of both solves is counted.
+            assert!(polished.stats.iterations > plain.stats.iterations);
+        });
     }
 
     /// A plan whose steps lie nowhere near a switch is returned as it is.
     #[test]
     fn a_plan_on_a_free_road_is_not_solved_again() {
-        let l = load("paper_free_road.json");
-        let ltp = Ltp::new(l.config.clone()).unwrap();
-        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
-        let (_, guess) = initial_guesses(&pb, None).swap_remove(0);
-        let mut qp = QpModel::for_problem(&pb);
-        let plain = sqp::solve(&pb, guess, &mut qp);
-        assert!(pins(&pb, &plain.trajectory).is_empty());
-        let polished = polish(&pb, plain.clone(), &mut qp);
-        assert_eq!(polished.stats.iterations, plain.stats.iterations);
-        assert_eq!(polished.stats.cost, plain.stats.cost);
+        with_problem("paper_free_road.json", |pb| {
+            let (_, guess) = initial_guesses(pb, None).swap_remove(0);
+            let mut qp = QpModel::for_problem(pb);
+            let plain = sqp::solve(pb, guess, &mut qp);
+            assert!(pins(pb, &plain.trajectory).is_empty());
+            let polished = polish(pb, plain.clone(), &mut qp);
+            assert_eq!(polished.stats.iterations, plain.stats.iterations);
+            assert_eq!(polished.stats.cost, plain.stats.cost);
+        });
     }
 }

@@ -313,6 +313,13 @@ pub(crate) mod fixtures {
     use crate::ltp::qp::relevant_pairs;
     use crate::ltp::{Ltp, Trajectory};
 
+    /// The problem of a shipped instance.
+    pub(crate) fn with_problem(name: &str, f: impl FnOnce(&crate::ltp::Problem)) {
+        let l = load(name);
+        let ltp = Ltp::new(l.config.clone()).unwrap();
+        f(&ltp.problem(&l.road, &l.ego, &l.actors).unwrap());
+    }
+
     /// The bench's instances from the paper's scenario.
     pub(crate) const PAPER_INSTANCES: [&str; 4] = [
         "paper_free_road.json",

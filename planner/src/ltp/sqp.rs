@@ -407,9 +407,8 @@ mod tests {
     use super::*;
     use crate::ltp::constraints;
     use crate::ltp::hypotheses::{initial_guesses, Hypothesis};
-    use crate::ltp::ocp_qp::fixtures::load;
+    use crate::ltp::ocp_qp::fixtures::with_problem;
     use crate::ltp::stage::StagePoint;
-    use crate::ltp::Ltp;
 
     fn at(s: f64) -> Trajectory {
         Trajectory {
@@ -466,14 +465,13 @@ mod tests {
     /// (27 ms): it settles, feasible.
     #[test]
     fn a_keep_lane_solve_cycling_through_a_switch_of_its_road_data_settles() {
-        let l = load("keep_lane_cycling_on_a_curve.json");
-        let ltp = Ltp::new(l.config.clone()).unwrap();
-        let pb = ltp.problem(&l.road, &l.ego, &l.actors).unwrap();
-        let (h, guess) = initial_guesses(&pb, None).swap_remove(0);
-        assert_eq!(h, Hypothesis::KeepLane);
-        let r = solve(&pb, guess, &mut QpModel::for_problem(&pb));
-        assert_eq!(r.stats.status, SolveStatus::Converged, "{:?}", r.stats);
-        assert!(r.stats.iterations <= 15, "{:?}", r.stats);
+        with_problem("keep_lane_cycling_on_a_curve.json", |pb| {
+            let (h, guess) = initial_guesses(pb, None).swap_remove(0);
+            assert_eq!(h, Hypothesis::KeepLane);
+            let r = solve(pb, guess, &mut QpModel::for_problem(pb));
+            assert_eq!(r.stats.status, SolveStatus::Converged, "{:?}", r.stats);
+            assert!(r.stats.iterations <= 15, "{:?}", r.stats);
+        });
     }
 
     /// The correction tightens each stopping row by exactly what its
@@ -616,12 +614,5 @@ mod tests {
             let (h, guess) = initial_guesses(pb, None).swap_remove(0);
             f(pb, h, guess);
         });
-    }
-
-    /// The problem of a shipped instance.
-    fn with_problem(name: &str, f: impl FnOnce(&Problem)) {
-        let l = load(name);
-        let ltp = Ltp::new(l.config.clone()).unwrap();
-        f(&ltp.problem(&l.road, &l.ego, &l.actors).unwrap());
     }
 }
